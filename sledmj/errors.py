@@ -1,0 +1,30 @@
+"""Typed errors raised by the library; only command-line front ends turn them into exit messages."""
+
+from __future__ import annotations
+
+
+class SledmjError(Exception):
+    """Base class of every error sledmj raises on purpose."""
+
+
+class RecordingError(SledmjError, ValueError):
+    """A recording file is missing, malformed or inconsistent.
+
+    The message always names the file and, where it applies, the column or row.
+    """
+
+
+class NoDataError(SledmjError, FileNotFoundError):
+    """The published recordings could not be found or fetched."""
+
+
+class ParameterError(SledmjError, ValueError):
+    """A model parameter is unknown, out of bounds or inconsistent; the message names it."""
+
+
+class SolutionFileError(SledmjError, ValueError):
+    """A solution file (anchor .mat, result .json) is malformed; the message names the file."""
+
+
+class IntegrationError(SledmjError, RuntimeError):
+    """A simulation could not proceed (e.g. an event could not be located)."""
