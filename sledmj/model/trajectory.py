@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -40,6 +41,9 @@ class Trajectory:
         stride_start: (strides) time at which each stride starts.
         success, message: whether the engine completed every stride, and why not.
         rhs_evaluations: right-hand-side evaluations used (analytic engine), else steps.
+        dense: optional ``times -> (len(times) x 16)`` states to the engine's own accuracy
+            (the analytic engine's dense output); :meth:`sample` falls back to linear
+            interpolation without it.
     """
 
     t: np.ndarray
@@ -57,6 +61,7 @@ class Trajectory:
     success: bool = True
     message: str = ""
     rhs_evaluations: int = 0
+    dense: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_strides(self) -> int:
@@ -87,7 +92,13 @@ class Trajectory:
         return float(np.linalg.norm(self.residuals))
 
     def sample(self, times: np.ndarray) -> np.ndarray:
-        """States linearly interpolated at ``times`` (use the engine's dense output for precision)."""
+        """States at ``times`` (N x 16): the engine's dense output if it has one, else linear interpolation.
+
+        At an event instant the state before the event's reset is returned.
+        """
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if self.dense is not None:
+            return self.dense(times)
         return np.column_stack([np.interp(times, self.t, self.states[:, j]) for j in range(16)])
 
     def to_npz_dict(self) -> dict[str, np.ndarray]:

@@ -1,0 +1,162 @@
+"""The right-hand side of the quadruped-load model (MODEL.md section 5), compiled with numba.
+
+Everything here works on flat arrays for speed; the named objects live in :mod:`sledmj.model`
+and :func:`pack_constants` is the one place that maps them to these arrays.
+
+State ``y`` (16): ``x, dx, z, dz, th, dth, a_BL, da_BL, a_FL, da_FL, a_BR, da_BR, a_FR, da_FR,
+x_L, dx_L``. Constants ``c`` (:data:`N_CONST`): see the ``C_*`` indices. Per-leg arrays, legs
+``BL, FL, BR, FR``: ``stance`` (1 = on the ground) and ``ksw`` (swing stiffness in use).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sledmj.model import Model
+
+C_KH, C_KF, C_J, C_L, C_LB, C_ML, C_KT, C_LT, C_FRIC, C_THS, C_HL, C_CONSISTENT = range(12)
+N_CONST = 12
+
+#: +1 for fore legs (shoulder ahead of the CoM), -1 for hind legs; legs BL, FL, BR, FR.
+SIDE = np.array([-1.0, 1.0, -1.0, 1.0])
+
+
+def pack_constants(model: Model) -> np.ndarray:
+    """The constant array ``c`` of the right-hand side, from a :class:`Model`."""
+    p = model.params
+    k_h, k_f = model.leg_stiffness()
+    c = np.empty(N_CONST)
+    c[C_KH], c[C_KF] = k_h, k_f
+    c[C_J] = p.value("J")
+    c[C_L] = p.value("l")
+    c[C_LB] = model.l_b()
+    c[C_ML] = p.value("M_L")
+    c[C_KT] = p.value("k_t")
+    c[C_LT] = p.value("l_t")
+    c[C_FRIC] = model.load_friction()
+    c[C_THS] = p.value("theta_s")
+    c[C_HL] = p.value("H_L")
+    c[C_CONSISTENT] = 1.0 if model.options.swing == "consistent" else 0.0
+    return c
+
+
+@njit(cache=True, inline="always")
+def _arm(c, i):
+    """(s_i, l_i): side sign and CoM-to-attachment distance of leg i."""
+    if i == 0 or i == 2:
+        return -1.0, c[C_LB]
+    return 1.0, 1.0 - c[C_LB]
+
+
+@njit(cache=True)
+def tug_tension(y, c):
+    """(f_t, cos phi_t, sin phi_t): tugline tension and the direction from the load point to the CoM."""
+    rx = y[0] - y[14]
+    rz = y[2] - c[C_HL]
+    d = math.sqrt(rx * rx + rz * rz)
+    if d <= 0.0:
+        return 0.0, 1.0, 0.0
+    ft = c[C_KT] * (d - c[C_LT]) if d > c[C_LT] else 0.0
+    return ft, rx / d, rz / d
+
+
+@njit(cache=True)
+def attachment_height(y, c, i):
+    s, li = _arm(c, i)
+    return y[2] + s * li * math.sin(y[4])
+
+
+@njit(cache=True)
+def foot_height(y, c, i):
+    """Height of leg i's foot at rest length: ``h_i - l cos(alpha_i + theta)`` (MODEL.md section 6)."""
+    return attachment_height(y, c, i) - c[C_L] * math.cos(y[6 + 2 * i] + y[4])
+
+
+@njit(cache=True)
+def stance_length(y, c, i):
+    """Actual length of stance leg i: ``h_i / cos(alpha_i + theta)``."""
+    return attachment_height(y, c, i) / math.cos(y[6 + 2 * i] + y[4])
+
+
+@njit(cache=True)
+def leg_force(y, c, i):
+    """Force along stance leg i, ``k_i (l - L)`` (positive when compressed; not clipped)."""
+    k = c[C_KH] if (i == 0 or i == 2) else c[C_KF]
+    return k * (c[C_L] - stance_length(y, c, i))
+
+
+@njit(cache=True)
+def stance_rate(y, c, i):
+    """The foot-fixed angular rate of leg i: ``-(v_hip . e_t) / L - theta'``."""
+    s, li = _arm(c, i)
+    th, dth = y[4], y[5]
+    psi = y[6 + 2 * i] + th
+    vhx = y[1] - s * li * dth * math.sin(th)
+    vhz = y[3] + s * li * dth * math.cos(th)
+    L = attachment_height(y, c, i) / math.cos(psi)
+    return -(vhx * math.cos(psi) + vhz * math.sin(psi)) / L - dth
+
+
+@njit(cache=True)
+def rhs(y, c, stance, ksw, dy):
+    """Write ``dy/dt`` into ``dy``."""
+    th, dth = y[4], y[5]
+    sth, cth = math.sin(th), math.cos(th)
+    ft, cphi, sphi = tug_tension(y, c)
+    fx = 0.0
+    fz = 0.0
+    tau = 0.0
+    for i in range(4):
+        if stance[i]:
+            s, li = _arm(c, i)
+            psi = y[6 + 2 * i] + th
+            f = leg_force(y, c, i)
+            fx -= f * math.sin(psi)
+            fz += f * math.cos(psi)
+            tau += s * f * li * math.cos(y[6 + 2 * i])
+    ddth = tau / c[C_J]
+    ths = c[C_THS]
+    ddx = fx + math.sin(ths) - ft * cphi
+    ddz = fz - math.cos(ths) - ft * sphi
+    dy[0] = y[1]
+    dy[1] = ddx
+    dy[2] = y[3]
+    dy[3] = ddz
+    dy[4] = dth
+    dy[5] = ddth
+    dy[14] = y[15]
+    dy[15] = (ft * cphi - c[C_FRIC]) / c[C_ML]
+    if c[C_CONSISTENT] != 0.0:
+        sfx = fx - ft * cphi
+        sfz = fz - ft * sphi
+    else:
+        sfx = fx
+        sfz = fz
+    l = c[C_L]
+    for i in range(4):
+        s, li = _arm(c, i)
+        a = y[6 + 2 * i]
+        da = y[7 + 2 * i]
+        psi = a + th
+        cpsi, spsi = math.cos(psi), math.sin(psi)
+        dy[6 + 2 * i] = da
+        if stance[i]:
+            vhx = y[1] - s * li * dth * sth
+            vhz = y[3] + s * li * dth * cth
+            ahx = ddx + s * li * (-ddth * sth - dth * dth * cth)
+            ahz = ddz + s * li * (ddth * cth - dth * dth * sth)
+            L = (y[2] + s * li * sth) / cpsi
+            dpsi = da + dth
+            ddpsi = (-(ahx * cpsi + ahz * spsi) + 2.0 * dpsi * (vhx * spsi - vhz * cpsi)) / L
+            dy[7 + 2 * i] = ddpsi - ddth
+        else:
+            dy[7 + 2 * i] = -(
+                ddth
+                + s * ddth * li * math.sin(a) / l
+                + (sfx * cpsi + sfz * spsi) / l
+                + ksw[i] * a / (l * l)
+                - s * dth * dth * li * math.cos(a) / l
+            )

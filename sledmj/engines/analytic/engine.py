@@ -1,0 +1,185 @@
+"""The analytic engine: the hybrid SLIP-load model integrated to high precision (MODEL.md 4-6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sledmj.engines.analytic import core
+from sledmj.engines.analytic.dynamics import pack_constants
+from sledmj.engines.analytic.residuals import stride_residuals
+from sledmj.errors import IntegrationError
+from sledmj.model import Model, Schedule, State, Trajectory
+
+
+class DenseOutput:
+    """``times -> states`` from the integrator's per-step interpolants (7th order, DOP853).
+
+    At an instant shared by two steps (an event, a stride end) the earlier step answers, so an
+    event instant gives the state before its reset.
+    """
+
+    def __init__(self, t0: np.ndarray, h: np.ndarray, y0: np.ndarray, F: np.ndarray, stance: np.ndarray):
+        self.t0, self.h, self.y0, self.F, self.stance_seg = t0, h, y0, F, stance
+
+    @property
+    def t_span(self) -> tuple[float, float]:
+        return float(self.t0[0]), float(self.t0[-1] + self.h[-1])
+
+    def _segments(self, times: np.ndarray, side: str) -> np.ndarray:
+        if side == "left":  # the step that ends at or after t
+            k = np.searchsorted(self.t0 + self.h, times, side="left")
+        elif side == "right":  # the step that starts at or before t
+            k = np.searchsorted(self.t0, times, side="right") - 1
+        else:
+            raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        return np.clip(k, 0, self.t0.size - 1)
+
+    def __call__(self, times: np.ndarray, side: str = "left") -> np.ndarray:
+        """States at ``times``; at an event instant ``side="left"`` is before its reset, ``"right"`` after."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        lo, hi = self.t_span
+        if times.size and (times.min() < lo - 1e-12 or times.max() > hi + 1e-12):
+            raise ValueError(f"dense output covers [{lo:g}, {hi:g}], asked for [{times.min():g}, {times.max():g}]")
+        out = np.empty((times.size, 16))
+        core.sample_dense(times, self._segments(times, side), self.t0, self.h, self.y0, self.F, out)
+        return out
+
+    def stance(self, times: np.ndarray, side: str = "left") -> np.ndarray:
+        """(N x 4) stance flags in force at ``times`` (``side`` as in :meth:`__call__`)."""
+        return self.stance_seg[self._segments(np.asarray(times, dtype=float).reshape(-1), side)].astype(bool)
+
+
+@dataclass(frozen=True)
+class AnalyticEngine:
+    """Adaptive DOP853 (numba-compiled with the model's right-hand side) with exact event handling.
+
+    Settings:
+        rtol, atol: integrator tolerances (the authors used ode45 at 1e-12; 1e-10 with DOP853
+            reproduces their runs to ~1e-9).
+        max_step: largest step [sqrt(l0/g)].
+        dense: keep the dense output (needed for :meth:`Trajectory.sample` at full accuracy).
+        event_tol: forward mode: width of the bracket on each located event time.
+        max_stride_time: forward mode: a stride that has not ended by then fails.
+    """
+
+    rtol: float = 1e-10
+    atol: float = 1e-10
+    max_step: float = 0.05
+    dense: bool = True
+    event_tol: float = 1e-12
+    max_stride_time: float = 6.0
+    capacity: int = 2048
+
+    name = "analytic"
+
+    def simulate(self, model: Model, state0: State, strides: int = 1, schedule: Schedule | None = None) -> Trajectory:
+        """Simulate ``strides`` strides from the apex ``state0`` (see :class:`sledmj.engines.Engine`).
+
+        Forward mode (``schedule=None``) starts with every foot in the air, as at the apex of
+        the longest aerial phase.
+        """
+        if strides < 1:
+            raise ValueError(f"strides must be >= 1, got {strides}")
+        if schedule is not None and schedule.n_strides < strides:
+            raise ValueError(f"schedule holds {schedule.n_strides} strides, {strides} requested")
+        c = pack_constants(model)
+        ksw = model.swing_stiffness(strides)
+        cap = self.capacity
+        while True:
+            buf = core.Buffers(cap, dense=self.dense or schedule is None)
+            result = self._run(buf, c, ksw, np.array(state0.vector), strides, schedule)
+            if result is not None:
+                return result
+            cap *= 2
+            if cap > 1 << 22:
+                raise IntegrationError("analytic engine: output buffers exceeded 4M samples")
+
+    def _run(self, buf: core.Buffers, c, ksw, y, strides, schedule) -> Trajectory | None:
+        h = 0.01
+        t = 0.0
+        events = np.full((strides, 9), np.nan)
+        residuals = np.full((strides, 27), np.nan)
+        stride_of = np.empty(buf.capacity, dtype=np.int64)
+        starts = np.zeros(strides)
+        nfev = 0
+        status = core.OK
+        done = 0
+        foot = np.zeros(8)
+        ev = np.zeros(8)
+        for n in range(strides):
+            y_start = y.copy()
+            starts[n] = t
+            first = int(buf.counts[0])
+            if schedule is not None:
+                T = float(schedule.durations[n])
+                ev = np.mod(np.asarray(schedule.events[n], dtype=float), T)
+                h, status, nf = core.prescribed_stride(
+                    y, t, c, T, ev, ksw[n, 0], ksw[n, 1], self.rtol, self.atol, h, self.max_step, self.dense,
+                    buf.t, buf.y, buf.stance, buf.seg_t0, buf.seg_h, buf.seg_y0, buf.seg_F, buf.seg_stance,
+                    buf.counts, foot,
+                )
+            else:
+                stance0 = np.zeros(4, dtype=np.int64)
+                h, status, nf = core.forward_stride(
+                    y, t, c, ksw[n, 0], ksw[n, 1], stance0, self.rtol, self.atol, h, self.max_step,
+                    self.max_stride_time, self.event_tol,
+                    buf.t, buf.y, buf.stance, buf.seg_t0, buf.seg_h, buf.seg_y0, buf.seg_F, buf.seg_stance,
+                    buf.counts, ev, foot,
+                )
+                T = float(buf.t[buf.counts[0] - 1] - t)
+            nfev += nf
+            if status == core.FULL:
+                return None
+            stride_of[first: buf.counts[0]] = n
+            if status != core.OK:
+                break
+            events[n, :8] = ev
+            events[n, 8] = T
+            residuals[n] = stride_residuals(y_start, y, foot, c)
+            t += T
+            done += 1
+        return self._trajectory(buf, c, stride_of, events, residuals, starts, nfev, status, done, strides,
+                                "prescribed" if schedule is not None else "forward")
+
+    def _trajectory(self, buf, c, stride_of, events, residuals, starts, nfev, status, done, strides, mode) -> Trajectory:
+        n = int(buf.counts[0])
+        ns = int(buf.counts[1])
+        t = buf.t[:n].copy()
+        y = buf.y[:n].copy()
+        st = buf.stance[:n].copy()
+        ft = np.empty(n)
+        lf = np.empty((n, 4))
+        grf = np.empty((n, 4, 2))
+        core.forces(y, st, c, ft, lf, grf)
+        dense = None
+        if buf.dense and ns:
+            dense = DenseOutput(buf.seg_t0[:ns].copy(), buf.seg_h[:ns].copy(), buf.seg_y0[:ns].copy(),
+                                buf.seg_F[:ns].copy(), buf.seg_stance[:ns].copy())
+        ok = status == core.OK and done == strides
+        msg = core.MESSAGES[status] if status != core.OK else "completed"
+        if not ok:
+            msg = f"stride {done}: {msg}"
+        return Trajectory(
+            t=t, states=y, tug_force=ft, leg_force=lf, grf=grf, stance=st.astype(bool),
+            stride=stride_of[:n].copy(), events=events[: max(done, 1) if not ok else strides],
+            residuals=residuals[: max(done, 1) if not ok else strides], stride_start=starts[: max(done, 1)],
+            engine=self.name, mode=mode, success=ok, message=msg, rhs_evaluations=int(nfev), dense=dense,
+        )
+
+    def forces_at(self, model: Model, traj: Trajectory, times: np.ndarray, side: str = "left") -> dict[str, np.ndarray]:
+        """States, tension, leg forces and ground reactions at arbitrary ``times`` from the dense output.
+
+        At an event instant ``side="left"`` gives the values before the event, ``"right"`` after.
+        """
+        if traj.dense is None:
+            raise ValueError("this trajectory has no dense output (simulate with dense=True)")
+        times = np.asarray(times, dtype=float).reshape(-1)
+        y = traj.dense(times, side)
+        st = traj.dense.stance(times, side).astype(np.int64)
+        ft = np.empty(times.size)
+        lf = np.empty((times.size, 4))
+        grf = np.empty((times.size, 4, 2))
+        core.forces(y, st, pack_constants(model), ft, lf, grf)
+        return {"t": times, "states": y, "tug_force": ft, "leg_force": lf, "grf": grf}
