@@ -1,0 +1,76 @@
+"""Figures of the data side (matplotlib, PNG and PDF).
+
+Every helper takes ``ax=None``, draws into it (a new Agg-canvas figure when None) and returns
+it; the ``*_figure`` functions compose whole figures. Nothing here calls ``show()`` or touches
+pyplot's global state: figures are :class:`matplotlib.figure.Figure` objects on the Agg canvas.
+
+* :mod:`sledmj.figures.style` -- :data:`LIMB_COLORS` (used by every sledmj figure and render);
+* :mod:`sledmj.figures.footfall` -- Hildebrand stretch with force; template footfalls;
+* :mod:`sledmj.figures.network` -- gait usage and transition network;
+* :mod:`sledmj.figures.frequency` -- stride frequency over time.
+
+The README figures in ``docs/img`` are regenerated with::
+
+    python -c "from sledmj.figures import write_readme_figures; write_readme_figures(data='../shared/data/sled-dogs')"
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, save
+
+if TYPE_CHECKING:
+    from sledmj.data.recording import Recording
+    from sledmj.stats import RecordingStats
+    from sledmj.strides import Segmentation
+    from sledmj.templates import TemplateSet
+
+__all__ = ["GAIT_COLORS", "LIMB_COLORS", "write_readme_figures", "write_recording_figures"]
+
+
+def write_recording_figures(
+    recording: Recording,
+    segmentation: Segmentation,
+    stats: RecordingStats,
+    *,
+    out_dir: str | Path,
+    templates: TemplateSet | None = None,
+    formats: tuple[str, ...] = ("png", "pdf"),
+) -> list[Path]:
+    """Write the four figures of one recording as ``<kind>_<recording key>.<fmt>``; return the paths."""
+    from sledmj.figures.footfall import footfall_force_figure, template_footfall_figure
+    from sledmj.figures.frequency import plot_stride_frequency
+    from sledmj.figures.network import plot_network
+    from sledmj.templates import build_templates
+
+    key = recording.metadata.key
+    if templates is None:
+        templates = build_templates(recording, segmentation)
+    paths = save(footfall_force_figure(recording, segmentation), out_dir, f"footfall_{key}", formats)
+    if templates.gaits:
+        paths += save(template_footfall_figure(templates), out_dir, f"templates_{key}", formats)
+    paths += save(plot_network(stats).figure, out_dir, f"network_{key}", formats)
+    paths += save(plot_stride_frequency(stats, segmentation).figure, out_dir, f"frequency_{key}", formats)
+    return paths
+
+
+def write_readme_figures(*, data: str | Path | None = None, out_dir: str | Path = "docs/img", dpi: int = 110) -> list[Path]:
+    """The README's PNGs: each individual's transition network and one footfall + force stretch."""
+    from sledmj.data.locate import published_paths
+    from sledmj.data.recording import load_recording
+    from sledmj.figures.footfall import footfall_force_figure
+    from sledmj.figures.network import plot_network
+    from sledmj.stats import compute_stats
+    from sledmj.strides import segment
+
+    paths: list[Path] = []
+    for k, path in enumerate(published_paths(data)):
+        rec = load_recording(path)
+        seg = segment(rec)
+        key = rec.metadata.key
+        paths += save(plot_network(compute_stats(rec, seg)).figure, out_dir, f"network_{key}", ("png",), dpi=dpi)
+        if k == 0:
+            paths += save(footfall_force_figure(rec, seg), out_dir, f"footfall_{key}", ("png",), dpi=dpi)
+    return paths
