@@ -92,8 +92,8 @@ class Parameters(Mapping[str, Parameter]):
     def value(self, name: str) -> float:
         return self[name].value
 
-    def values(self) -> dict[str, float]:  # type: ignore[override]
-        """``{name: value}`` of every parameter."""
+    def valuesdict(self) -> dict[str, float]:
+        """``{name: value}`` of every parameter (as lmfit's ``Parameters.valuesdict``)."""
         return {n: p.value for n, p in self._p.items()}
 
     def set(self, name: str, **changes: Any) -> "Parameters":
@@ -244,17 +244,15 @@ def n_strides_of(params: Parameters) -> int:
     return n
 
 
-def swing_stiffness_table(params: Parameters, n_strides: int) -> np.ndarray:
-    """(n_strides x 2 x 4): per stride ``[k_pre, k_post]`` per leg (model order), from the names."""
-    have = n_strides_of(params)
-    if have < n_strides:
-        raise ParameterError(
-            f"parameters hold swing stiffnesses for {have} strides but {n_strides} are simulated "
-            f"(missing {k_swing_name(LEGS[0], have)}, ...)"
-        )
+def swing_stiffness_table(values: Mapping[str, float], n_strides: int) -> np.ndarray:
+    """(n_strides x 2 x 4): per stride ``[k_pre, k_post]`` per leg (model order), from ``{name: value}``."""
     out = np.empty((n_strides, 2, 4))
     for n in range(n_strides):
         for j, leg in enumerate(LEGS):
-            out[n, 0, j] = params.value(k_pre_name(leg) if n == 0 else k_swing_name(leg, n - 1))
-            out[n, 1, j] = params.value(k_swing_name(leg, n))
+            pre = k_pre_name(leg) if n == 0 else k_swing_name(leg, n - 1)
+            post = k_swing_name(leg, n)
+            if post not in values or pre not in values:
+                raise ParameterError(f"no swing stiffness {post!r}: the parameters hold fewer than {n_strides} strides")
+            out[n, 0, j] = values[pre]
+            out[n, 1, j] = values[post]
     return out

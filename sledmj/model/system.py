@@ -58,4 +58,4 @@ class Model:
 
     def swing_stiffness(self, n_strides: int) -> np.ndarray:
         """(n_strides x 2 x 4): ``[k_pre, k_post]`` per stride and leg (model order)."""
-        return swing_stiffness_table(self.params, n_strides)
+        return swing_stiffness_table(self.params.valuesdict(), n_strides)

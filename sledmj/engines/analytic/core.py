@@ -27,13 +27,23 @@ from sledmj.engines.analytic.integrator import (
     dense_eval_component,
 )
 
-OK, FULL, STEP_TOO_SMALL, NO_EVENT = 0, 1, 2, 3
+OK, FULL, STEP_TOO_SMALL, NO_EVENT, DEGENERATE = 0, 1, 2, 3, 4
 MESSAGES = {
     OK: "completed",
     FULL: "output buffers full",
     STEP_TOO_SMALL: "integration step size became too small",
     NO_EVENT: "the stride did not end (no apex after every leg touched down and lifted off) within the time limit",
+    DEGENERATE: "degenerate geometry: a stance leg within 0.1 rad of the ground or its hip below 0.05 l0",
 }
+
+
+@njit(cache=True)
+def _degenerate(y, c, stance):
+    for i in range(4):
+        if stance[i]:
+            if math.cos(y[6 + 2 * i] + y[4]) < 0.1 or dyn.attachment_height(y, c, i) < 0.05:
+                return True
+    return False
 
 # Kinds of forward-mode event
 EV_TD, EV_LO, EV_APEX = 0, 1, 2
@@ -110,6 +120,8 @@ def _integrate_to(y, t, t1, h, c, stance, ksw, rtol, atol, max_step, K, ynew, tm
             K[0, j] = K[12, j]
         if not _record(bt, by, bst, counts, t, y, stance):
             return h, FULL, nfev
+        if _degenerate(y, c, stance):
+            return h, DEGENERATE, nfev
     return h, OK, nfev
 
 
@@ -294,6 +306,8 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
                     armed[i] = 1
             if not _record(bt, by, bst, counts, t, y, stance):
                 return h, FULL, nfev
+            if _degenerate(y, c, stance):
+                return h, DEGENERATE, nfev
             continue
         # re-take the step exactly to the event for full accuracy
         he = best_t - t

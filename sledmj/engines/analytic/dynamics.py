@@ -15,7 +15,10 @@ import math
 import numpy as np
 from numba import njit
 
+from typing import Mapping
+
 from sledmj.model import Model
+from sledmj.model.system import L_B_CLAMP
 
 C_KH, C_KF, C_J, C_L, C_LB, C_ML, C_KT, C_LT, C_FRIC, C_THS, C_HL, C_CONSISTENT = range(12)
 N_CONST = 12
@@ -26,20 +29,27 @@ SIDE = np.array([-1.0, 1.0, -1.0, 1.0])
 
 def pack_constants(model: Model) -> np.ndarray:
     """The constant array ``c`` of the right-hand side, from a :class:`Model`."""
-    p = model.params
-    k_h, k_f = model.leg_stiffness()
+    return constants_from_values(model.params.valuesdict(), swing=model.options.swing, friction=model.options.friction)
+
+
+def constants_from_values(v: Mapping[str, float], *, swing: str = "authors", friction: str = "authors") -> np.ndarray:
+    """``c`` from plain ``{name: value}`` (the fast path of solvers); same rules as :class:`Model`."""
+    kr = v["k_r"]
+    k = v["k"]
     c = np.empty(N_CONST)
-    c[C_KH], c[C_KF] = k_h, k_f
-    c[C_J] = p.value("J")
-    c[C_L] = p.value("l")
-    c[C_LB] = model.l_b()
-    c[C_ML] = p.value("M_L")
-    c[C_KT] = p.value("k_t")
-    c[C_LT] = p.value("l_t")
-    c[C_FRIC] = model.load_friction()
-    c[C_THS] = p.value("theta_s")
-    c[C_HL] = p.value("H_L")
-    c[C_CONSISTENT] = 1.0 if model.options.swing == "consistent" else 0.0
+    c[C_KH] = 2 * k / (1 + 1 / kr)
+    c[C_KF] = 2 * k / (1 + kr)
+    c[C_J] = v["J"]
+    c[C_L] = v["l"]
+    c[C_LB] = min(max(v["l_b"], L_B_CLAMP[0]), L_B_CLAMP[1])
+    c[C_ML] = v["M_L"]
+    c[C_KT] = v["k_t"]
+    c[C_LT] = v["l_t"]
+    fr = v["mu"] * math.cos(v["theta_s"])
+    c[C_FRIC] = fr * v["M_L"] if friction == "scaled" else fr
+    c[C_THS] = v["theta_s"]
+    c[C_HL] = v["H_L"]
+    c[C_CONSISTENT] = 1.0 if swing == "consistent" else 0.0
     return c
 
 

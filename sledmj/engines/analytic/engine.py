@@ -51,6 +51,16 @@ class DenseOutput:
         return self.stance_seg[self._segments(np.asarray(times, dtype=float).reshape(-1), side)].astype(bool)
 
 
+def _failed(engine: str, mode: str, state0: State, message: str) -> Trajectory:
+    y = np.array(state0.vector)[None, :]
+    return Trajectory(
+        t=np.zeros(1), states=y, tug_force=np.zeros(1), leg_force=np.zeros((1, 4)), grf=np.zeros((1, 4, 2)),
+        stance=np.zeros((1, 4), dtype=bool), stride=np.zeros(1, dtype=np.int64), events=np.full((1, 9), np.nan),
+        residuals=np.full((1, 27), np.nan), stride_start=np.zeros(1), engine=engine, mode=mode, success=False,
+        message=message,
+    )
+
+
 @dataclass(frozen=True)
 class AnalyticEngine:
     """Adaptive DOP853 (numba-compiled with the model's right-hand side) with exact event handling.
@@ -84,12 +94,24 @@ class AnalyticEngine:
             raise ValueError(f"strides must be >= 1, got {strides}")
         if schedule is not None and schedule.n_strides < strides:
             raise ValueError(f"schedule holds {schedule.n_strides} strides, {strides} requested")
-        c = pack_constants(model)
-        ksw = model.swing_stiffness(strides)
+        table = None if schedule is None else schedule.as_array()[:strides]
+        return self.run(pack_constants(model), model.swing_stiffness(strides), state0.vector, strides, table)
+
+    def run(self, c: np.ndarray, ksw: np.ndarray, y0: np.ndarray, strides: int, table: np.ndarray | None) -> Trajectory:
+        """Array-level entry (what :meth:`simulate` calls; solvers call it directly to skip object building).
+
+        ``c`` from :func:`~sledmj.engines.analytic.dynamics.constants_from_values`, ``ksw``
+        (strides x 2 x 4) ``[k_pre, k_post]``, ``y0`` (16) the apex state, ``table`` (strides x 9)
+        the schedule or None for forward mode.
+        """
+        mode = "prescribed" if table is not None else "forward"
         cap = self.capacity
         while True:
-            buf = core.Buffers(cap, dense=self.dense or schedule is None)
-            result = self._run(buf, c, ksw, np.array(state0.vector), strides, schedule)
+            buf = core.Buffers(cap, dense=self.dense or table is None)
+            try:
+                result = self._run(buf, c, ksw, np.array(y0, dtype=float), strides, table)
+            except ZeroDivisionError:  # a leg parallel to the ground or a hip at ground level
+                return _failed(self.name, mode, State(y0), "degenerate geometry (a stance leg parallel to the ground)")
             if result is not None:
                 return result
             cap *= 2
@@ -113,8 +135,8 @@ class AnalyticEngine:
             starts[n] = t
             first = int(buf.counts[0])
             if schedule is not None:
-                T = float(schedule.durations[n])
-                ev = np.mod(np.asarray(schedule.events[n], dtype=float), T)
+                T = float(schedule[n, 8])
+                ev = np.mod(np.asarray(schedule[n, :8], dtype=float), T)
                 h, status, nf = core.prescribed_stride(
                     y, t, c, T, ev, ksw[n, 0], ksw[n, 1], self.rtol, self.atol, h, self.max_step, self.dense,
                     buf.t, buf.y, buf.stance, buf.seg_t0, buf.seg_h, buf.seg_y0, buf.seg_F, buf.seg_stance,

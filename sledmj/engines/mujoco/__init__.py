@@ -1,0 +1,12 @@
+"""The MuJoCo engine: the quadruped-load model as ``models/quad_load.xml``, forward mode.
+
+* :mod:`~sledmj.engines.mujoco.spec`     -- MJCF -> MjSpec -> MjModel from a :class:`~sledmj.model.Model`
+* :mod:`~sledmj.engines.mujoco.events`   -- contact gating, touchdown/liftoff/apex inside a step
+* :mod:`~sledmj.engines.mujoco.measures` -- model formulas on states (foot heights, tension, residuals)
+* :mod:`~sledmj.engines.mujoco.engine`   -- :class:`MujocoEngine`
+"""
+
+from sledmj.engines.mujoco.engine import MujocoEngine
+from sledmj.engines.mujoco.spec import ModelIndex, PhysicsSettings, build_spec, compile_model, mjcf_path
+
+__all__ = ["MujocoEngine", "ModelIndex", "PhysicsSettings", "build_spec", "compile_model", "mjcf_path"]

@@ -1,0 +1,353 @@
+"""The MuJoCo engine: event-driven (forward) simulation of ``models/quad_load.xml``.
+
+The physics advances in blocks of native steps (:func:`mujoco.rollout.rollout`, one call per
+block, no Python in the step loop), which return the state after every step. The block's rows
+are scanned for the first event (:mod:`sledmj.engines.mujoco.events`); the simulation restarts
+from that row with the model changed in place, and the rest of the block is discarded:
+
+* touchdown: the leg's hinge stiffness is set to 0 (the model has no torque about a stance
+  foot; the swing spring acts only in swing);
+* liftoff: the hinge stiffness becomes that swing's ``k_post * m_foot`` and the foot's contact
+  is switched off (gating);
+* re-emergence ahead of the hip: the foot's contact is switched on.
+
+Output samples are taken every ``sample_interval`` (plus every event, twice, and every stride
+end); at each regular sample a forward pass on a probe ``MjData`` gives the tugline tension from
+the tendon length and the ground reactions from the solved contact forces.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from sledmj.model import LEGS, STATE_INDEX, Model, Schedule, State, Trajectory
+from sledmj.engines.mujoco.events import STANCE, Event, GaitTracker, Signals
+from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
+from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings, compile_model
+
+_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_I = STATE_INDEX
+
+
+class MujocoEngine:
+    """The quadruped-load model as a MuJoCo model, in the forward (event-driven) mode.
+
+    Keyword settings (model units):
+
+    foot_mass: mass of each foot; the analytic model is the limit ``foot_mass -> 0``.
+    timestep: MuJoCo step (default 2.5e-4: events converged to ~1e-4 of a stride, see
+        ``benchmarks/bench_mujoco.py``).
+    sample_interval: spacing of the regular output samples (events and stride ends are
+        always samples).
+    block_steps: steps per native rollout call (events restart the block).
+    max_stride_time: a stride that has not ended after this long fails.
+    Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact...).
+
+    Only the forward mode exists: with a ``schedule``, :meth:`simulate` raises
+    :class:`NotImplementedError` (a physics engine cannot put a foot on the ground at a
+    prescribed instant wherever it is; use the analytic engine for the prescribed mode).
+    """
+
+    name = "mujoco"
+
+    def __init__(self, *, foot_mass: float = 1e-3, timestep: float = 2.5e-4, sample_interval: float = 5e-3,
+                 block_steps: int = 40, max_stride_time: float = 5.0, **physics):
+        self.settings = PhysicsSettings(foot_mass=foot_mass, timestep=timestep, **physics)
+        if not sample_interval > 0:
+            raise ValueError(f"sample_interval must be positive, got {sample_interval}")
+        if block_steps < 1:
+            raise ValueError(f"block_steps must be >= 1, got {block_steps}")
+        self.sample_interval = float(sample_interval)
+        self.block_steps = int(block_steps)
+        self.max_stride_time = float(max_stride_time)
+
+    def __repr__(self) -> str:
+        s = ", ".join(f"{k}={v!r}" for k, v in asdict(self.settings).items())
+        return f"MujocoEngine({s}, sample_interval={self.sample_interval!r}, block_steps={self.block_steps})"
+
+    def compile(self, model: Model) -> mujoco.MjModel:
+        """The compiled MuJoCo model of ``model`` under this engine's settings."""
+        return compile_model(model, self.settings)
+
+    def simulate(self, model: Model, state0: State, strides: int = 1, schedule: Schedule | None = None) -> Trajectory:
+        """Simulate ``strides`` strides from the apex state ``state0`` (forward mode).
+
+        Legs start at rest length with the given angles and rates, all swinging. Returns a
+        :class:`Trajectory` with ``engine="mujoco"``, ``mode="forward"``; a stride that cannot be
+        completed gives ``success=False`` and a message, with that stride's missing events NaN.
+        """
+        if schedule is not None:
+            raise NotImplementedError(
+                "the MuJoCo engine has only the forward (event-driven) mode: call simulate(model, state0, strides) "
+                "without a schedule, or use the analytic engine (get_engine('analytic')) for prescribed event times"
+            )
+        if strides < 1:
+            raise ValueError(f"strides must be >= 1, got {strides}")
+        if model.n_strides < strides:
+            model.swing_stiffness(strides)  # raises a ParameterError naming the missing stiffness
+        if not isinstance(state0, State):
+            state0 = State(state0)
+        run = _Run(model, self.compile(model), self.settings, strides, self.sample_interval,
+                   self.block_steps, self.max_stride_time)
+        return run.execute(state0)
+
+
+class _Run:
+    """One simulation: the MuJoCo data, the gait tracker and the growing output."""
+
+    def __init__(self, model: Model, m: mujoco.MjModel, settings: PhysicsSettings, strides: int,
+                 sample_interval: float, block_steps: int, max_stride_time: float):
+        self.model, self.m, self.settings, self.strides = model, m, settings, strides
+        self.d = mujoco.MjData(m)
+        self.probe = mujoco.MjData(m)
+        self.idx = ModelIndex(m)
+        self.dt = settings.timestep
+        self.sample_every = max(1, int(round(sample_interval / self.dt)))
+        self.block = block_steps
+        self.max_stride_time = max_stride_time
+        p = model.params
+        self.l = p.value("l")
+        self.k_t, self.l_t, self.h_l = p.value("k_t"), p.value("l_t"), p.value("H_L")
+        k_h, k_f = model.leg_stiffness()
+        self.k_leg = np.array([k_h, k_f, k_h, k_f])
+        self.offsets = attach_offsets(model)
+        self.k_table = model.swing_stiffness(strides)  # (strides x 2 x 4)
+        self.gait = GaitTracker()
+        self.nstate = mujoco.mj_stateSize(m, _SPEC)
+        self.rows = np.empty((1, block_steps, self.nstate))
+        self.sens = np.empty((1, block_steps, m.nsensordata))
+        self.q0, self.v0 = 1, 1 + m.nq  # qpos and qvel offsets inside a state row
+        self.state_cols = 1 + self.idx.state_columns
+        self.spring_cols = self.q0 + self.idx.q_spring
+        self.steps = 0  # steps kept
+        self.cols: dict[str, list] = {k: [] for k in ("t", "state", "tug", "leg", "grf", "stance", "stride")}
+        self.events: list[np.ndarray] = []
+        self.residuals: list[np.ndarray] = []
+        self.stride_start: list[float] = []
+        self.n = 0
+        self.failure = ""
+        self.done = False
+
+    # -- signals ---------------------------------------------------------------------------
+    def signals(self, rows: np.ndarray) -> Signals:
+        """Event signals of state rows (n x nstate)."""
+        i = self.idx
+        qp = rows[:, self.q0:self.q0 + i.nq]
+        pitch = qp[:, i.q_pitch][:, None]
+        psi = pitch + qp[:, i.q_swing]
+        q = qp[:, i.q_spring]
+        height = qp[:, i.q_z][:, None] + self.offsets * np.sin(pitch) - (self.l + q) * np.cos(psi)
+        return Signals(psi, height, q / self.l, rows[:, self.v0 + i.v_z].copy())
+
+    def model_state(self, row: np.ndarray) -> np.ndarray:
+        """The model state (16) of a FULLPHYSICS state row."""
+        return row[self.state_cols]
+
+    # -- model switches --------------------------------------------------------------------
+    def set_contact(self, leg: int, on: bool) -> None:
+        self.m.geom_contype[self.idx.g_foot[leg]] = self.idx.foot_contype if on else 0
+
+    def set_swing_stiffness(self, leg: int, k_swing: float) -> None:
+        self.m.jnt_stiffness[self.idx.j_swing[leg]] = k_swing * self.settings.foot_mass
+
+    # -- events ----------------------------------------------------------------------------
+    def apply(self, ev: Event, row0: np.ndarray, row1: np.ndarray) -> None:
+        leg, g = ev.leg, self.gait
+        if ev.kind == "ON":
+            g.enable(leg)
+            self.set_contact(leg, True)
+            return
+        f = ev.fraction
+        row = (1.0 - f) * row0 + f * row1
+        t, state = float(row[0]), self.model_state(row)
+        if ev.kind == "APEX":
+            self.end_stride(t, state)
+            return
+        before = g.stance().copy()
+        if ev.kind == "TD":
+            if g.touchdowns[leg] > 0:
+                self.failure = f"stride {self.n}: leg {LEGS[leg]} touched down a second time (t = {t:.4f}) before the stride's apex"
+                return
+            g.touchdown(leg)
+            self.set_swing_stiffness(leg, 0.0)
+            self.td_time[leg], self.event_states[leg, 0] = t, state
+        else:
+            g.liftoff(leg)
+            self.set_swing_stiffness(leg, self.k_table[self.n, 1, leg])
+            self.set_contact(leg, False)
+            self.lo_time[leg], self.event_states[leg, 1] = t, state
+            if g.stride_complete() and state[_I["dz"]] <= 0.0:
+                self.failure = (f"stride {self.n}: no apex after the last liftoff ({LEGS[leg]} at t = {t:.4f}): "
+                                "the torso is already descending")
+        q = row[self.q0 + self.idx.q_spring]
+        for stance in (before, g.stance().copy()):
+            self.record(t, state, self.tension(state), np.where(stance, -self.k_leg * q, 0.0), np.zeros((4, 2)), stance)
+
+    def end_stride(self, t: float, state: np.ndarray) -> None:
+        start = self.stride_start[self.n]
+        row = np.empty(9)
+        row[0:8:2] = self.td_time - start
+        row[1:8:2] = self.lo_time - start
+        row[8] = t - start
+        self.events.append(row)
+        self.residuals.append(stride_residuals(self.model, self.stride_state0, state, self.event_states))
+        none = np.zeros(4, dtype=bool)
+        self.record(t, state, self.tension(state), np.zeros(4), np.zeros((4, 2)), none)
+        self.n += 1
+        if self.n == self.strides:
+            self.done = True
+            return
+        self.begin_stride(t, state)
+        self.record(t, state, self.tension(state), np.zeros(4), np.zeros((4, 2)), none)
+
+    def begin_stride(self, t: float, state: np.ndarray) -> None:
+        self.stride_start.append(t)
+        self.stride_state0 = state
+        self.td_time = np.full(4, np.nan)
+        self.lo_time = np.full(4, np.nan)
+        self.event_states = np.full((4, 2, 16), np.nan)
+        self.gait.new_stride()
+
+    # -- output ----------------------------------------------------------------------------
+    def tension(self, state: np.ndarray) -> float:
+        dist = math.hypot(state[_I["x"]] - state[_I["x_load"]], state[_I["z"]] - self.h_l)
+        return self.k_t * max(dist - self.l_t, 0.0)
+
+    def record(self, t, state, tug, leg_force, grf, stance) -> None:
+        c = self.cols
+        c["t"].append(t)
+        c["state"].append(state)
+        c["tug"].append(tug)
+        c["leg"].append(leg_force)
+        c["grf"].append(grf)
+        c["stance"].append(stance)
+        c["stride"].append(self.n)
+
+    def record_row(self, row: np.ndarray) -> None:
+        """A regular sample: tension from the tendon, leg forces from the springs, contact forces."""
+        m, p = self.m, self.probe
+        mujoco.mj_setState(m, p, row, _SPEC)
+        mujoco.mj_forward(m, p)
+        stance = self.gait.phase == STANCE
+        tug = self.k_t * max(float(p.ten_length[self.idx.tendon]) - self.l_t, 0.0)
+        leg_force = -self.k_leg * row[self.spring_cols] * stance
+        self.record(float(row[0]), row[self.state_cols], tug, leg_force, self.contact_grf(), stance)
+
+    def contact_grf(self) -> np.ndarray:
+        """(4 x 2): ground reaction (x, z) on each foot from the probe's solved contact forces."""
+        m, p = self.m, self.probe
+        out = np.zeros((4, 2))
+        if p.ncon == 0:
+            return out
+        f6 = np.zeros(6)
+        feet = self.idx.g_foot.tolist()
+        for c in range(p.ncon):
+            con = p.contact[c]
+            g1, g2 = int(con.geom[0]), int(con.geom[1])
+            if g2 in feet:
+                leg, sign = feet.index(g2), 1.0
+            elif g1 in feet:
+                leg, sign = feet.index(g1), -1.0
+            else:
+                continue
+            mujoco.mj_contactForce(m, p, c, f6)
+            fw = con.frame.reshape(3, 3).T @ f6[:3]
+            out[leg] += sign * fw[[0, 2]]
+        return out
+
+    # -- the run ---------------------------------------------------------------------------
+    def start(self, state0: State) -> np.ndarray:
+        m, d, i = self.m, self.d, self.idx
+        qpos, qvel = i.from_state(state0)
+        d.qpos[:], d.qvel[:] = qpos, qvel
+        d.time = 0.0
+        for leg in range(4):
+            self.set_contact(leg, False)
+            self.set_swing_stiffness(leg, self.k_table[0, 0, leg])
+        row = np.empty(self.nstate)
+        mujoco.mj_getState(m, d, row, _SPEC)
+        self.begin_stride(0.0, self.model_state(row))
+        sig = self.signals(row[None])
+        ahead = (sig.psi[0] > 0) & (sig.height[0] > 0)
+        for leg in np.flatnonzero(ahead):
+            self.gait.enable(int(leg))
+            self.set_contact(int(leg), True)
+        return row
+
+    def check(self, rows: np.ndarray, sig: Signals, last: int) -> None:
+        t = float(rows[last, 0])
+        if not np.all(np.isfinite(rows[: last + 1])):
+            self.failure = f"stride {self.n}: the simulation became unstable near t = {t:.4f}"
+        elif np.min(rows[: last + 1, self.q0 + self.idx.q_z]) < 0.1 * self.l:
+            self.failure = f"stride {self.n}: the torso fell to the ground near t = {t:.4f}"
+        elif np.min(sig.spring[: last + 1]) < -(LEG_TRAVEL - 0.05):
+            leg = LEGS[int(np.argmin(sig.spring[: last + 1].min(axis=0)))]
+            self.failure = f"stride {self.n}: leg {leg} compressed to its limit near t = {t:.4f}"
+        elif t - self.stride_start[self.n] > self.max_stride_time:
+            missing = [LEGS[k] for k in range(4) if not (self.gait.touchdowns[k] and self.gait.liftoffs[k])]
+            why = f"legs {', '.join(missing)} did not complete a step" if missing else "no apex after the last liftoff"
+            self.failure = f"stride {self.n}: not finished after {self.max_stride_time:g} time units ({why})"
+
+    def execute(self, state0: State) -> Trajectory:
+        m, d = self.m, self.d
+        cur = self.start(state0)
+        self.record_row(cur)
+        prev = self.signals(cur[None])
+        while not (self.done or self.failure):
+            rollout.rollout([m], [d], cur[None], nstep=self.block, state=self.rows, sensordata=self.sens, skip_checks=True)
+            rows = self.rows[0]
+            sig = self.signals(rows)
+            events = self.gait.scan(prev, sig)
+            last = events[0].row if events else self.block - 1
+            self.check(rows, sig, last)
+            if self.failure:
+                break
+            self.gait.observe(sig, last)
+            # regular samples strictly before the event row, then the events, then the row itself
+            for k in range(last):
+                if (self.steps + k + 1) % self.sample_every == 0:
+                    self.record_row(rows[k])
+            row0 = rows[last - 1] if last > 0 else cur
+            for ev in events:
+                self.apply(ev, row0, rows[last])
+                if self.done or self.failure:
+                    break
+            self.steps += last + 1
+            cur = rows[last].copy()
+            prev = sig.row(last)
+            if not (self.done or self.failure) and self.steps % self.sample_every == 0:
+                self.record_row(cur)
+        return self.trajectory()
+
+    def trajectory(self) -> Trajectory:
+        events, residuals = list(self.events), list(self.residuals)
+        if self.failure:
+            row = np.full(9, np.nan)
+            start = self.stride_start[self.n]
+            row[0:8:2] = self.td_time - start
+            row[1:8:2] = self.lo_time - start
+            events.append(row)
+            residuals.append(np.full(27, np.nan))
+        c = self.cols
+        return Trajectory(
+            t=np.array(c["t"]),
+            states=np.array(c["state"]),
+            tug_force=np.array(c["tug"]),
+            leg_force=np.array(c["leg"]),
+            grf=np.array(c["grf"]),
+            stance=np.array(c["stance"], dtype=bool),
+            stride=np.array(c["stride"], dtype=int),
+            events=np.array(events).reshape(-1, 9),
+            residuals=np.array(residuals).reshape(-1, 27),
+            stride_start=np.array(self.stride_start),
+            engine="mujoco",
+            mode="forward",
+            success=not self.failure,
+            message=self.failure or f"{self.n} stride(s) completed in {self.steps} steps",
+            rhs_evaluations=self.steps,
+        )

@@ -1,0 +1,185 @@
+"""Contact gating and sub-step location of touchdown, liftoff and apex (MODEL.md section 5).
+
+The logic here is pure: it scans :class:`Signals` (one row per MuJoCo step, as returned by a
+native multi-step rollout) and says where the first thing happens, without touching MuJoCo.
+
+Gating (the choice made for MODEL.md section 5's touchdown rule): a swinging foot's ground
+contact is *off* from its liftoff until the foot is above the ground and ahead of its hip or
+shoulder (``h > 0`` and ``psi = alpha + theta > 0``), i.e. until its re-emergence after the
+mid-swing dip below the ground that a rest-length leg makes; it is then *on* until the next
+liftoff. A leg that lifts off already ahead of its hip and above the ground must first leave
+that region, so that it cannot touch down again at once. No swing-leg retraction is used: the
+swing leg stays at rest length, as in the model.
+
+Event instants are located inside the step in which the signal changes sign, by linear
+interpolation of the signal between the step's two ends (a step is 1e-4..4e-4 of a stride, so
+the interpolation error is far below the foot-mass error):
+
+* touchdown: foot height (of the foot's centre; the ground is offset by the foot radius) falls
+  through 0 while the foot's contact is on;
+* liftoff: the leg spring's slide returns to rest length (``q = 0``, the hard stop) after the
+  stance has compressed it;
+* apex (stride end): the torso's vertical velocity falls through 0 once every leg has touched
+  down and lifted off in this stride and all four feet are off the ground.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: A stance leg is armed for liftoff once compressed by more than this fraction of ``l``.
+LIFTOFF_ARM = 1e-5
+
+#: Leg phases.
+GATED = 0  #: swinging, ground contact off
+ARMED = 1  #: swinging ahead of the hip, ground contact on, waiting for touchdown
+STANCE = 2  #: foot on the ground
+PHASE_NAMES = ("gated", "armed", "stance")
+
+
+@dataclass(frozen=True)
+class Signals:
+    """What the event logic watches, one row per instant (legs in model order).
+
+    psi: (n x 4) absolute leg angle ``alpha + theta`` [rad]; height: (n x 4) foot-centre height;
+    spring: (n x 4) leg-spring slide ``q / l`` (0 at rest length, < 0 compressed);
+    dz: (n) torso vertical velocity.
+    """
+
+    psi: np.ndarray
+    height: np.ndarray
+    spring: np.ndarray
+    dz: np.ndarray
+
+    def row(self, k: int) -> "Signals":
+        """Row ``k`` as a one-row :class:`Signals`."""
+        s = slice(k, k + 1) if k != -1 else slice(-1, None)
+        return Signals(self.psi[s], self.height[s], self.spring[s], self.dz[s])
+
+    def __len__(self) -> int:
+        return int(self.dz.shape[0])
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happens at row ``row`` of a scanned block.
+
+    kind: "TD" (touchdown), "LO" (liftoff), "APEX" (stride end) or "ON" (contact switched on);
+    leg: model leg index (-1 for the apex); fraction: where in the step that ends at ``row``
+    the event lies, in [0, 1] (1 for "ON", applied at the row itself).
+    """
+
+    kind: str
+    leg: int
+    row: int
+    fraction: float
+
+
+def crossing(f0: float, f1: float) -> float:
+    """Where in [0, 1] the line from ``f0`` to ``f1`` crosses zero (clipped)."""
+    den = f0 - f1
+    if den == 0.0:
+        return 1.0
+    return float(min(max(f0 / den, 0.0), 1.0))
+
+
+def _first(mask: np.ndarray, start: int = 0) -> int:
+    """Index of the first True of ``mask`` at or after ``start``, or -1."""
+    if start >= mask.size:
+        return -1
+    k = int(np.argmax(mask[start:]))
+    return k + start if mask[start + k] else -1
+
+
+@dataclass
+class GaitTracker:
+    """Phases of the four legs and what each has done in the current stride."""
+
+    phase: np.ndarray = field(default_factory=lambda: np.full(4, GATED, dtype=int))
+    blocked: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool))
+    lo_armed: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=bool))
+    touchdowns: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=int))
+    liftoffs: np.ndarray = field(default_factory=lambda: np.zeros(4, dtype=int))
+
+    def stance(self) -> np.ndarray:
+        return self.phase == STANCE
+
+    def stride_complete(self) -> bool:
+        """Every leg touched down and lifted off in this stride, and all feet are off the ground."""
+        return bool(self.touchdowns.all() and self.liftoffs.all() and not (self.phase == STANCE).any())
+
+    def scan(self, prev: Signals, block: Signals) -> list[Event]:
+        """The events at the first row of ``block`` where anything happens (empty if none).
+
+        ``prev`` is the one-row signal just before the block (the start of its first step).
+        """
+        n = len(block)
+        ahead = (block.psi > 0.0) & (block.height > 0.0)
+        found: list[Event] = []
+        best = n
+        for i in range(4):
+            ph = self.phase[i]
+            if ph == GATED:
+                start = 0
+                if self.blocked[i]:
+                    start = _first(~ahead[:, i])
+                    if start < 0:
+                        continue
+                k = _first(ahead[:, i], start)
+                ev = None if k < 0 else Event("ON", i, k, 1.0)
+            elif ph == ARMED:
+                k = _first(block.height[:, i] <= 0.0)
+                ev = None
+                if k >= 0:
+                    h0 = block.height[k - 1, i] if k > 0 else prev.height[0, i]
+                    ev = Event("TD", i, k, crossing(h0, block.height[k, i]))
+            else:
+                start = 0
+                if not self.lo_armed[i]:
+                    start = _first(block.spring[:, i] < -LIFTOFF_ARM)
+                    if start < 0:
+                        continue
+                k = _first(block.spring[:, i] >= 0.0, start)
+                ev = None
+                if k >= 0:
+                    q0 = block.spring[k - 1, i] if k > 0 else prev.spring[0, i]
+                    ev = Event("LO", i, k, crossing(q0, block.spring[k, i]))
+            if ev is None:
+                continue
+            if ev.row < best:
+                best, found = ev.row, [ev]
+            elif ev.row == best:
+                found.append(ev)
+        if self.stride_complete():
+            k = _first(block.dz <= 0.0)
+            if 0 <= k <= best:
+                dz0 = block.dz[k - 1] if k > 0 else prev.dz[0]
+                apex = Event("APEX", -1, k, crossing(dz0, block.dz[k]))
+                found = [apex] + (found if k == best else [])
+        return sorted(found, key=lambda e: (e.fraction, e.kind != "APEX"))
+
+    def observe(self, block: Signals, last: int) -> None:
+        """Bookkeeping over rows ``0..last``: arm compressed stance legs, unblock gated legs."""
+        rows = slice(0, last + 1)
+        self.lo_armed |= (self.phase == STANCE) & (block.spring[rows] < -LIFTOFF_ARM).any(axis=0)
+        left = ~((block.psi[rows] > 0.0) & (block.height[rows] > 0.0))
+        self.blocked &= ~left.any(axis=0)
+
+    def touchdown(self, i: int) -> None:
+        self.phase[i] = STANCE
+        self.lo_armed[i] = False
+        self.touchdowns[i] += 1
+
+    def liftoff(self, i: int) -> None:
+        self.phase[i] = GATED
+        self.blocked[i] = True
+        self.liftoffs[i] += 1
+
+    def enable(self, i: int) -> None:
+        self.phase[i] = ARMED
+
+    def new_stride(self) -> None:
+        self.touchdowns[:] = 0
+        self.liftoffs[:] = 0

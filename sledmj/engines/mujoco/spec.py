@@ -1,0 +1,229 @@
+"""Build the MuJoCo model of a :class:`sledmj.model.Model` from ``models/quad_load.xml``.
+
+The MJCF file holds the structure and the Table-I defaults (STYLE.md: physical parameters live in
+the MJCF); this module edits the parsed :class:`mujoco.MjSpec` element by element from the named
+parameters and the engine's numerical settings, then compiles it. No XML text is templated.
+
+It also owns the one mapping between MuJoCo's ``qpos``/``qvel`` and the model's 16-entry state
+(:class:`ModelIndex`), and the model formulas shared by the engine and the renderer.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from sledmj.errors import ParameterError
+from sledmj.model import LEGS, STATE_INDEX, Model, State
+from sledmj.model.legs import IS_HIND
+
+#: Environment variable that points at another copy of ``quad_load.xml``.
+MJCF_ENV = "SLEDMJ_MJCF"
+#: Lowest allowed leg length fraction of the leg spring's travel (the stop is at rest length).
+LEG_TRAVEL = 0.8
+
+_INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+_SOLVERS = {"pgs": mujoco.mjtSolver.mjSOL_PGS, "cg": mujoco.mjtSolver.mjSOL_CG, "newton": mujoco.mjtSolver.mjSOL_NEWTON}
+
+
+def mjcf_path() -> Path:
+    """Where ``quad_load.xml`` is: ``$SLEDMJ_MJCF``, else ``models/`` of the source tree."""
+    env = os.environ.get(MJCF_ENV)
+    candidates = [Path(env)] if env else []
+    candidates.append(Path(__file__).resolve().parents[3] / "models" / "quad_load.xml")
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise FileNotFoundError(
+        "models/quad_load.xml not found (looked in: " + ", ".join(map(str, candidates)) + "); "
+        f"install sledmj from its source tree (pip install -e .) or set {MJCF_ENV}=/path/to/quad_load.xml"
+    )
+
+
+@dataclass(frozen=True)
+class PhysicsSettings:
+    """Numerical settings of the MuJoCo twin (the physics is the :class:`Model`'s).
+
+    foot_mass: mass of each foot [m]; the model's massless leg is the limit ``foot_mass -> 0``.
+    timestep: integration step [sqrt(l0/g)].
+    integrator, cone, solver, iterations, ls_iterations, tolerance, impratio: ``mjOption`` fields.
+    contact_steps: time constant of foot contacts and leg stops, in timesteps (MuJoCo's
+        ``refsafe`` floor is 2).
+    contact_dampratio: their damping ratio (>= 4: the light foot must not bounce).
+    solimp: impedance (d0, dwidth, width) of contacts and leg stops.
+    friction: foot-ground sliding friction coefficient (above every stance leg's tan(psi)).
+    foot_radius: collision radius of the feet; the ground sits at ``z = -foot_radius``.
+    """
+
+    foot_mass: float = 1e-3
+    timestep: float = 2e-4
+    integrator: str = "euler"
+    cone: str = "elliptic"
+    solver: str = "newton"
+    iterations: int = 8
+    ls_iterations: int = 50
+    tolerance: float = 1e-8
+    impratio: float = 100.0
+    contact_steps: float = 2.0
+    contact_dampratio: float = 4.0
+    solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
+    friction: float = 2.0
+    foot_radius: float = 2e-3
+
+    def __post_init__(self) -> None:
+        if not (0 < self.foot_mass <= 0.1):
+            raise ParameterError(f"foot_mass must be in (0, 0.1], got {self.foot_mass}")
+        if not (0 < self.timestep <= 5e-3):
+            raise ParameterError(f"timestep must be in (0, 5e-3], got {self.timestep}")
+        for name, table in (("integrator", _INTEGRATORS), ("cone", _CONES), ("solver", _SOLVERS)):
+            if getattr(self, name) not in table:
+                raise ParameterError(f"{name} must be one of {', '.join(table)}, got {getattr(self, name)!r}")
+        if self.contact_steps < 2:
+            raise ParameterError(f"contact_steps must be >= 2 (MuJoCo clamps time constants to 2 steps), got {self.contact_steps}")
+        if self.iterations < 1 or self.ls_iterations < 1:
+            raise ParameterError("iterations and ls_iterations must be >= 1")
+
+
+def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, path: Path | None = None) -> mujoco.MjSpec:
+    """The parsed MJCF with every parameter of ``model`` and every setting applied."""
+    p = model.params
+    spec = mujoco.MjSpec.from_file(str(path or mjcf_path()))
+    l = p.value("l")
+    l_b = model.l_b()
+    k_h, k_f = model.leg_stiffness()
+    th_s = p.value("theta_s")
+    h_l = p.value("H_L")
+    dt = settings.timestep
+
+    opt = spec.option
+    opt.gravity = [math.sin(th_s), 0.0, -math.cos(th_s)]
+    opt.timestep = dt
+    opt.integrator = _INTEGRATORS[settings.integrator]
+    opt.cone = _CONES[settings.cone]
+    opt.solver = _SOLVERS[settings.solver]
+    opt.iterations = settings.iterations
+    opt.ls_iterations = settings.ls_iterations
+    opt.tolerance = settings.tolerance
+    opt.impratio = settings.impratio
+
+    solref = [settings.contact_steps * dt, settings.contact_dampratio]
+    solimp = [*settings.solimp, 0.5, 2.0]
+
+    torso = spec.body("torso")
+    torso.mass = 1.0
+    j = p.value("J")
+    torso.inertia = [j, j, j]
+    spec.geom("torso").fromto = [-l_b, 0, 0, 1 - l_b, 0, 0]
+    spec.geom("head").pos = [1 - l_b + 0.08, 0, 0.06]
+    cam = spec.camera("side")
+    c, s = math.cos(th_s), math.sin(th_s)
+    cam.alt.xyaxes = [c, 0.0, s, -s, 0.0, c]
+
+    for leg, hind in zip(LEGS, IS_HIND):
+        spec.body(f"{leg}_leg").pos = [-l_b if hind else 1 - l_b, 0, 0]
+        spec.geom(f"{leg}_limb").fromto = [0, 0, 0, 0, 0, -l]
+        spec.body(f"{leg}_foot").pos = [0, 0, -l]
+        spring = spec.joint(f"{leg}_spring")
+        spring.stiffness = [k_h if hind else k_f, 0.0, 0.0]
+        spring.range = [-LEG_TRAVEL * l, 0.0]
+        spring.solref_limit = solref
+        spring.solimp_limit = solimp
+        swing = spec.joint(f"{leg}_swing")
+        swing.stiffness = [p.value(f"k_pre_{leg}") * settings.foot_mass, 0.0, 0.0]
+        foot = spec.geom(f"{leg}_foot")
+        foot.mass = settings.foot_mass
+        foot.size = [settings.foot_radius, 0, 0]
+        foot.solref = solref
+        foot.solimp = solimp
+        foot.friction = [settings.friction, 0.0, 0.0]
+    spec.geom("ground").pos = [0, 0, -settings.foot_radius]
+    spec.geom("ground").solref = solref
+    spec.geom("ground").solimp = solimp
+
+    load = spec.body("load")
+    load.mass = p.value("M_L")
+    load.pos = [load.pos[0], 0.0, h_l]
+    spec.geom("load_strut").fromto = [0, 0, 0, 0, 0, -h_l]
+    tug = spec.tendon("tugline")
+    tug.stiffness = [p.value("k_t"), 0.0, 0.0]
+    tug.springlength = [0.0, p.value("l_t")]
+    spec.actuator("load_friction").biasprm[0] = -model.load_friction()
+    return spec
+
+
+def compile_model(model: Model, settings: PhysicsSettings = PhysicsSettings()) -> mujoco.MjModel:
+    """The compiled MuJoCo model of ``model`` under ``settings``."""
+    return build_spec(model, settings).compile()
+
+
+class ModelIndex:
+    """Addresses of the named joints, geoms and sites in a compiled model; state <-> qpos/qvel."""
+
+    def __init__(self, m: mujoco.MjModel):
+        def jq(name: str) -> int:
+            return int(m.jnt_qposadr[m.joint(name).id])
+
+        def jv(name: str) -> int:
+            return int(m.jnt_dofadr[m.joint(name).id])
+
+        self.nq, self.nv = m.nq, m.nv
+        self.q_x, self.q_z, self.q_pitch, self.q_load = jq("x"), jq("z"), jq("pitch"), jq("x_load")
+        self.v_x, self.v_z, self.v_pitch, self.v_load = jv("x"), jv("z"), jv("pitch"), jv("x_load")
+        self.q_swing = np.array([jq(f"{leg}_swing") for leg in LEGS])
+        self.v_swing = np.array([jv(f"{leg}_swing") for leg in LEGS])
+        self.q_spring = np.array([jq(f"{leg}_spring") for leg in LEGS])
+        self.v_spring = np.array([jv(f"{leg}_spring") for leg in LEGS])
+        self.j_swing = np.array([m.joint(f"{leg}_swing").id for leg in LEGS])
+        self.j_spring = np.array([m.joint(f"{leg}_spring").id for leg in LEGS])
+        self.g_foot = np.array([m.geom(f"{leg}_foot").id for leg in LEGS])
+        self.g_ground = m.geom("ground").id
+        self.s_foot = np.array([m.site(f"{leg}_foot").id for leg in LEGS])
+        self.b_torso = m.body("torso").id
+        self.tendon = m.tendon("tugline").id
+        self.foot_contype = int(m.geom_contype[self.g_foot[0]])
+
+    @cached_property
+    def _columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """(qpos or qvel selector, address) per state entry, in :data:`STATE_NAMES` order."""
+        src = np.zeros(16, dtype=int)  # 0 = qpos, 1 = qvel
+        adr = np.zeros(16, dtype=int)
+        pairs = [("x", self.q_x, self.v_x), ("z", self.q_z, self.v_z), ("pitch", self.q_pitch, self.v_pitch),
+                 ("x_load", self.q_load, self.v_load)]
+        pairs += [(f"alpha_{leg}", self.q_swing[i], self.v_swing[i]) for i, leg in enumerate(LEGS)]
+        for name, qa, va in pairs:
+            d = "d" + name
+            src[STATE_INDEX[name]], adr[STATE_INDEX[name]] = 0, qa
+            src[STATE_INDEX[d]], adr[STATE_INDEX[d]] = 1, va
+        return src, adr
+
+    @cached_property
+    def state_columns(self) -> np.ndarray:
+        """(16) column of each model-state entry in ``[qpos | qvel]`` (add 1 for a FULLPHYSICS row)."""
+        src, adr = self._columns
+        return np.where(src == 0, adr, self.nq + adr)
+
+    def to_state(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """Model states ((N x) 16) from ``qpos`` ((N x) nq) and ``qvel`` ((N x) nv)."""
+        both = np.concatenate([np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)], axis=-1)
+        return both[..., self.state_columns]
+
+    def from_state(self, state: State | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(qpos, qvel) of a model state with every leg at rest length and not extending."""
+        v = state.vector if isinstance(state, State) else np.asarray(state, dtype=float)
+        src, adr = self._columns
+        qpos, qvel = np.zeros(self.nq), np.zeros(self.nv)
+        qpos[adr[src == 0]] = v[src == 0]
+        qvel[adr[src == 1]] = v[src == 1]
+        return qpos, qvel

@@ -1,0 +1,273 @@
+"""Periodic gallops: the residual function and a periodic-orbit solver that builds its own guess.
+
+A single periodic stride is a zero of the 27 residuals of MODEL.md section 6 (two of which,
+the load height and its rate, are identically 0 here and are left out). The solver
+
+1. builds an initial apex state and event times from the template's timing vector and
+   duration and the model's parameters alone (:func:`initial_guess`; physics, not hand-tuning);
+2. minimises ``|R|^2 + w^2 |timing - template|^2`` with bounds (trust-region least squares), so the
+   orbit it lands on keeps the template's footfall order and timing;
+3. drives ``R`` to zero by Gauss-Newton minimum-norm steps (the system is underdetermined once
+   parameters are freed, so each step moves to the nearest point of the solution set).
+
+Periodic orbits need ``mu cos(theta_s) = sin(theta_s)`` when every foot residual is zero
+(energy), so ``mu`` is freed, and one quadruped parameter as well (``k_r`` by default; MODEL.md
+section 6 reports that with states and times alone the solver stalls on a fold).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from sledmj.engines.analytic import AnalyticEngine
+from sledmj.model import LEGS, LIMBS, Model, Parameters, Schedule, State
+from sledmj.engines.analytic.dynamics import constants_from_values
+from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
+from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
+from sledmj.model.parameters import swing_stiffness_table
+from sledmj.solution import Solution
+
+#: Residual entries used by the solver: all but load height and rate (always 0).
+ACTIVE_RESIDUALS = np.array([i for i in range(27) if i not in (11, 12)])
+
+#: Parameters the solver frees by default: ``mu`` (energy balance, MODEL.md section 6), the leg and
+#: torso parameters, and the stride's eight swing stiffnesses, which set each swing's duration.
+#: With ``mu`` and ``k_r`` alone the orbit nearest a template is often another gallop.
+DEFAULT_FREE: tuple[str, ...] = (
+    "mu", "k", "k_r", "J", "l", *(f"k_pre_{leg}" for leg in LEGS), *(f"k_swing_{leg}_0" for leg in LEGS),
+)
+
+#: Touchdown order -> gallop (MODEL.md section 2).
+_ORDERS = {
+    ("RH", "LH", "RF", "LF"): "TranL",
+    ("LH", "RH", "LF", "RF"): "TranR",
+    ("RH", "LH", "LF", "RF"): "RotL",
+    ("LH", "RH", "RF", "LF"): "RotR",
+}
+
+
+def gait_of_timing(timing: Sequence[float]) -> str:
+    """Gallop named by the touchdown order of an anatomical timing vector, or ``"other"``."""
+    tv = np.mod(np.asarray(timing, dtype=float), 1.0)
+    td = {limb: tv[2 * j] for j, limb in enumerate(LIMBS)}
+    if len(set(np.round(list(td.values()), 12))) < 4:
+        return "other"
+    order = tuple(sorted(td, key=td.get))
+    return _ORDERS.get(order, "other")
+
+
+def initial_guess(model: Model, timing: Sequence[float], duration: float, *, force_mean: float | None = None) -> tuple[State, Schedule]:
+    """An apex state and schedule for ``timing`` (anatomical stride fractions) and ``duration``.
+
+    Built from physics with the model's parameters (no fitted values):
+
+    * events: the template's timing times its duration;
+    * leg sweep: a leg at rest length ``l`` touches down at ``psi0`` ahead and leaves at ``psi0``
+      behind; the stance legs must carry the weight over the stride, ``sum_i k_i l (1 - cos psi0)
+      (2/pi) t_stance,i = T cos(theta_s)`` (half-sine force of a spring compressed by the chord),
+      which gives ``psi0``; the hip covers ``2 l sin(psi0)`` in a mean stance: ``dx``;
+    * apex height: touchdown height ``l cos(psi0)`` plus the ballistic rise over half of the
+      longest aerial phase;
+    * swing legs: half a cosine from ``-psi0`` at the previous liftoff to ``+psi0`` at touchdown
+      (a swing that reverses smoothly at both ends) gives each leg's angle and rate at the apex;
+    * load: behind the torso on a line stretched to carry the mean tension (``force_mean``, or
+      the load friction if not given), moving at the torso's speed.
+    """
+    p = model.params
+    T = float(duration)
+    schedule = Schedule.from_normalised_timing(np.asarray(timing, dtype=float), np.array([T]))
+    ev = np.mod(schedule.events[0], T)
+    l = p.value("l")
+    ths = p.value("theta_s")
+    k_h, k_f = model.leg_stiffness()
+    ts = np.array([(ev[2 * i + 1] - ev[2 * i]) % T for i in range(4)])
+    ksum = sum((k_h if IS_HIND[i] else k_f) * ts[i] for i in range(4))
+    cos_psi0 = 1.0 - math.pi * T * math.cos(ths) / (2.0 * l * ksum)
+    psi0 = math.acos(min(max(cos_psi0, math.cos(1.2)), math.cos(0.15)))
+    dx = 2.0 * l * math.sin(psi0) / float(np.mean(ts))
+    # longest aerial phase: the largest gap between consecutive liftoff and touchdown of any leg
+    stance = np.zeros(2000, dtype=bool)
+    grid = np.arange(2000) * T / 2000
+    for i in range(4):
+        td, lo = ev[2 * i], ev[2 * i + 1]
+        stance |= ((grid - td) % T) < ((lo - td) % T)
+    air = ~stance
+    longest = 0
+    run = 0
+    for a in np.concatenate([air, air]):
+        run = run + 1 if a else 0
+        longest = max(longest, min(run, air.size))
+    t_air = longest * T / 2000
+    z = l * math.cos(psi0) + math.cos(ths) * t_air**2 / 8.0
+    values: dict[str, float] = {"x": 0.0, "dx": dx, "z": z, "dz": 0.0, "pitch": 0.0, "dpitch": 0.0}
+    for i, leg in enumerate(LEGS):
+        td, lo = ev[2 * i], ev[2 * i + 1]
+        t_lo = lo - T if lo > td else lo  # the liftoff before this stride's touchdown
+        if lo < td:  # stance wraps: in stance at the apex; put the leg on the foot-fixed line
+            frac = (0.0 - (td - T)) / ((lo - td) % T)
+            values[f"alpha_{leg}"] = psi0 * (1 - 2 * frac)
+            values[f"dalpha_{leg}"] = -2 * psi0 / ((lo - td) % T)
+            continue
+        # half a cosine from -psi0 at the previous liftoff to +psi0 at touchdown
+        ph = math.pi * (0.0 - t_lo) / (td - t_lo)
+        values[f"alpha_{leg}"] = -psi0 * math.cos(ph)
+        values[f"dalpha_{leg}"] = psi0 * math.pi / (td - t_lo) * math.sin(ph)
+    f_mean = model.load_friction() if force_mean is None else float(force_mean)
+    d = p.value("l_t") + max(f_mean, 0.0) / p.value("k_t")
+    dzl = z - p.value("H_L")
+    values["x_load"] = -math.sqrt(max(d * d - dzl * dzl, 0.01))
+    values["dx_load"] = dx
+    return State.from_mapping(values), schedule
+
+
+def periodic_residuals(model: Model, state0: State, schedule: Schedule, engine: AnalyticEngine | None = None) -> np.ndarray:
+    """The 25 active residuals of a single stride (NaN-filled if the stride fails)."""
+    engine = engine or AnalyticEngine(dense=False)
+    tr = engine.simulate(model, state0, 1, schedule)
+    if not tr.success:
+        return np.full(ACTIVE_RESIDUALS.size, 1e3)
+    return tr.residuals[0, ACTIVE_RESIDUALS]
+
+
+@dataclass(frozen=True)
+class PeriodicResult:
+    """Outcome of :func:`solve_periodic`."""
+
+    solution: Solution
+    residual_norm: float
+    success: bool
+    message: str
+    gait: str
+    target_gait: str
+    timing_rms: float
+    duration_error: float
+    evaluations: int
+    seconds: float
+    history: list[float] = field(default_factory=list)
+
+
+def solve_periodic(
+    model: Model,
+    timing: Sequence[float],
+    duration: float,
+    *,
+    free_params: Sequence[str] | None = None,
+    force_mean: float | None = None,
+    guess: tuple[State, Schedule] | None = None,
+    template_weights: Sequence[float] = (1.0, 0.3),
+    tol: float = 1e-9,
+    max_newton: int = 25,
+    engine: AnalyticEngine | None = None,
+    name: str = "",
+) -> PeriodicResult:
+    """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
+
+    The initial apex state and events come from :func:`initial_guess` unless ``guess`` is given;
+    ``free_params`` (default :data:`DEFAULT_FREE`) are freed alongside them; every other model
+    parameter is held. Success means ``|R| <= tol`` and a touchdown order of the same gallop as
+    the template.
+    """
+    if free_params is None:
+        free_params = DEFAULT_FREE
+    t0 = time.perf_counter()
+    target = np.asarray(timing, dtype=float)
+    target_gait = gait_of_timing(target)
+    fast = engine or AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
+    params = model.params.with_vary(model.params, False).with_vary(free_params, True)
+    model = model.with_params(params)
+    state0, schedule = guess if guess is not None else initial_guess(model, target, duration, force_mean=force_mean)
+    space = pack(model, state0, schedule, free_state=DEFAULT_FREE_STATE)
+    lo, hi = space.bounds(scaled=True)
+    x0 = np.clip(space.as_vector(scaled=True), lo + 1e-9, hi - 1e-9)
+    count = [0]
+    dmap = DecisionMap(space, 1)
+    swing, friction = model.options.swing, model.options.friction
+
+    def split(x: np.ndarray) -> tuple[Model, State, Schedule]:
+        return unpack(dmap.to_parameters(x), model, 1)
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        count[0] += 1
+        values, y0, table = dmap.arrays(x)
+        tr = fast.run(constants_from_values(values, swing=swing, friction=friction),
+                      swing_stiffness_table(values, 1), y0, 1, table)
+        return tr.residuals[0, ACTIVE_RESIDUALS] if tr.success else np.full(ACTIVE_RESIDUALS.size, 1e3)
+
+    def augmented(x: np.ndarray, w: float) -> np.ndarray:
+        r = resid(x)
+        table = dmap.arrays(x)[2]
+        T = table[0, 8]
+        tv = (np.mod(table[0, :8], T) / T)[list(ANAT_FROM_MODEL)]
+        dt = (tv - target + 0.5) % 1.0 - 0.5
+        return np.concatenate([r, w * dt, [w * (T - duration) / duration]])
+
+    x = x0
+    for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
+        x = least_squares(augmented, x, args=(w,), bounds=(lo, hi), method="trf", xtol=1e-10, ftol=1e-10,
+                          gtol=1e-10, max_nfev=60).x
+    r = resid(x)
+    history = [float(np.linalg.norm(r))]
+    # Gauss-Newton minimum-norm steps on R = 0; the Jacobian is rebuilt only when a step stalls
+    def jacobian(x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        J = np.empty((r.size, x.size))
+        for j in range(x.size):
+            hstep = 1e-7 * max(1.0, abs(x[j]))
+            xp = x.copy()
+            xp[j] += hstep
+            J[:, j] = (resid(xp) - r) / hstep
+        return J
+
+    # row 16 (start-minus-end dz) is the negative of the apex row 8 (start dz is 0): Newton drops
+    # it. The tension row vanishes identically while the line is slack; lstsq's cutoff handles it.
+    keep = np.array([k for k, i in enumerate(ACTIVE_RESIDUALS) if i != 16])
+    J = None
+    fresh = False
+    for _ in range(max_newton):
+        if history[-1] <= tol:
+            break
+        if J is None:
+            J, fresh = jacobian(x, r), True
+        dxs = np.linalg.lstsq(J[keep], -r[keep], rcond=1e-12)[0]
+        xn = np.clip(x + dxs, lo, hi)
+        rn = resid(xn)
+        if np.linalg.norm(rn) < 0.5 * history[-1]:
+            x, r = xn, rn
+            history.append(float(np.linalg.norm(r)))
+            fresh = False
+            continue
+        if not fresh:  # stale Jacobian: rebuild and retry
+            J = None
+            continue
+        lam = 0.5
+        while lam > 1e-3:  # fresh Jacobian: damp the step
+            xn = np.clip(x + lam * dxs, lo, hi)
+            rn = resid(xn)
+            if np.linalg.norm(rn) < history[-1]:
+                break
+            lam *= 0.5
+        else:
+            break
+        x, r = xn, rn
+        history.append(float(np.linalg.norm(r)))
+        J = None
+    m, s, sch = split(x)
+    tv = sch.normalised_timing()[0]
+    gait = gait_of_timing(tv)
+    rn = history[-1]
+    ok = rn <= tol and (gait == target_gait or target_gait == "other")
+    msg = "converged" if ok else (
+        f"residual norm {rn:.2e} > {tol:.0e}" if rn > tol else f"converged to a {gait} stride, not {target_gait}"
+    )
+    sol = Solution(m, s, 1, sch, name=name, meta={"source": "sledmj.periodic.solve_periodic", "free_params": list(free_params)})
+    return PeriodicResult(
+        solution=sol, residual_norm=rn, success=ok, message=msg, gait=gait, target_gait=target_gait,
+        timing_rms=float(np.sqrt(np.mean(((tv - target + 0.5) % 1.0 - 0.5) ** 2))),
+        duration_error=float(sch.durations[0] - duration), evaluations=count[0],
+        seconds=time.perf_counter() - t0, history=history,
+    )
