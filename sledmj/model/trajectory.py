@@ -44,6 +44,7 @@ class Trajectory:
         dense: optional ``times -> (len(times) x 16)`` states to the engine's own accuracy
             (the analytic engine's dense output); :meth:`sample` falls back to linear
             interpolation without it.
+        dense_tension: optional ``times -> tension`` to the same accuracy.
     """
 
     t: np.ndarray
@@ -61,7 +62,8 @@ class Trajectory:
     success: bool = True
     message: str = ""
     rhs_evaluations: int = 0
-    dense: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False, compare=False)
+    dense: Callable[..., np.ndarray] | None = field(default=None, repr=False, compare=False)
+    dense_tension: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_strides(self) -> int:
@@ -100,6 +102,13 @@ class Trajectory:
         if self.dense is not None:
             return self.dense(times)
         return np.column_stack([np.interp(times, self.t, self.states[:, j]) for j in range(16)])
+
+    def tension_at(self, times: np.ndarray) -> np.ndarray:
+        """Tugline tension at ``times``: dense where the engine provides it, else linear interpolation."""
+        times = np.asarray(times, dtype=float).reshape(-1)
+        if self.dense_tension is not None:
+            return self.dense_tension(times)
+        return np.interp(times, self.t, self.tug_force)
 
     def to_npz_dict(self) -> dict[str, np.ndarray]:
         """The arrays of the ``python -m sledmj.simulate`` output contract."""

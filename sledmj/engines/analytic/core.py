@@ -375,3 +375,10 @@ def forces(y, stance, c, ft_out, lf_out, grf_out):
                 lf_out[m, i] = 0.0
                 grf_out[m, i, 0] = 0.0
                 grf_out[m, i, 1] = 0.0
+
+
+@njit(cache=True)
+def tensions(y, c, out):
+    """Tugline tension of each row of ``y``."""
+    for m in range(y.shape[0]):
+        out[m] = dyn.tug_tension(y[m], c)[0]

@@ -51,6 +51,19 @@ class DenseOutput:
         return self.stance_seg[self._segments(np.asarray(times, dtype=float).reshape(-1), side)].astype(bool)
 
 
+class _TensionOf:
+    """``times -> tension`` from a dense output (the tension is a function of the state only)."""
+
+    def __init__(self, dense: DenseOutput, c: np.ndarray):
+        self.dense, self.c = dense, c
+
+    def __call__(self, times: np.ndarray) -> np.ndarray:
+        y = self.dense(times)
+        out = np.empty(y.shape[0])
+        core.tensions(y, self.c, out)
+        return out
+
+
 def _failed(engine: str, mode: str, state0: State, message: str) -> Trajectory:
     y = np.array(state0.vector)[None, :]
     return Trajectory(
@@ -175,10 +188,11 @@ class AnalyticEngine:
         lf = np.empty((n, 4))
         grf = np.empty((n, 4, 2))
         core.forces(y, st, c, ft, lf, grf)
-        dense = None
+        dense = dense_tension = None
         if buf.dense and ns:
             dense = DenseOutput(buf.seg_t0[:ns].copy(), buf.seg_h[:ns].copy(), buf.seg_y0[:ns].copy(),
                                 buf.seg_F[:ns].copy(), buf.seg_stance[:ns].copy())
+            dense_tension = _TensionOf(dense, c)
         ok = status == core.OK and done == strides
         msg = core.MESSAGES[status] if status != core.OK else "completed"
         if not ok:
@@ -188,6 +202,7 @@ class AnalyticEngine:
             stride=stride_of[:n].copy(), events=events[: max(done, 1) if not ok else strides],
             residuals=residuals[: max(done, 1) if not ok else strides], stride_start=starts[: max(done, 1)],
             engine=self.name, mode=mode, success=ok, message=msg, rhs_evaluations=int(nfev), dense=dense,
+            dense_tension=dense_tension,
         )
 
     def forces_at(self, model: Model, traj: Trajectory, times: np.ndarray, side: str = "left") -> dict[str, np.ndarray]:
