@@ -55,7 +55,7 @@ class MujocoEngine:
 
     name = "mujoco"
 
-    def __init__(self, *, foot_mass: float = 1e-3, timestep: float = 2.5e-4, sample_interval: float = 5e-3,
+    def __init__(self, *, foot_mass: float = 1e-3, timestep: float = 5e-4, sample_interval: float = 1e-2,
                  block_steps: int = 40, max_stride_time: float = 5.0, **physics):
         self.settings = PhysicsSettings(foot_mass=foot_mass, timestep=timestep, **physics)
         if not sample_interval > 0:
@@ -118,6 +118,7 @@ class _Run:
         self.offsets = attach_offsets(model)
         self.k_table = model.swing_stiffness(strides)  # (strides x 2 x 4)
         self.gait = GaitTracker()
+        self.reset_feet = settings.reset_feet
         self.nstate = mujoco.mj_stateSize(m, _SPEC)
         self.rows = np.empty((1, block_steps, self.nstate))
         self.sens = np.empty((1, block_steps, m.nsensordata))
@@ -169,24 +170,48 @@ class _Run:
             self.end_stride(t, state)
             return
         before = g.stance().copy()
+        # A stride reports each leg's first touchdown and liftoff (a leg may step twice in a
+        # stride that is waiting for its apex; the analytic engine does the same).
         if ev.kind == "TD":
-            if g.touchdowns[leg] > 0:
-                self.failure = f"stride {self.n}: leg {LEGS[leg]} touched down a second time (t = {t:.4f}) before the stride's apex"
-                return
+            if g.touchdowns[leg] == 0:
+                self.td_time[leg], self.event_states[leg, 0] = t, state
             g.touchdown(leg)
             self.set_swing_stiffness(leg, 0.0)
-            self.td_time[leg], self.event_states[leg, 0] = t, state
+            if self.reset_feet:
+                self.stop_foot(leg, row1)
         else:
+            if g.liftoffs[leg] == 0:
+                self.lo_time[leg], self.event_states[leg, 1] = t, state
             g.liftoff(leg)
             self.set_swing_stiffness(leg, self.k_table[self.n, 1, leg])
             self.set_contact(leg, False)
-            self.lo_time[leg], self.event_states[leg, 1] = t, state
+            if self.reset_feet:
+                row1[self.spring_cols[leg]] = 0.0
+                row1[self.v0 + self.idx.v_spring[leg]] = 0.0
             if g.stride_complete() and state[_I["dz"]] <= 0.0:
                 self.failure = (f"stride {self.n}: no apex after the last liftoff ({LEGS[leg]} at t = {t:.4f}): "
                                 "the torso is already descending")
         q = row[self.q0 + self.idx.q_spring]
         for stance in (before, g.stance().copy()):
             self.record(t, state, self.tension(state), np.where(stance, -self.k_leg * q, 0.0), np.zeros((4, 2)), stance)
+
+    def stop_foot(self, leg: int, row: np.ndarray) -> None:
+        """Touchdown reset: give the foot zero velocity by setting its leg's rates, as the model does.
+
+        The model's leg is massless: at touchdown its angular rate is reset to the stance value
+        and nothing reaches the torso. Here the foot's momentum (``m_foot`` times its swing
+        velocity) is dropped the same way instead of being passed to the torso by the impact.
+        """
+        i, q0, v0 = self.idx, self.q0, self.v0
+        pitch, dpitch = row[q0 + i.q_pitch], row[v0 + i.v_pitch]
+        psi = pitch + row[q0 + i.q_swing[leg]]
+        off = self.offsets[leg]
+        vx = row[v0 + i.v_x] - off * math.sin(pitch) * dpitch
+        vz = row[v0 + i.v_z] + off * math.cos(pitch) * dpitch
+        length = self.l + row[q0 + i.q_spring[leg]]
+        c, s = math.cos(psi), math.sin(psi)
+        row[v0 + i.v_swing[leg]] = -(vx * c + vz * s) / length - dpitch
+        row[v0 + i.v_spring[leg]] = -(vx * s - vz * c)
 
     def end_stride(self, t: float, state: np.ndarray) -> None:
         start = self.stride_start[self.n]
@@ -313,12 +338,12 @@ class _Run:
                 if (self.steps + k + 1) % self.sample_every == 0:
                     self.record_row(rows[k])
             row0 = rows[last - 1] if last > 0 else cur
+            cur = rows[last].copy()
             for ev in events:
-                self.apply(ev, row0, rows[last])
+                self.apply(ev, row0, cur)
                 if self.done or self.failure:
                     break
             self.steps += last + 1
-            cur = rows[last].copy()
             prev = sig.row(last)
             if not (self.done or self.failure) and self.steps % self.sample_every == 0:
                 self.record_row(cur)

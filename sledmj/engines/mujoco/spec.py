@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import mujoco
@@ -65,6 +65,10 @@ class PhysicsSettings:
     solimp: impedance (d0, dwidth, width) of contacts and leg stops.
     friction: foot-ground sliding friction coefficient (above every stance leg's tan(psi)).
     foot_radius: collision radius of the feet; the ground sits at ``z = -foot_radius``.
+    reset_feet: at touchdown, give the foot zero velocity by resetting its leg's rates (the
+        model's touchdown reset; the foot's momentum is dropped instead of kicking the torso),
+        and at liftoff stop the leg spring's extension (the model's rigid swing leg).
+    compensate_mass: torso mass ``1 - 4 m_foot``, so that the whole body has the model's mass 1.
     """
 
     foot_mass: float = 1e-3
@@ -81,6 +85,8 @@ class PhysicsSettings:
     solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
     friction: float = 2.0
     foot_radius: float = 2e-3
+    reset_feet: bool = True
+    compensate_mass: bool = True
 
     def __post_init__(self) -> None:
         if not (0 < self.foot_mass <= 0.1):
@@ -96,10 +102,21 @@ class PhysicsSettings:
             raise ParameterError("iterations and ls_iterations must be >= 1")
 
 
+@lru_cache(maxsize=4)
+def _parsed(path: str, mtime_ns: int) -> mujoco.MjSpec:
+    return mujoco.MjSpec.from_file(path)
+
+
+def load_spec(path: Path | None = None) -> mujoco.MjSpec:
+    """A fresh copy of the parsed MJCF (parsed once per file version)."""
+    path = Path(path or mjcf_path())
+    return _parsed(str(path), path.stat().st_mtime_ns).copy()
+
+
 def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, path: Path | None = None) -> mujoco.MjSpec:
     """The parsed MJCF with every parameter of ``model`` and every setting applied."""
     p = model.params
-    spec = mujoco.MjSpec.from_file(str(path or mjcf_path()))
+    spec = load_spec(path)
     l = p.value("l")
     l_b = model.l_b()
     k_h, k_f = model.leg_stiffness()
@@ -122,7 +139,7 @@ def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, p
     solimp = [*settings.solimp, 0.5, 2.0]
 
     torso = spec.body("torso")
-    torso.mass = 1.0
+    torso.mass = 1.0 - 4 * settings.foot_mass if settings.compensate_mass else 1.0
     j = p.value("J")
     torso.inertia = [j, j, j]
     spec.geom("torso").fromto = [-l_b, 0, 0, 1 - l_b, 0, 0]
