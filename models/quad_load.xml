@@ -17,14 +17,16 @@
 
   <!--
     gravity = (sin theta_s, 0, -cos theta_s) with theta_s = 0.1 (Table I).
-    timestep 1e-4: the engine's validated default; contact and leg-stop time constants are 2 steps.
-    Euler: no joint damping anywhere, so the semi-implicit Euler step equals implicitfast and is
-    the cheapest; RK4 costs ~4x per step with no gain once events are located inside the step.
+    timestep 5e-4 (about 2600 steps a stride): the engine's validated default; events agree with
+    1e-4 to ~2e-4 of a stride. Contact and leg-stop time constants are 2 steps (MuJoCo's floor).
+    Euler: nothing is damped except by constraints, so semi-implicit Euler equals implicitfast
+    and is the cheapest; RK4 costs ~4x a step with no gain once events are located in the step.
     Elliptic cones with a large impratio make friction nearly rigid (the model's feet do not
-    slip); the Newton solver converges on these few rows in one or two iterations.
+    slip). Newton converges on these few rows in 1-2 iterations, but its line search needs room:
+    ls_iterations 8 lets a leg stop give way under a light foot (a wrong gait); 50 never did.
   -->
-  <option timestep="1e-4" integrator="Euler" gravity="0.0998334 0 -0.9950042"
-          cone="elliptic" impratio="100" solver="Newton" iterations="20" ls_iterations="20"
+  <option timestep="5e-4" integrator="Euler" gravity="0.0998334 0 -0.9950042"
+          cone="elliptic" impratio="100" solver="Newton" iterations="8" ls_iterations="50"
           tolerance="1e-8"/>
 
   <visual>
@@ -47,9 +49,9 @@
     <default class="swing">
       <!-- The leg's hinge at hip/shoulder. Its torsional spring is the swing spring: a foot of
            mass m_f at distance l swings with omega^2 = K / (m_f l^2), so K = k_swing * m_f gives
-           the model's omega^2 = k_swing / l^2 (default 20 * 1e-3). springref 0: rest at alpha = 0
+           the model's omega^2 = k_swing / l^2 (default 20 * 1e-4). springref 0: rest at alpha = 0
            (leg along the torso's normal). The engine sets K per swing phase and to 0 in stance. -->
-      <joint type="hinge" axis="0 -1 0" stiffness="0.02" springref="0" damping="0"/>
+      <joint type="hinge" axis="0 -1 0" stiffness="0.002" springref="0" damping="0"/>
     </default>
     <default class="spring">
       <!-- The leg spring: a slide along the leg (positive = longer), stiffness k_H or k_F, rest
@@ -58,16 +60,20 @@
            back at l. The stop is stiff (time constant 2 steps) and overdamped (ratio 4) so the
            light foot neither penetrates nor rebounds. -->
       <joint type="slide" axis="0 0 -1" stiffness="10" springref="0" damping="0"
-             range="-0.8 0" solreflimit="2e-4 4" solimplimit="0.99 0.999 0.001"/>
+             range="-0.8 0" solreflimit="1e-3 4" solimplimit="0.99 0.999 0.001"/>
     </default>
     <default class="foot">
       <!-- The only colliding geoms (contype 1 against the ground's conaffinity 1; feet never
-           collide with each other). Radius r = 2e-3; the ground plane sits at z = -r, so the
-           foot's centre, at leg length l from the hip, touches down at z = 0 as in the model.
-           friction 2 > tan(psi) of every stance leg: no slip. Contact time constant 2 steps,
-           damping ratio 4 (ratio 1 bounces the light foot at touchdown), impedance 0.99-0.999. -->
-      <geom type="sphere" size="0.002" mass="1e-3" contype="1" conaffinity="0" condim="3"
-            friction="2 0 0" solref="2e-4 4" solimp="0.99 0.999 0.001" group="2"/>
+           collide with each other). Foot mass m_f = 1e-4: the model's massless leg is the limit
+           m_f -> 0 (events move ~linearly with m_f: 1e-2 shifts them ~2 % of a stride, 1e-3
+           ~0.2 %, 1e-4 ~0.05 %, see python -m sledmj.validate). Radius r = 2e-3; the ground plane sits at z = -r, so the foot's centre, at
+           leg length l from the hip, touches down at z = 0 as in the model. friction 2 > tan(psi)
+           of every stance leg: no slip. MuJoCo scales contact softness by the effective mass, so
+           a light foot pressed by the leg sinks ~ (1 - d) F dt^2 / m_f: time constant 2 steps,
+           impedance d = 0.99-0.999 (the default 0.9-0.95 sinks ten times deeper), damping ratio
+           4 (ratio 1 bounces the light foot at touchdown). -->
+      <geom type="sphere" size="0.002" mass="1e-4" contype="1" conaffinity="0" condim="3"
+            friction="2 0 0" solref="1e-3 4" solimp="0.99 0.999 0.001" group="2"/>
     </default>
     <default class="limb">
       <geom type="capsule" size="0.018" rgba="0.45 0.45 0.48 1"/>
@@ -76,17 +82,19 @@
 
   <worldbody>
     <light name="sun" directional="true" pos="0 -2 6" dir="0.2 0.6 -1" diffuse="0.5 0.5 0.5"/>
-    <!-- Ground at z = -r_foot (see class "foot"). Only contype/conaffinity make it collide. -->
+    <!-- Ground at z = -r_foot (see class "foot"). Only contype/conaffinity make it collide.
+         MuJoCo averages solref/solimp of the two geoms in contact: same values as the feet. -->
     <geom name="ground" type="plane" size="0 0 0.1" pos="0 0 -0.002" material="ground"
-          contype="0" conaffinity="1" condim="3" group="0"/>
+          contype="0" conaffinity="1" condim="3" solref="1e-3 4" solimp="0.99 0.999 0.001" group="0"/>
 
-    <!-- Torso: mass 1, pitch inertia J = 1.1, CoM at the body origin. Slide x, slide z (ref so
-         that qpos z is the CoM height), pitch hinge. Hip at -l_b, shoulder at 1 - l_b. -->
+    <!-- Torso: mass 1 - 4 m_foot (the whole body weighs the model's 1), pitch inertia J = 1.1,
+         CoM at the body origin. Slide x, slide z (ref so that qpos z is the CoM height), pitch
+         hinge. Hip at -l_b, shoulder at 1 - l_b. -->
     <body name="torso" pos="0 0 0.9">
       <joint name="x" type="slide" axis="1 0 0"/>
       <joint name="z" type="slide" axis="0 0 1" ref="0.9"/>
       <joint name="pitch" type="hinge" axis="0 -1 0"/>
-      <inertial pos="0 0 0" mass="1" diaginertia="1.1 1.1 1.1"/>
+      <inertial pos="0 0 0" mass="0.9996" diaginertia="1.1 1.1 1.1"/>
       <geom name="torso" type="capsule" fromto="-0.5 0 0 0.5 0 0" size="0.07" rgba="0.20 0.33 0.55 1"/>
       <geom name="head" type="sphere" pos="0.58 0 0.06" size="0.09" rgba="0.20 0.33 0.55 1"/>
       <site name="com" pos="0 0 0" size="0.025" rgba="1 1 1 1"/>
@@ -95,9 +103,9 @@
       <camera name="side" mode="track" pos="0 -4.2 0.1" xyaxes="0.9950042 0 0.0998334 -0.0998334 0 0.9950042" fovy="45"/>
 
       <!-- Legs, model order BL, FL, BR, FR. Each: hinge body at hip/shoulder (no mass of its own),
-           foot body at leg length l on the leg spring slide, foot mass m_foot = 1e-3. MuJoCo
+           foot body at leg length l on the leg spring slide, foot mass m_foot = 1e-4. MuJoCo
            refuses a massless moving body, so each hinge body holds 1e-9 at the hip (adds 1e-12
-           to the swing inertia m_foot l^2 = 1e-3: nothing). -->
+           to the swing inertia m_foot l^2 = 1e-4: nothing). -->
       <body name="BL_leg" pos="-0.5 0 0">
         <joint name="BL_swing" class="swing"/>
         <inertial pos="0 0 0" mass="1e-9" diaginertia="1e-12 1e-12 1e-12"/>

@@ -32,6 +32,7 @@ from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings, 
 
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _I = STATE_INDEX
+_ALPHA = np.array([STATE_INDEX[f"alpha_{leg}"] for leg in LEGS])
 
 
 class MujocoEngine:
@@ -39,14 +40,18 @@ class MujocoEngine:
 
     Keyword settings (model units):
 
-    foot_mass: mass of each foot; the analytic model is the limit ``foot_mass -> 0``.
-    timestep: MuJoCo step (default 2.5e-4: events converged to ~1e-4 of a stride, see
-        ``benchmarks/bench_mujoco.py``).
-    sample_interval: spacing of the regular output samples (events and stride ends are
+    foot_mass: mass of each foot; the analytic model is the limit ``foot_mass -> 0``. 1e-4
+        keeps every touchdown and liftoff within ~2e-3 of a stride of the analytic engine over
+        two strides, and the tugline tension at R^2 > 0.998, on every validation case; 1e-3
+        (the MODEL.md prototype's value) moves stride times by up to 1 % and misses R^2 0.99 on
+        a sensitive transition (``python -m sledmj.validate``).
+    timestep: MuJoCo step; 5e-4 is the largest that keeps events converged (to ~2e-4 of a
+        stride against 1e-4) and gives one stride in ~30 ms (``benchmarks/bench_mujoco.py``).
+    sample_interval: spacing of the regular output samples (events, twice, and stride ends are
         always samples).
-    block_steps: steps per native rollout call (events restart the block).
+    block_steps: steps per native rollout call (an event restarts the block).
     max_stride_time: a stride that has not ended after this long fails.
-    Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact...).
+    Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact, resets).
 
     Only the forward mode exists: with a ``schedule``, :meth:`simulate` raises
     :class:`NotImplementedError` (a physics engine cannot put a foot on the ground at a
@@ -55,7 +60,7 @@ class MujocoEngine:
 
     name = "mujoco"
 
-    def __init__(self, *, foot_mass: float = 1e-3, timestep: float = 5e-4, sample_interval: float = 1e-2,
+    def __init__(self, *, foot_mass: float = 1e-4, timestep: float = 5e-4, sample_interval: float = 1e-2,
                  block_steps: int = 40, max_stride_time: float = 5.0, **physics):
         self.settings = PhysicsSettings(foot_mass=foot_mass, timestep=timestep, **physics)
         if not sample_interval > 0:
@@ -191,9 +196,14 @@ class _Run:
             if g.stride_complete() and state[_I["dz"]] <= 0.0:
                 self.failure = (f"stride {self.n}: no apex after the last liftoff ({LEGS[leg]} at t = {t:.4f}): "
                                 "the torso is already descending")
-        q = row[self.q0 + self.idx.q_spring]
+        # between steps there are no solved contact forces: a stance leg's ground reaction is
+        # its spring force along the leg (exact for a massless foot, O(m_foot) here)
+        force = -self.k_leg * row[self.spring_cols]
+        psi = state[_I["pitch"]] + state[_ALPHA]
+        along = np.column_stack([-np.sin(psi), np.cos(psi)])
         for stance in (before, g.stance().copy()):
-            self.record(t, state, self.tension(state), np.where(stance, -self.k_leg * q, 0.0), np.zeros((4, 2)), stance)
+            f = force * stance
+            self.record(t, state, self.tension(state), f, f[:, None] * along, stance)
 
     def stop_foot(self, leg: int, row: np.ndarray) -> None:
         """Touchdown reset: give the foot zero velocity by setting its leg's rates, as the model does.

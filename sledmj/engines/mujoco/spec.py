@@ -71,8 +71,8 @@ class PhysicsSettings:
     compensate_mass: torso mass ``1 - 4 m_foot``, so that the whole body has the model's mass 1.
     """
 
-    foot_mass: float = 1e-3
-    timestep: float = 2e-4
+    foot_mass: float = 1e-4
+    timestep: float = 5e-4
     integrator: str = "euler"
     cone: str = "elliptic"
     solver: str = "newton"
@@ -82,7 +82,7 @@ class PhysicsSettings:
     impratio: float = 100.0
     contact_steps: float = 2.0
     contact_dampratio: float = 4.0
-    solimp: tuple[float, float, float] = (0.9, 0.95, 0.001)
+    solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     friction: float = 2.0
     foot_radius: float = 2e-3
     reset_feet: bool = True

@@ -1,0 +1,204 @@
+"""The MuJoCo engine: contact gating and event location, and the trajectory it returns."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sledmj.engines import get_engine
+from sledmj.engines.mujoco import MujocoEngine
+from sledmj.engines.mujoco.events import ARMED, GATED, STANCE, GaitTracker, Signals, crossing
+from sledmj.engines.mujoco.measures import foot_heights, tug_tension
+from sledmj.model import RESIDUAL_NAMES, STATE_INDEX, Model, Schedule, State
+from sledmj.validate import PINNED_GALLOPS, pinned_gallop
+
+
+# -- the event logic, on synthetic signals -----------------------------------------------------
+
+def _signals(psi, height, spring=None, dz=None) -> Signals:
+    psi = np.asarray(psi, dtype=float)
+    n = psi.shape[0]
+    return Signals(psi, np.asarray(height, dtype=float),
+                   np.zeros((n, 4)) if spring is None else np.asarray(spring, dtype=float),
+                   np.ones(n) if dz is None else np.asarray(dz, dtype=float))
+
+
+def _one_leg(values, leg=0, fill=-1.0):
+    out = np.full((len(values), 4), fill)
+    out[:, leg] = values
+    return out
+
+
+class TestGaitTracker:
+    def test_mid_swing_dip_is_ignored_and_re_emergence_switches_contact_on(self):
+        g = GaitTracker()
+        # behind the hip going below ground, crossing psi = 0 below ground, re-emerging ahead
+        psi = _one_leg([-0.5, -0.2, 0.1, 0.3, 0.4])
+        h = _one_leg([0.05, -0.10, -0.12, -0.01, 0.02])
+        prev = _signals(psi[:1], h[:1])
+        events = g.scan(prev, _signals(psi[1:], h[1:]))
+        assert [(e.kind, e.leg, e.row) for e in events] == [("ON", 0, 3)]
+
+    def test_touchdown_fraction_inside_the_step(self):
+        g = GaitTracker()
+        g.enable(0)
+        h = _one_leg([0.03, 0.01, -0.03], fill=0.5)
+        psi = _one_leg([0.3, 0.3, 0.3], fill=-0.5)
+        events = g.scan(_signals(psi[:1], h[:1]), _signals(psi[1:], h[1:]))
+        (ev,) = events
+        assert (ev.kind, ev.leg, ev.row) == ("TD", 0, 1)
+        assert ev.fraction == pytest.approx(0.25)
+
+    def test_liftoff_needs_compression_first(self):
+        g = GaitTracker()
+        g.phase[2] = STANCE
+        q = _one_leg([0.0, 0.0, -0.01, -0.02, -0.005, 0.001], leg=2, fill=0.0)
+        psi = np.zeros((6, 4))
+        h = np.full((6, 4), -1.0)
+        (ev,) = g.scan(_signals(psi[:1], h[:1], q[:1]), _signals(psi[1:], h[1:], q[1:]))
+        assert (ev.kind, ev.leg, ev.row) == ("LO", 2, 4)
+        assert ev.fraction == pytest.approx(0.005 / 0.006)
+
+    def test_apex_only_once_every_leg_stepped(self):
+        g = GaitTracker()
+        psi, h = np.full((3, 4), -1.0), np.full((3, 4), -1.0)
+        dz = [0.1, 0.05, -0.05]
+        assert g.scan(_signals(psi[:1], h[:1], dz=dz[:1]), _signals(psi[1:], h[1:], dz=dz[1:])) == []
+        g.touchdowns[:] = 1
+        g.liftoffs[:] = 1
+        (ev,) = g.scan(_signals(psi[:1], h[:1], dz=dz[:1]), _signals(psi[1:], h[1:], dz=dz[1:]))
+        assert ev.kind == "APEX" and ev.fraction == pytest.approx(0.5)
+
+    def test_a_foot_lifting_off_ahead_of_the_hip_stays_gated_until_it_leaves(self):
+        g = GaitTracker()
+        g.phase[0] = STANCE
+        g.liftoff(0)
+        assert g.phase[0] == GATED and g.blocked[0]
+        psi = _one_leg([0.2, 0.2, -0.1, 0.2])
+        h = _one_leg([0.01, 0.02, 0.02, 0.02])
+        (ev,) = g.scan(_signals(psi[:1], h[:1]), _signals(psi[1:], h[1:]))
+        assert (ev.kind, ev.row) == ("ON", 2)
+        g.enable(0)
+        assert g.phase[0] == ARMED
+
+    def test_crossing_is_clipped(self):
+        assert crossing(1.0, -1.0) == 0.5
+        assert crossing(0.0, 0.0) == 1.0
+        assert 0.0 <= crossing(-1e-12, -1.0) <= 1.0
+
+
+# -- the engine ---------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def gallop():
+    return pinned_gallop("individual_2_RotL")
+
+
+@pytest.fixture(scope="module")
+def two_strides(gallop):
+    model, state0 = gallop.model_for(2), gallop.state0
+    return model, state0, MujocoEngine().simulate(model, state0, 2)
+
+
+class TestTrajectory:
+    def test_engine_registry(self):
+        assert isinstance(get_engine("mujoco"), MujocoEngine)
+        assert get_engine("mujoco", foot_mass=1e-4).settings.foot_mass == 1e-4
+
+    def test_fields(self, two_strides):
+        model, state0, tr = two_strides
+        assert tr.success, tr.message
+        assert tr.engine == "mujoco" and tr.mode == "forward"
+        n = tr.t.size
+        assert tr.states.shape == (n, 16)
+        assert tr.tug_force.shape == (n,) and tr.leg_force.shape == (n, 4) and tr.grf.shape == (n, 4, 2)
+        assert tr.stance.shape == (n, 4) and tr.stance.dtype == bool
+        assert tr.events.shape == (2, 9) and tr.residuals.shape == (2, len(RESIDUAL_NAMES))
+        assert np.all(np.isfinite(tr.events)) and np.all(np.isfinite(tr.residuals))
+        assert np.all(np.diff(tr.t) >= 0)
+        np.testing.assert_allclose(tr.states[0], state0.vector)
+        assert list(np.unique(tr.stride)) == [0, 1]
+        assert tr.stride_start[0] == 0.0
+        assert tr.stride_start[1] == pytest.approx(tr.events[0, 8])
+        assert tr.rhs_evaluations > 1000
+
+    def test_x_is_continuous_and_stride_relative_view_restarts(self, two_strides):
+        _, _, tr = two_strides
+        x = tr.column("x")
+        assert np.all(np.diff(x) >= -1e-9)  # running forward
+        rel = tr.stride_relative_states()
+        k = int(np.flatnonzero(tr.stride == 1)[0])  # the first sample of stride 1: its start apex
+        assert tr.t[k] == tr.stride_start[1]
+        assert rel[k, STATE_INDEX["x"]] == pytest.approx(0.0, abs=1e-12)
+
+    def test_every_event_is_a_sample_twice_with_the_stance_flag_switching(self, two_strides):
+        _, _, tr = two_strides
+        for n in range(2):
+            for leg in range(4):
+                for kind, before, after in ((0, False, True), (1, True, False)):
+                    t_ev = tr.stride_start[n] + tr.events[n, 2 * leg + kind]
+                    k = np.flatnonzero(np.isclose(tr.t, t_ev, rtol=0, atol=1e-12))
+                    assert k.size >= 2, (n, leg, kind)
+                    assert tr.stance[k[0], leg] == before and tr.stance[k[-1], leg] == after
+
+    def test_events_are_physical(self, two_strides):
+        model, _, tr = two_strides
+        r = tr.residuals
+        assert np.abs(r[:, :8]).max() < 2e-3  # foot on the ground at its touchdown and liftoff
+        assert np.abs(r[:, 8]).max() < 1e-9  # dz = 0 at the stride-end apex
+        # legs are loaded only in stance, and the ground pushes up
+        assert np.all(tr.leg_force[~tr.stance] == 0.0)
+        assert tr.grf[..., 1][tr.stance].min() > -1e-3
+        assert np.allclose(tr.grf[~tr.stance], 0.0)
+        # ground reaction ~ the leg force along the leg (the foot is nearly massless)
+        np.testing.assert_allclose(np.hypot(tr.grf[..., 0], tr.grf[..., 1])[tr.stance], tr.leg_force[tr.stance], atol=0.02)
+        # tension from the tendon equals the model's formula on the states
+        np.testing.assert_allclose(tr.tug_force, tug_tension(model, tr.states), atol=1e-9)
+        assert tr.tug_force.min() >= 0.0
+
+    def test_feet_above_ground_at_touchdown_only_after_reemergence(self, two_strides):
+        """Mid-swing dips below the ground do not count as touchdowns (MODEL.md section 5)."""
+        model, _, tr = two_strides
+        h = foot_heights(model, tr.states)
+        for n in range(2):
+            for leg in range(4):
+                t_td = tr.stride_start[n] + tr.events[n, 2 * leg]
+                before = (tr.t < t_td) & (tr.t > t_td - 0.05) & ~tr.stance[:, leg]
+                assert np.all(h[before, leg] > -1e-9)
+
+    def test_schedule_is_refused(self, gallop):
+        model = gallop.model_for(1)
+        with pytest.raises(NotImplementedError, match="forward"):
+            MujocoEngine().simulate(model, gallop.state0, 1, Schedule.from_array(np.ones((1, 9))))
+
+    def test_failure_is_reported(self):
+        state = State.from_mapping({"z": 0.5, "dx": 0.0}, default=0.0)
+        tr = MujocoEngine(max_stride_time=2.0).simulate(Model.default(), state, 1)
+        assert not tr.success
+        assert "stride 0" in tr.message
+        assert tr.events.shape == (1, 9)
+
+
+class TestSwingStiffnessSwitching:
+    def test_next_swing_stiffness_acts_only_after_that_liftoff(self, gallop):
+        """k_swing_BL_1 (the swing starting in stride 1) cannot change anything before BL lifts off in stride 1."""
+        model = gallop.model_for(2)
+        base = MujocoEngine().simulate(model, gallop.state0, 2)
+        stiffer = MujocoEngine().simulate(model.with_params(model.params.with_values({"k_swing_BL_1": 60.0})), gallop.state0, 2)
+        t_lo = base.stride_start[1] + base.events[1, 1]
+        early = base.t < t_lo
+        np.testing.assert_array_equal(base.states[early], stiffer.states[: early.sum()])
+        np.testing.assert_array_equal(base.events[0], stiffer.events[0])
+
+    def test_this_swing_stiffness_changes_the_next_touchdown(self, gallop):
+        model = gallop.model_for(2)
+        base = MujocoEngine().simulate(model, gallop.state0, 2)
+        other = MujocoEngine().simulate(model.with_params(model.params.with_values({"k_swing_BL_0": 25.0})), gallop.state0, 2)
+        t_lo = base.events[0, 1]
+        early = base.t < t_lo
+        np.testing.assert_array_equal(base.states[early], other.states[: early.sum()])
+        assert abs(other.events[1, 0] - base.events[1, 0]) > 1e-3  # BL's touchdown in stride 1 moved
+
+
+def test_pinned_gallops_are_named():
+    assert {"individual_1_RotR", "individual_2_RotL"} <= set(PINNED_GALLOPS)
