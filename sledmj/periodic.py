@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -33,8 +33,13 @@ from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
 from sledmj.model.parameters import swing_stiffness_table
 from sledmj.solution import Solution
 
-#: Residual entries used by the solver: all but load height and rate (always 0).
+#: Residual entries a periodic stride must zero: all but load height and rate (always 0 here).
 ACTIVE_RESIDUALS = np.array([i for i in range(27) if i not in (11, 12)])
+#: The independent subset the solver drives to zero. Left out: 9 (tension periodic; implied by
+#: the tugline distance 13 and z 15, and kinked where the line goes slack) and 16 (start-minus-end
+#: dz, the negative of the apex row 8 since the start dz is 0). Success is judged on all of
+#: :data:`ACTIVE_RESIDUALS`.
+SOLVER_RESIDUALS = np.array([i for i in ACTIVE_RESIDUALS if i not in (9, 16)])
 
 #: Parameters the solver frees by default: ``mu`` (energy balance, MODEL.md section 6), the leg and
 #: torso parameters, and the stride's eight swing stiffnesses, which set each swing's duration.
@@ -152,7 +157,39 @@ class PeriodicResult:
     history: list[float] = field(default_factory=list)
 
 
+#: Homotopy schedules tried in turn until one converges (template weights of stage 2).
+RETRY_SCHEDULES: tuple[tuple[float, ...], ...] = ((1.0, 0.3), (3.0, 1.0, 0.3), (1.0, 0.3, 0.1, 0.0))
+
+
 def solve_periodic(
+    model: Model,
+    timing: Sequence[float],
+    duration: float,
+    *,
+    schedules: Sequence[Sequence[float]] = RETRY_SCHEDULES,
+    **options,
+) -> PeriodicResult:
+    """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
+
+    Runs :func:`solve_periodic_once` with each homotopy schedule of ``schedules`` in turn until
+    one succeeds; returns the first success, or the attempt with the smallest residual. Options
+    are those of :func:`solve_periodic_once`.
+    """
+    t0 = time.perf_counter()
+    best: PeriodicResult | None = None
+    evaluations = 0
+    for weights in schedules:
+        res = solve_periodic_once(model, timing, duration, template_weights=tuple(weights), **options)
+        evaluations += res.evaluations
+        if best is None or res.success or (not best.success and res.residual_norm < best.residual_norm):
+            best = res
+        if res.success:
+            break
+    assert best is not None
+    return replace(best, evaluations=evaluations, seconds=time.perf_counter() - t0)
+
+
+def solve_periodic_once(
     model: Model,
     timing: Sequence[float],
     duration: float,
@@ -163,6 +200,7 @@ def solve_periodic(
     template_weights: Sequence[float] = (1.0, 0.3),
     tol: float = 1e-9,
     max_newton: int = 25,
+    stage_evaluations: int = 60,
     engine: AnalyticEngine | None = None,
     name: str = "",
 ) -> PeriodicResult:
@@ -197,7 +235,7 @@ def solve_periodic(
         values, y0, table = dmap.arrays(x)
         tr = fast.run(constants_from_values(values, swing=swing, friction=friction),
                       swing_stiffness_table(values, 1), y0, 1, table)
-        return tr.residuals[0, ACTIVE_RESIDUALS] if tr.success else np.full(ACTIVE_RESIDUALS.size, 1e3)
+        return tr.residuals[0, SOLVER_RESIDUALS] if tr.success else np.full(SOLVER_RESIDUALS.size, 1e3)
 
     def augmented(x: np.ndarray, w: float) -> np.ndarray:
         r = resid(x)
@@ -210,7 +248,7 @@ def solve_periodic(
     x = x0
     for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
         x = least_squares(augmented, x, args=(w,), bounds=(lo, hi), method="trf", xtol=1e-10, ftol=1e-10,
-                          gtol=1e-10, max_nfev=60).x
+                          gtol=1e-10, max_nfev=stage_evaluations).x
     r = resid(x)
     history = [float(np.linalg.norm(r))]
     # Gauss-Newton minimum-norm steps on R = 0; the Jacobian is rebuilt only when a step stalls
@@ -223,17 +261,14 @@ def solve_periodic(
             J[:, j] = (resid(xp) - r) / hstep
         return J
 
-    # row 16 (start-minus-end dz) is the negative of the apex row 8 (start dz is 0): Newton drops
-    # it. The tension row vanishes identically while the line is slack; lstsq's cutoff handles it.
-    keep = np.array([k for k, i in enumerate(ACTIVE_RESIDUALS) if i != 16])
     J = None
     fresh = False
     for _ in range(max_newton):
-        if history[-1] <= tol:
+        if history[-1] <= 0.3 * tol:
             break
         if J is None:
             J, fresh = jacobian(x, r), True
-        dxs = np.linalg.lstsq(J[keep], -r[keep], rcond=1e-12)[0]
+        dxs = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
         xn = np.clip(x + dxs, lo, hi)
         rn = resid(xn)
         if np.linalg.norm(rn) < 0.5 * history[-1]:
@@ -259,7 +294,7 @@ def solve_periodic(
     m, s, sch = split(x)
     tv = sch.normalised_timing()[0]
     gait = gait_of_timing(tv)
-    rn = history[-1]
+    rn = float(np.linalg.norm(periodic_residuals(m, s, sch, fast)))  # all active residuals
     ok = rn <= tol and (gait == target_gait or target_gait == "other")
     msg = "converged" if ok else (
         f"residual norm {rn:.2e} > {tol:.0e}" if rn > tol else f"converged to a {gait} stride, not {target_gait}"

@@ -244,15 +244,23 @@ def n_strides_of(params: Parameters) -> int:
     return n
 
 
-def swing_stiffness_table(values: Mapping[str, float], n_strides: int) -> np.ndarray:
-    """(n_strides x 2 x 4): per stride ``[k_pre, k_post]`` per leg (model order), from ``{name: value}``."""
+def swing_stiffness_table(values: Mapping[str, float], n_strides: int, *, extend: bool = False) -> np.ndarray:
+    """(n_strides x 2 x 4): per stride ``[k_pre, k_post]`` per leg (model order), from ``{name: value}``.
+
+    With ``extend``, strides beyond those the parameters hold keep the last stride's ``k_post``
+    (a steady gait continued); otherwise they are an error.
+    """
     out = np.empty((n_strides, 2, 4))
     for n in range(n_strides):
         for j, leg in enumerate(LEGS):
             pre = k_pre_name(leg) if n == 0 else k_swing_name(leg, n - 1)
             post = k_swing_name(leg, n)
-            if post not in values or pre not in values:
-                raise ParameterError(f"no swing stiffness {post!r}: the parameters hold fewer than {n_strides} strides")
+            if post not in values:
+                if not extend or n == 0:
+                    raise ParameterError(f"no swing stiffness {post!r}: the parameters hold fewer than {n_strides} strides")
+                out[n, 0, j] = out[n - 1, 1, j]
+                out[n, 1, j] = out[n - 1, 1, j]
+                continue
             out[n, 0, j] = values[pre]
             out[n, 1, j] = values[post]
     return out

@@ -57,5 +57,8 @@ class Model:
         return float(f * self.params.value("M_L") if self.options.friction == "scaled" else f)
 
     def swing_stiffness(self, n_strides: int) -> np.ndarray:
-        """(n_strides x 2 x 4): ``[k_pre, k_post]`` per stride and leg (model order)."""
-        return swing_stiffness_table(self.params.valuesdict(), n_strides)
+        """(n_strides x 2 x 4): ``[k_pre, k_post]`` per stride and leg (model order).
+
+        Strides beyond those the parameters hold continue with the last stride's ``k_post``.
+        """
+        return swing_stiffness_table(self.params.valuesdict(), n_strides, extend=True)

@@ -40,7 +40,8 @@ class DenseOutput:
         """States at ``times``; at an event instant ``side="left"`` is before its reset, ``"right"`` after."""
         times = np.asarray(times, dtype=float).reshape(-1)
         lo, hi = self.t_span
-        if times.size and (times.min() < lo - 1e-12 or times.max() > hi + 1e-12):
+        slack = 1e-9 * max(1.0, abs(hi))
+        if times.size and (times.min() < lo - slack or times.max() > hi + slack):
             raise ValueError(f"dense output covers [{lo:g}, {hi:g}], asked for [{times.min():g}, {times.max():g}]")
         out = np.empty((times.size, 16))
         core.sample_dense(times, self._segments(times, side), self.t0, self.h, self.y0, self.F, out)

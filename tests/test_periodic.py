@@ -1,0 +1,51 @@
+"""Periodic gallops from Table-I defaults and the committed templates, with no hand-made guess."""
+
+import numpy as np
+import pytest
+
+from sledmj.engines.analytic import AnalyticEngine
+from sledmj.model import Model
+from sledmj.periodic import gait_of_timing, initial_guess, solve_periodic
+from sledmj.templates import load_templates
+
+from conftest import ROOT
+
+TEMPLATES = load_templates(ROOT / "fitting/templates/individual_1.json")
+
+
+@pytest.mark.parametrize("gait", ["TranL", "TranR", "RotL", "RotR"])
+def test_periodic_orbit_for_each_gallop_of_individual_1(gait):
+    g = TEMPLATES.gaits[gait]
+    res = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)))
+    assert res.success, res.message
+    assert res.residual_norm <= 1e-9
+    assert res.gait == gait == gait_of_timing(g.timing_mean)
+    assert res.timing_rms < 0.03 and abs(res.duration_error) < 0.05 * g.duration_mean
+    # independent check: re-simulate the returned solution and recompute every residual
+    sol = res.solution
+    traj = AnalyticEngine(rtol=1e-12, atol=1e-12).simulate(sol.model, sol.state0, 1, sol.schedule)
+    assert np.linalg.norm(traj.residuals) <= 1e-9
+    # forward (event-driven) mode finds the same events to 1e-9
+    fwd = AnalyticEngine(rtol=1e-12, atol=1e-12).simulate(sol.model, sol.state0, 1)
+    np.testing.assert_allclose(fwd.events, sol.schedule.as_array(), atol=1e-9, rtol=0)
+
+
+def test_initial_guess_is_built_from_template_and_defaults_only():
+    g = TEMPLATES.gaits["RotL"]
+    s, sch = initial_guess(Model.default(), g.timing_mean, g.duration_mean)
+    np.testing.assert_allclose(sch.normalised_timing()[0], g.timing_mean, atol=1e-12)
+    assert s["dz"] == 0 and s["x"] == 0 and 0.5 < s["z"] < 1.2 and 1.0 < s["dx"] < 8.0
+    assert s["x_load"] < 0 and s["dx_load"] == s["dx"]
+
+
+def test_gait_of_timing_follows_model_md_table():
+    # anatomical order LH_TD, LH_LO, LF_TD, LF_LO, RF_TD, RF_LO, RH_TD, RH_LO
+    def tv(lh, lf, rf, rh):
+        return [lh, lh + 0.2, lf, lf + 0.2, rf, rf + 0.2, rh, rh + 0.2]
+
+    assert gait_of_timing(tv(0.2, 0.6, 0.4, 0.1)) == "TranL"  # RH, LH, RF, LF
+    assert gait_of_timing(tv(0.1, 0.4, 0.6, 0.2)) == "TranR"  # LH, RH, LF, RF
+    assert gait_of_timing(tv(0.2, 0.4, 0.6, 0.1)) == "RotL"  # RH, LH, LF, RF
+    assert gait_of_timing(tv(0.1, 0.6, 0.4, 0.2)) == "RotR"  # LH, RH, RF, LF
+    assert gait_of_timing(tv(0.1, 0.2, 0.4, 0.6)) == "other"
+    assert gait_of_timing(tv(0.1, 0.4, 0.6, 0.1)) == "other"  # tie

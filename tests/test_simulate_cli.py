@@ -1,0 +1,62 @@
+"""The ``python -m sledmj.simulate`` contract."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sledmj.model import STATE_NAMES
+from sledmj.simulate import build_parser, main
+
+
+def test_parser_defaults():
+    a = build_parser().parse_args(["--solution", "x.json", "--out", "o.npz"])
+    assert a.engine == "analytic" and a.mode is None and a.repeat == 0 and not a.json
+
+
+def test_anchor_solution_to_npz(reference_dir, tmp_path, capsys):
+    out = tmp_path / "rl.npz"
+    rc = main(["--anchor-solution", str(reference_dir / "anchor-solutions/P4_TR_RL_Individual_1.mat"),
+               "--out", str(out), "--repeat", "3", "--json"])
+    assert rc == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["seconds_per_stride"] > 0 and info["rhs_evaluations_per_stride"] > 100
+    z = np.load(out)
+    assert list(z["state_names"]) == list(STATE_NAMES)
+    n = z["t"].size
+    assert z["state"].shape == (n, 16) and z["leg_force"].shape == (n, 4) and z["tug_force"].shape == (n,)
+    assert z["events"].shape == (2, 9) and z["residuals"].shape == (2, 27)
+    assert set(np.unique(z["stride"])) == {0, 1}
+    ref = np.load(reference_dir / "octave-runs/P4_TR_RL_Individual_1.npz")
+    np.testing.assert_allclose(z["residuals"].ravel(), ref["R"], atol=1e-6)
+    # x restarts at each stride start, as in the authors' runs
+    first = np.flatnonzero(np.diff(z["stride"]))[0] + 1
+    assert z["state"][first, 0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_solution_json_roundtrip_forward_mode(tmp_path):
+    from sledmj.model import Model
+    from sledmj.periodic import solve_periodic
+    from sledmj.templates import load_templates
+    from conftest import ROOT
+
+    g = load_templates(ROOT / "fitting/templates/individual_1.json").gaits["RotR"]
+    res = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)))
+    assert res.success, res.message
+    sol = res.solution
+    path = sol.save(tmp_path / "rotr.json")
+    out = tmp_path / "rotr.npz"
+    assert main(["--solution", str(path), "--mode", "forward", "--strides", "2", "--out", str(out)]) == 0
+    z = np.load(out)
+    np.testing.assert_allclose(z["events"][0], sol.schedule.as_array()[0], atol=1e-8)
+
+
+def test_bad_input_is_one_clear_line(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    r = subprocess.run([sys.executable, "-m", "sledmj.simulate", "--solution", str(bad), "--out", str(tmp_path / "o.npz")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "bad.json" in r.stderr and "Traceback" not in r.stderr
