@@ -4,7 +4,7 @@
 
     python -m sledmj.simulate (--anchor-solution FILE.mat | --solution FILE.json)
         [--mode prescribed|forward] [--engine analytic|mujoco] [--strides N]
-        --out FILE.npz [--repeat N] [--json]
+        --out FILE.npz [--repeat N] [--json] [--plot DIR]
 
 The ``.npz`` holds ``t`` (N), ``state`` (N x 16; ``x`` and ``x_load`` measured from each
 stride's starting ``x``, as in the authors' runs), ``state_names``, ``tug_force`` (N),
@@ -79,6 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.npz")
     p.add_argument("--repeat", type=int, default=0, metavar="N", help="time N repetitions")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--plot", metavar="DIR", default=None,
+                   help="also write the stride figure (body, forces, tension, swing rates, stick figures) to DIR")
     return p
 
 
@@ -91,6 +93,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not traj.success:
             print(f"simulate: {sol.name}: {traj.message}", file=sys.stderr)
         save_npz(traj, args.out)
+        if args.plot:
+            from sledmj.figures.stride import stride_figure
+            from sledmj.figures.style import save
+
+            target = None
+            if args.anchor_solution:
+                from sledmj.anchor import read_anchor
+                from sledmj.scores import Target
+
+                target = Target.from_anchor(read_anchor(args.anchor_solution))
+            save(stride_figure(sol.model, traj, target, title=f"{sol.name}: {mode} on {args.engine}"), args.plot,
+                 f"stride_{sol.name}")
         summary = {
             "solution": sol.name, "engine": args.engine, "mode": mode, "strides": traj.n_strides,
             "success": traj.success, "residual_norm": traj.residual_norm(), "out": str(args.out),

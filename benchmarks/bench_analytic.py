@@ -1,0 +1,102 @@
+"""Speed of the analytic engine: seconds per stride, RHS evaluations, periodic-orbit solves.
+
+Run: ``python benchmarks/bench_analytic.py [--reference ../shared/reference] [--repeat 50]``
+
+Prints, for every anchor solution (prescribed mode at the conformance tolerance 1e-10), the
+median wall time per stride and the RHS evaluations per stride; the same stride integrated by
+``scipy.integrate.solve_ivp(method="DOP853")`` calling the same compiled right-hand side (the
+Python-loop baseline); forward (event-driven) mode; and the periodic-orbit solve of each
+gallop of the committed Individual 1 templates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sledmj.anchor import read_anchor
+from sledmj.engines.analytic import AnalyticEngine
+from sledmj.engines.analytic import dynamics as dyn
+from sledmj.model import Model
+from sledmj.periodic import solve_periodic
+from sledmj.templates import load_templates
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def median_time(fn, repeat: int) -> float:
+    fn()  # warm (compilation, caches)
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def scipy_stride(sol, rtol: float) -> None:
+    """One prescribed stride with solve_ivp between events (the same physics, a Python loop)."""
+    from scipy.integrate import solve_ivp
+
+    c = dyn.pack_constants(sol.model)
+    ksw = sol.model.swing_stiffness(1)[0]
+    T = sol.schedule.durations[0]
+    ev = np.mod(sol.schedule.events[0], T)
+    stance = np.array([1 if ev[2 * i + 1] < ev[2 * i] else 0 for i in range(4)], dtype=np.int64)
+    k = ksw[0].copy()
+    y = np.array(sol.state0.vector)
+    t = 0.0
+    out = np.empty(16)
+
+    def f(_t, yy):
+        dyn.rhs(yy, c, stance, k, out)
+        return out.copy()
+
+    for e in np.argsort(ev, kind="mergesort"):
+        if ev[e] > t:
+            y = solve_ivp(f, (t, ev[e]), y, method="DOP853", rtol=rtol, atol=rtol).y[:, -1]
+            t = ev[e]
+        i = e // 2
+        if e % 2 == 0:
+            stance[i] = 1
+            y[7 + 2 * i] = dyn.stance_rate(y, c, i)
+        else:
+            stance[i] = 0
+            k[i] = ksw[1, i]
+    solve_ivp(f, (t, T), y, method="DOP853", rtol=rtol, atol=rtol)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--reference", type=Path, default=ROOT.parent / "shared" / "reference")
+    ap.add_argument("--repeat", type=int, default=50)
+    args = ap.parse_args()
+    eng = AnalyticEngine(rtol=1e-10, atol=1e-10)
+    eng_nodense = AnalyticEngine(rtol=1e-10, atol=1e-10, dense=False)
+    files = sorted((args.reference / "anchor-solutions").glob("*.mat"))
+    print(f"{'solution':34s} {'ms/stride':>9s} {'no dense':>9s} {'RHS/stride':>10s} {'scipy ms':>9s} {'forward ms':>10s}")
+    per = []
+    for f in files:
+        sol = read_anchor(f).solution
+        n = sol.n_strides
+        t_pre = median_time(lambda: eng.simulate(sol.model, sol.state0, n, sol.schedule), args.repeat) / n
+        t_nd = median_time(lambda: eng_nodense.simulate(sol.model, sol.state0, n, sol.schedule), args.repeat) / n
+        nfev = eng.simulate(sol.model, sol.state0, n, sol.schedule).rhs_evaluations / n
+        t_sp = median_time(lambda: scipy_stride(sol, 1e-10), 3) if n == 1 else float("nan")
+        t_fw = median_time(lambda: eng.simulate(sol.model, sol.state0, 1), max(3, args.repeat // 5))
+        per.append(t_pre)
+        print(f"{f.stem:34s} {1e3 * t_pre:9.3f} {1e3 * t_nd:9.3f} {nfev:10.0f} {1e3 * t_sp:9.1f} {1e3 * t_fw:10.3f}")
+    print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
+    print("\nperiodic-orbit solve, Individual 1 templates, Table-I start (s):")
+    tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
+    for gait, g in tp.gaits.items():
+        r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)))
+        print(f"  {gait:6s} {r.seconds:6.2f} s  |R| = {r.residual_norm:.1e}  evaluations {r.evaluations}  {r.message}")
+
+
+if __name__ == "__main__":
+    main()
