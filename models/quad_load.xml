@@ -76,7 +76,7 @@
             friction="2 0 0" solref="1e-3 4" solimp="0.99 0.999 0.001" group="2"/>
     </default>
     <default class="limb">
-      <geom type="capsule" size="0.018" rgba="0.45 0.45 0.48 1"/>
+      <geom type="capsule" size="0.022" rgba="0.45 0.45 0.48 1"/>
     </default>
   </default>
 
@@ -98,9 +98,10 @@
       <geom name="torso" type="capsule" fromto="-0.5 0 0 0.5 0 0" size="0.07" rgba="0.20 0.33 0.55 1"/>
       <geom name="head" type="sphere" pos="0.58 0 0.06" size="0.09" rgba="0.20 0.33 0.55 1"/>
       <site name="com" pos="0 0 0" size="0.025" rgba="1 1 1 1"/>
-      <!-- Side-on camera that follows the torso, rolled by theta_s so that the true horizontal
-           is level in the image and the slope shows (the engine re-rolls it with theta_s). -->
-      <camera name="side" mode="track" pos="0 -4.2 0.1" xyaxes="0.9950042 0 0.0998334 -0.0998334 0 0.9950042" fovy="45"/>
+      <!-- Side-on camera that follows the torso (aimed between torso and load, so that both and
+           the tugline are in view), rolled by theta_s so that the true horizontal is level in the
+           image and the ground shows its slope (the builder re-rolls it with theta_s). -->
+      <camera name="side" mode="track" pos="-0.7 -3.5 -0.35" xyaxes="0.9950042 0 0.0998334 -0.0998334 0 0.9950042" fovy="45"/>
 
       <!-- Legs, model order BL, FL, BR, FR. Each: hinge body at hip/shoulder (no mass of its own),
            foot body at leg length l on the leg spring slide, foot mass m_foot = 1e-4. MuJoCo
@@ -113,7 +114,7 @@
         <body name="BL_foot" pos="0 0 -1">
           <joint name="BL_spring" class="spring"/>
           <geom name="BL_foot" class="foot"/>
-          <geom name="BL_paw" type="sphere" size="0.04" rgba="0.12 0.47 0.71 1"/>
+          <geom name="BL_paw" type="sphere" size="0.05" rgba="0.12 0.47 0.71 1"/>
           <site name="BL_foot" size="0.005"/>
         </body>
       </body>
@@ -124,7 +125,7 @@
         <body name="FL_foot" pos="0 0 -1">
           <joint name="FL_spring" class="spring"/>
           <geom name="FL_foot" class="foot"/>
-          <geom name="FL_paw" type="sphere" size="0.04" rgba="1.00 0.50 0.05 1"/>
+          <geom name="FL_paw" type="sphere" size="0.05" rgba="1.00 0.50 0.05 1"/>
           <site name="FL_foot" size="0.005"/>
         </body>
       </body>
@@ -135,7 +136,7 @@
         <body name="BR_foot" pos="0 0 -1">
           <joint name="BR_spring" class="spring"/>
           <geom name="BR_foot" class="foot"/>
-          <geom name="BR_paw" type="sphere" size="0.04" rgba="0.84 0.15 0.16 1"/>
+          <geom name="BR_paw" type="sphere" size="0.05" rgba="0.84 0.15 0.16 1"/>
           <site name="BR_foot" size="0.005"/>
         </body>
       </body>
@@ -146,7 +147,7 @@
         <body name="FR_foot" pos="0 0 -1">
           <joint name="FR_spring" class="spring"/>
           <geom name="FR_foot" class="foot"/>
-          <geom name="FR_paw" type="sphere" size="0.04" rgba="0.17 0.63 0.17 1"/>
+          <geom name="FR_paw" type="sphere" size="0.05" rgba="0.17 0.63 0.17 1"/>
           <site name="FR_foot" size="0.005"/>
         </body>
       </body>

@@ -1,0 +1,125 @@
+"""Offscreen renders: real content at small size (torso where the torso is, limb colours, motion)."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sledmj import render
+from sledmj.validate import pinned_gallop
+
+W, H = 160, 96
+
+
+@pytest.fixture(scope="module")
+def painter_and_traj():
+    try:
+        render.select_gl_backend()
+    except render.RenderError as exc:
+        pytest.skip(str(exc))
+    case = pinned_gallop("individual_2_RotL")
+    from sledmj.solution import Solution
+
+    traj = render.simulate_for_render(Solution(case.model, case.state0, 1, name=case.name))
+    painter = render.Painter(case.model, W, H)
+    yield painter, traj
+    painter.close()
+
+
+def _project(painter, point: np.ndarray) -> tuple[float, float]:
+    """Pixel (column, row) of a world point seen by the ``side`` camera."""
+    m, d = painter.m, painter.d
+    cam = m.camera("side").id
+    rel = d.cam_xmat[cam].reshape(3, 3).T @ (point - d.cam_xpos[cam])
+    f = 0.5 * H / math.tan(math.radians(m.cam_fovy[cam]) / 2)
+    return W / 2 + f * rel[0] / -rel[2], H / 2 - f * rel[1] / -rel[2]
+
+
+def test_torso_colour_where_the_torso_is(painter_and_traj):
+    import mujoco
+
+    painter, traj = painter_and_traj
+    state, force = traj.states[0], traj.leg_force[0]
+    rgb = painter.frame(state, force)
+    seg = painter.frame(state, force, segmentation=True)
+    torso_geom = painter.m.geom("torso").id
+    u, v = _project(painter, painter.d.xpos[painter.m.body("torso").id].copy())
+    r, c = int(round(v)), int(round(u))
+    window = seg[r - 1: r + 2, c - 1: c + 2]
+    assert np.any((window[..., 0] == torso_geom) & (window[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)))
+    torso_px = (seg[..., 0] == torso_geom) & (seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM))
+    assert torso_px.sum() > 30  # a visible body, not a speck
+    mean = rgb[torso_px].mean(axis=0) / 255.0
+    assert np.ptp(mean) < 0.12 and mean.max() < 0.65  # the torso's neutral dark grey
+    # and it is not the background: the sky above is bright
+    assert rgb[2, W // 2].mean() > 200
+
+
+def test_feet_carry_the_limb_colours(painter_and_traj):
+    painter, traj = painter_and_traj
+    seg = painter.frame(traj.states[0], traj.leg_force[0], segmentation=True)
+    rgb = painter.frame(traj.states[0], traj.leg_force[0])
+    colours = render.limb_rgba()
+    seen = 0
+    for leg, rgba in colours.items():
+        px = seg[..., 0] == painter.m.geom(f"{leg}_paw").id
+        if px.sum() < 3:
+            continue  # hidden behind another leg
+        seen += 1
+        got = rgb[px].mean(axis=0) / 255.0
+        want = np.array(rgba[:3])
+        assert np.argmax(got) == np.argmax(want), leg  # same dominant channel under the lighting
+    assert seen >= 3
+
+
+def test_frames_differ_over_the_stride(painter_and_traj):
+    painter, traj = painter_and_traj
+    times = render.strip_times(traj, 4)
+    frames = render.frames_at(painter, traj, times)
+    assert all(f.shape == (H, W, 3) for f in frames)
+    changed = np.abs(frames[0].astype(int) - frames[2].astype(int)).max(axis=2) > 30
+    assert changed.mean() > 0.01
+
+
+def test_strip_file(painter_and_traj, tmp_path):
+    painter, traj = painter_and_traj
+    frames = render.frames_at(painter, traj, render.strip_times(traj, 3))
+    path = render.write_strip(frames, tmp_path / "strip.png", ["a", "b", "c"])
+    import imageio.v2 as imageio
+
+    img = imageio.imread(path)
+    assert img.shape[1] == 3 * W and img.shape[0] >= H
+    assert img[..., :3].std() > 10
+
+
+def test_command_line(tmp_path):
+    try:
+        render.select_gl_backend()
+    except render.RenderError as exc:
+        pytest.skip(str(exc))
+    from sledmj.solution import Solution
+
+    case = pinned_gallop("individual_1_RotR")
+    sol = tmp_path / "gallop.json"
+    Solution(case.model, case.state0, 1, name=case.name).save(sol)
+    out = tmp_path / "strip.png"
+    res = subprocess.run([sys.executable, "-m", "sledmj.render", "--solution", str(sol), "--frames", "2",
+                          "--out", str(out), "--width", "96", "--height", "64"],
+                         capture_output=True, text=True, env=dict(os.environ), timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert out.is_file() and out.stat().st_size > 1000
+
+
+def test_parser_needs_exactly_one_source():
+    p = render.build_parser()
+    with pytest.raises(SystemExit):
+        p.parse_args(["--out", "x.png"])
+    with pytest.raises(SystemExit):
+        p.parse_args(["--solution", "a.json", "--anchor-solution", "b.mat", "--out", "x.png"])
+    a = p.parse_args(["--solution", "a.json", "--out", "x.png"])
+    assert a.frames == 6 and not a.video and a.width == 640
