@@ -182,3 +182,37 @@ def test_convergence_with_tolerance(reference_dir):
             for tol in (1e-6, 1e-8, 1e-10, 1e-13)}
     errs = [np.abs(ends[tol] - ends[1e-13]).max() for tol in (1e-6, 1e-8, 1e-10)]
     assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-8
+
+
+def test_multi_stride_chaining_is_continuous_and_uses_stride_wise_stiffness(reference_dir):
+    """A two-stride run equals stride 0, then stride 1 started from stride 0's end with k_pre = k_post(0)."""
+    from sledmj.anchor import read_anchor
+
+    sol = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat").solution
+    both = ENGINE.simulate(sol.model, sol.state0, 2, sol.schedule)
+    first = ENGINE.simulate(sol.model, sol.state0, 1, Schedule(sol.schedule.events[:1], sol.schedule.durations[:1]))
+    # stride 1 alone: its k_pre is stride 0's k_post, its k_post is k_swing_<leg>_1
+    vals = sol.model.params.valuesdict()
+    one = {f"k_pre_{leg}": vals[f"k_swing_{leg}_0"] for leg in ("BL", "FL", "BR", "FR")}
+    one.update({f"k_swing_{leg}_0": vals[f"k_swing_{leg}_1"] for leg in ("BL", "FL", "BR", "FR")})
+    m1 = Model(one_stride_parameters(sol.model.params, one))
+    second = ENGINE.simulate(m1, first.final_state(), 1, Schedule(sol.schedule.events[1:], sol.schedule.durations[1:]))
+    np.testing.assert_allclose(both.states[-1], second.states[-1], atol=1e-9)
+    np.testing.assert_allclose(both.residuals[1], second.residuals[0], atol=1e-9)
+    # continuity at the boundary: the two samples at the stride end are the same state
+    k = np.flatnonzero(np.diff(both.stride))[0]
+    np.testing.assert_array_equal(both.states[k], both.states[k + 1])
+
+
+def one_stride_parameters(params, swing: dict):
+    """A one-stride parameter set: ``params``' body values with the given swing stiffnesses."""
+    from sledmj.model import default_parameters
+
+    base = default_parameters(1)
+    vals = {n: params.value(n) for n in base if n in params and not n.startswith(("k_pre_", "k_swing_"))}
+    vals.update(swing)
+    out = base
+    for n, v in vals.items():
+        p = out[n]
+        out = out.set(n, min=min(p.min, v), max=max(p.max, v), value=v)
+    return out
