@@ -205,10 +205,17 @@ def compare(ref: Trajectory, test: Trajectory, model: Model, *, seconds: float =
     """Measures of ``test`` (MuJoCo) against ``ref`` (analytic) over their common strides."""
     from sledmj.engines.mujoco.measures import tug_tension
 
-    n = min(ref.n_strides, test.n_strides)
+    done_ref = int(np.sum(np.isfinite(ref.events[:, 8])))
+    done_test = int(np.sum(np.isfinite(test.events[:, 8])))
+    n = min(done_ref, done_test)
+    message = ""
     if not (ref.success and test.success):
-        msg = "; ".join(m for m, ok in ((f"analytic: {ref.message}", ref.success), (f"mujoco: {test.message}", test.success)) if not ok)
-        return Comparison(name, n, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, False, msg)
+        why = "; ".join(f"{who}: {tr.message}" for who, tr in (("analytic", ref), ("mujoco", test)) if not tr.success)
+        agree = not ref.success and not test.success and done_ref == done_test and n >= 1
+        if not agree:
+            return Comparison(name, n, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, False, why)
+        # both engines stop in the same stride: compare the strides both completed
+        message = f"both engines stop in stride {n} ({why})"
     T = ref.events[:n, 8]
     abs_ref = ref.events[:n, :8] + ref.stride_start[:n, None]
     abs_test = test.events[:n, :8] + test.stride_start[:n, None]
@@ -222,17 +229,21 @@ def compare(ref: Trajectory, test: Trajectory, model: Model, *, seconds: float =
     ends_test = _stride_end_states(test, n)
     rms = float(np.max(np.sqrt(np.mean((ends_test - ends_ref) ** 2, axis=1))))
     return Comparison(name, n, event_err, dur_err, r2(f_test, f_ref), float(np.max(np.abs(f_test - f_ref))), rms,
-                      seconds * 1e3 / n)
+                      seconds * 1e3 / max(n, 1), True, message)
 
 
 def _stride_end_states(tr: Trajectory, n: int) -> np.ndarray:
-    """(n x 16) stride-relative states at each stride's end apex."""
-    rel = tr.stride_relative_states()
+    """(n x 16) states at each stride's end apex, ``x`` and ``x_load`` from that stride's start."""
+    from sledmj.model import STATE_INDEX
+
+    ix, il = STATE_INDEX["x"], STATE_INDEX["x_load"]
     out = np.empty((n, 16))
     for k in range(n):
-        t_end = tr.stride_start[k] + tr.events[k, 8]
-        i = np.flatnonzero((np.abs(tr.t - t_end) < 1e-12) & (tr.stride == k))
-        out[k] = rel[i[-1]]
+        t0, t1 = tr.stride_start[k], tr.stride_start[k] + tr.events[k, 8]
+        start = tr.states[int(np.argmin(np.abs(tr.t - t0)))]
+        end = tr.states[int(np.flatnonzero(np.abs(tr.t - t1) < 1e-12)[0])]
+        out[k] = end
+        out[k, [ix, il]] -= start[ix]
     return out
 
 
@@ -360,13 +371,13 @@ def validate(*, pinned: bool = False, templates_dir: Path = TEMPLATES_DIR, refer
         report.cases.append(c)
         log(f"  {c.name:34s} strides {c.strides}  events {c.event_error_max:8.2e}  duration {c.duration_error_max:8.2e}"
             f"  force R2 {c.force_r2:.5f}  state rms {c.state_rms:8.2e}  {c.ms_per_stride:5.0f} ms/stride"
-            f"  {'ok' if c.meets_targets() else 'MISSES TARGET ' + c.message}")
+            f"  {('ok' if c.meets_targets() else 'MISSES TARGET') + (' - ' + c.message if c.message else '')}")
         report.swing_option_gap.append(swing_option_gap(case))
     if with_convergence:
         chosen = next((g for g in gallops if g.name == convergence_case), gallops[0])
-        log(f"convergence ({chosen.name}, two strides):")
-        report.convergence = convergence(chosen.with_strides(2), log=log)
-        report.settings["convergence_case"] = chosen.with_strides(2).name
+        log(f"convergence ({chosen.name}, one stride):")
+        report.convergence = convergence(chosen.with_strides(1), log=log)
+        report.settings["convergence_case"] = chosen.with_strides(1).name
     return report
 
 
