@@ -202,3 +202,50 @@ class TestSwingStiffnessSwitching:
 
 def test_pinned_gallops_are_named():
     assert {"individual_1_RotR", "individual_2_RotL"} <= set(PINNED_GALLOPS)
+
+
+# -- against the authors' own Octave run (MODEL.md section 9) ----------------------------------
+
+def _model_from_x_accum(x: np.ndarray) -> tuple[Model, State]:
+    """P3 single stride from the authors' X_accum (layout: ../shared/reference/README.md)."""
+    from sledmj.model import LEGS as legs
+    from sledmj.model import default_parameters
+
+    k = np.abs(x[22:36])
+    values = {"k": k[0], "J": k[9], "l": k[10], "l_b": k[12], "k_r": k[13], "H_L": x[38], "M_L": x[39], "mu": x[40],
+              "l_t": x[41], "k_t": x[42], "theta_s": x[43]}
+    for i, leg in enumerate(legs):
+        values[f"k_pre_{leg}"] = k[1 + i]
+        values[f"k_swing_{leg}_0"] = k[5 + i]
+    params = default_parameters(1)
+    for name, v in values.items():
+        p = params[name]
+        params = params.set(name, min=min(p.min, v), max=max(p.max, v)).set(name, value=v)
+    s = x[0:13]
+    state = {"x": 0.0, "dx": s[0], "z": s[1], "dz": s[2], "pitch": s[3], "dpitch": s[4], "x_load": x[36], "dx_load": x[37]}
+    for i, leg in enumerate(legs):
+        state[f"alpha_{leg}"], state[f"dalpha_{leg}"] = s[5 + 2 * i], s[6 + 2 * i]
+    return Model(params), State.from_mapping(state)
+
+
+def test_against_the_authors_octave_run(reference_dir):
+    """P3_Individual_2_TR: hind-leg events as the authors' run; fore-leg events a little late.
+
+    The authors' swing equation leaves the tugline's pull on the hip out; a real foot feels it.
+    MODEL.md section 9 measured hind legs within 6e-4 and fore legs 1.5-3.7e-3 of a stride late.
+    """
+    from scipy.io import loadmat
+
+    x = np.asarray(loadmat(reference_dir / "anchor-solutions" / "P3_Individual_2_TR.mat", squeeze_me=True)["X_accum"], float)
+    model, state0 = _model_from_x_accum(x)
+    octave = np.load(reference_dir / "octave-runs" / "P3_Individual_2_TR.npz")
+    ref = octave["P"][0, :9]
+    np.testing.assert_allclose(octave["Y"][0, [1, 2, 3, 4, 5]], state0.vector[[1, 2, 3, 4, 5]])
+    tr = MujocoEngine().simulate(model, state0, 1)
+    assert tr.success, tr.message
+    err = (tr.events[0] - ref) / ref[8]
+    hind = [0, 1, 4, 5]  # BL_TD, BL_LO, BR_TD, BR_LO
+    fore = [2, 3, 6, 7]
+    assert np.abs(err[hind]).max() < 1e-3
+    assert np.all(err[fore] > 0.0) and err[fore].max() < 5e-3
+    assert abs(err[8]) < 5e-3

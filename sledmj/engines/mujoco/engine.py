@@ -6,10 +6,16 @@ are scanned for the first event (:mod:`sledmj.engines.mujoco.events`); the simul
 from that row with the model changed in place, and the rest of the block is discarded:
 
 * touchdown: the leg's hinge stiffness is set to 0 (the model has no torque about a stance
-  foot; the swing spring acts only in swing);
-* liftoff: the hinge stiffness becomes that swing's ``k_post * m_foot`` and the foot's contact
-  is switched off (gating);
+  foot; the swing spring acts only in swing), and the foot is given zero velocity by resetting
+  its leg's rates -- the model's touchdown reset of a massless leg; without it the foot's
+  momentum (``m_foot`` times the swing speed) would kick the torso at every touchdown;
+* liftoff: the hinge stiffness becomes that swing's ``k_post * m_foot``, the foot's contact is
+  switched off (gating) and the leg spring's extension rate is zeroed (the rigid swing leg);
 * re-emergence ahead of the hip: the foot's contact is switched on.
+
+The torso's mass is ``1 - 4 m_foot``, so that the whole body has the model's mass. What remains
+of the foot mass (the swinging feet's reaction on the torso) moves events linearly in
+``m_foot``; ``python -m sledmj.validate`` measures it.
 
 Output samples are taken every ``sample_interval`` (plus every event, twice, and every stride
 end); at each regular sample a forward pass on a probe ``MjData`` gives the tugline tension from

@@ -12,8 +12,8 @@ that region, so that it cannot touch down again at once. No swing-leg retraction
 swing leg stays at rest length, as in the model.
 
 Event instants are located inside the step in which the signal changes sign, by linear
-interpolation of the signal between the step's two ends (a step is 1e-4..4e-4 of a stride, so
-the interpolation error is far below the foot-mass error):
+interpolation of the signal between the step's two ends (a step of 5e-4 is ~3e-4 of a stride;
+the interpolation error is second order in it, far below the foot-mass error):
 
 * touchdown: foot height (of the foot's centre; the ground is offset by the foot radius) falls
   through 0 while the foot's contact is on;
