@@ -33,7 +33,7 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Back-ends tried in order when ``MUJOCO_GL`` is not set.
 GL_BACKENDS = ("egl", "osmesa")
 #: What a Debian/Ubuntu machine needs for each back-end.
-GL_PACKAGES = {"egl": "libegl1 libgl1 libgles2 libegl-mesa0 libgl1-mesa-dri", "osmesa": "libosmesa6"}
+GL_PACKAGES = {"egl": "libegl1 libopengl0 libgl1 libegl-mesa0 libgl1-mesa-dri", "osmesa": "libosmesa6"}
 #: Colour of the torso (a neutral dark grey, distinct from every limb colour).
 TORSO_RGBA = (0.30, 0.32, 0.36, 1.0)
 LIMB_RGBA = (0.62, 0.62, 0.65, 1.0)

@@ -123,3 +123,13 @@ def test_parser_needs_exactly_one_source():
         p.parse_args(["--solution", "a.json", "--anchor-solution", "b.mat", "--out", "x.png"])
     a = p.parse_args(["--solution", "a.json", "--out", "x.png"])
     assert a.frames == 6 and not a.video and a.width == 640
+
+
+def test_clear_error_without_offscreen_gl(monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setattr(render, "_CHOSEN", [])
+    tried = []
+    monkeypatch.setattr(render, "_probe", lambda backend: tried.append(backend) or False)
+    with pytest.raises(render.RenderError, match="apt-get install"):
+        render.select_gl_backend()
+    assert tried == ["egl", "osmesa"]
