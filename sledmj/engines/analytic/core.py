@@ -272,20 +272,15 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
             if done_td[i] == 0 or done_lo[i] == 0:
                 all_done = False
         for i in range(4):
-            if stance[i] == 1:
-                ga = _event_value(y, c, EV_LO, i)
-                gb = _event_value(ynew, c, EV_LO, i)
-                if ga > 0.0 and gb <= 0.0:
-                    te = _locate(F, y, t, h_used, t, t_new, ga, gb, c, EV_LO, i, tmp, xtol)
-                    if te < best_t:
-                        best_t, best_kind, best_leg = te, EV_LO, i
-            elif armed[i] == 1:
-                ga = _event_value(y, c, EV_TD, i)
-                gb = _event_value(ynew, c, EV_TD, i)
-                if ga > 0.0 and gb <= 0.0:
-                    te = _locate(F, y, t, h_used, t, t_new, ga, gb, c, EV_TD, i, tmp, xtol)
-                    if te < best_t:
-                        best_t, best_kind, best_leg = te, EV_TD, i
+            kind = EV_LO if stance[i] == 1 else (EV_TD if armed[i] == 1 else -1)
+            if kind < 0:
+                continue
+            ga = _event_value(y, c, kind, i)
+            gb = _event_value(ynew, c, kind, i)
+            if ga > 0.0 and gb <= 0.0:  # downward crossing inside the step
+                te = _locate(F, y, t, h_used, t, t_new, ga, gb, c, kind, i, tmp, xtol)
+                if te < best_t:
+                    best_t, best_kind, best_leg = te, kind, i
         if all_done and stance[0] + stance[1] + stance[2] + stance[3] == 0:
             ga = y[3]
             gb = ynew[3]

@@ -36,15 +36,21 @@ NY = 16
 
 
 @njit(cache=True)
+def _stage(s, y, h, c, stance, ksw, K, tmp):
+    """Stage ``s``: ``K[s] = f(y + h sum_r A[s, r] K[r])``."""
+    for j in range(NY):
+        acc = 0.0
+        for r in range(s):
+            acc += A[s, r] * K[r, j]
+        tmp[j] = y[j] + h * acc
+    rhs(tmp, c, stance, ksw, K[s])
+
+
+@njit(cache=True)
 def rk_stages(y, t, h, c, stance, ksw, K, ynew, tmp):
     """Stages 1..12 of one step (``K[0]`` must hold f(t, y)); writes y(t+h) into ``ynew`` and f there into ``K[12]``."""
     for s in range(1, N_STAGES):
-        for j in range(NY):
-            acc = 0.0
-            for r in range(s):
-                acc += A[s, r] * K[r, j]
-            tmp[j] = y[j] + h * acc
-        rhs(tmp, c, stance, ksw, K[s])
+        _stage(s, y, h, c, stance, ksw, K, tmp)
     for j in range(NY):
         acc = 0.0
         for r in range(N_STAGES):
@@ -75,12 +81,7 @@ def error_norm(K, h, y, ynew, rtol, atol):
 def dense_coefficients(y, ynew, t, h, c, stance, ksw, K, F, tmp):
     """The 7 x 16 interpolation coefficients ``F`` of the step just taken (3 extra stages)."""
     for s in range(N_STAGES + 1, N_EXT):
-        for j in range(NY):
-            acc = 0.0
-            for r in range(s):
-                acc += A[s, r] * K[r, j]
-            tmp[j] = y[j] + h * acc
-        rhs(tmp, c, stance, ksw, K[s])
+        _stage(s, y, h, c, stance, ksw, K, tmp)
     for j in range(NY):
         dyj = ynew[j] - y[j]
         F[0, j] = dyj
