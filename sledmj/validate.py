@@ -333,12 +333,22 @@ class Report:
     settings: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        return {
+        """Plain JSON types; a measure that could not be taken (a failed case) is ``null``."""
+        def clean(v: Any) -> Any:
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, list):
+                return [clean(x) for x in v]
+            if isinstance(v, float) and not math.isfinite(v):
+                return None
+            return v
+
+        return clean({
             "cases": [asdict(c) for c in self.cases],
             "convergence": self.convergence,
             "swing_option_gap": self.swing_option_gap,
             "settings": self.settings,
-        }
+        })
 
     def ok(self) -> bool:
         return bool(self.cases) and all(c.meets_targets() for c in self.cases)
@@ -422,7 +432,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         plot_convergence(report.convergence, args.plot, title=f"MuJoCo vs analytic engine: {report.settings['convergence_case']}")
         log(f"wrote {args.plot}")
     if args.json:
-        print(json.dumps(report.to_json(), indent=1, allow_nan=True))
+        print(json.dumps(report.to_json(), indent=1, allow_nan=False))
     else:
         if report.convergence:
             print("\nconvergence (max event error, % of stride / tugline R2):")
