@@ -103,3 +103,12 @@ def test_decision_space_roundtrip_and_fast_map():
     np.testing.assert_allclose(y0, s2.vector)
     np.testing.assert_allclose(table, sch2.as_array())
     assert values == m2.params.valuesdict()
+
+
+def test_engines_share_one_interface():
+    from sledmj.engines import Engine, get_engine
+
+    eng = get_engine("analytic")
+    assert isinstance(eng, Engine) and eng.name == "analytic"
+    with pytest.raises(ValueError, match="unknown engine 'bullet'"):
+        get_engine("bullet")
