@@ -2,11 +2,12 @@
 
     python benchmarks/bench_mujoco.py [--repeat 7] [--case individual_2_RotL] [--quick]
 
-For each configuration: wall time of one forward stride (min over repeats, the whole
-``simulate`` call: model build, native rollouts, event location, output), the physics share
-(the same number of steps as bare rollouts), steps per stride, and the largest touchdown /
-liftoff error and stride-time error against the analytic engine (consistent swing) on the
-same stride. Timings on a shared machine are noisy: compare configurations within one run.
+For each configuration: time of one forward stride (the whole ``simulate`` call: model build,
+native rollouts, event location, output), as wall-clock and as CPU time of this process (the
+better measure on a shared machine: it does not count time the process waits for a core), each
+the minimum over repeats taken round-robin over the configurations; the physics share (the same
+number of steps as bare rollouts, CPU time); steps per stride; and the largest touchdown /
+liftoff error and stride-time error against the analytic engine (consistent swing).
 """
 
 from __future__ import annotations
@@ -44,14 +45,10 @@ VARIANTS: list[tuple[str, dict]] = [
 QUICK = {"default (Euler, dt 5e-4, Newton, elliptic)", "timestep 2.5e-4", "solver PGS", "block 10 steps"}
 
 
-def time_simulate(engine: MujocoEngine, model, state0, repeat: int):
-    engine.simulate(model, state0, 1)  # warm up
-    best, tr = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        tr = engine.simulate(model, state0, 1)
-        best = min(best, time.perf_counter() - t0)
-    return best, tr
+def time_once(engine: MujocoEngine, model, state0):
+    w0, c0 = time.perf_counter(), time.process_time()
+    tr = engine.simulate(model, state0, 1)
+    return time.perf_counter() - w0, time.process_time() - c0, tr
 
 
 def time_physics(engine: MujocoEngine, model, state0, steps: int, repeat: int) -> float:
@@ -70,12 +67,12 @@ def time_physics(engine: MujocoEngine, model, state0, steps: int, repeat: int) -
     sens = np.empty((1, block, 0))
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         cur = s0
         for _ in range(steps // block):
             rollout.rollout([m], [d], cur[None], nstep=block, state=out, sensordata=sens, skip_checks=True)
             cur = out[0, -1]
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
@@ -87,11 +84,11 @@ def python_loop_us_per_step(engine: MujocoEngine, model, state0, steps: int = 20
 
     idx = ModelIndex(m)
     d.qpos[:], d.qvel[:] = idx.from_state(state0)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(steps):
         mujoco.mj_step(m, d)
         _ = d.qpos.copy()
-    return (time.perf_counter() - t0) / steps * 1e6
+    return (time.process_time() - t0) / steps * 1e6
 
 
 def main(argv=None) -> int:
@@ -106,20 +103,26 @@ def main(argv=None) -> int:
     ref = AnalyticEngine().simulate(model, state0, 1)
     print(f"case {case.name}: analytic stride time {ref.events[0, 8]:.4f}; mujoco {mujoco.__version__}, "
           f"{platform.processor() or platform.machine()}, min of {args.repeat}")
-    head = f"{'configuration':44s} {'ms/stride':>9s} {'physics ms':>10s} {'steps':>6s} {'us/step':>7s} {'events':>9s} {'T err':>9s}"
+    head = (f"{'configuration':44s} {'wall ms':>8s} {'CPU ms':>7s} {'physics':>8s} {'steps':>6s} {'us/step':>7s}"
+            f" {'events':>9s} {'T err':>9s}")
     print(head)
     print("-" * len(head))
-    base = None
+    configs = []
     for label, kw in VARIANTS:
         if args.quick and label not in QUICK:
             continue
-        engine_kw = dict(kw)
         try:
-            engine = MujocoEngine(**engine_kw)
+            engine = MujocoEngine(**kw)
         except ValueError as exc:
             print(f"{label:44s} refused: {exc}")
             continue
-        wall, tr = time_simulate(engine, model, state0, args.repeat)
+        engine.simulate(model, state0, 1)  # warm up
+        configs.append([label, engine, np.inf, np.inf, None])
+    for _ in range(args.repeat):  # round-robin, so that load spikes hit every configuration alike
+        for c in configs:
+            wall, cpu, tr = time_once(c[1], model, state0)
+            c[2], c[3], c[4] = min(c[2], wall), min(c[3], cpu), tr
+    for label, engine, wall, cpu, tr in configs:
         steps = tr.rhs_evaluations
         phys = time_physics(engine, model, state0, steps, max(3, args.repeat // 2))
         if tr.success:
@@ -127,13 +130,12 @@ def main(argv=None) -> int:
             acc = f"{c.event_error_max:9.1e} {c.duration_error_max:9.1e}"
         else:
             acc = f"  FAILED: {tr.message[:60]}"
-        print(f"{label:44s} {wall * 1e3:9.1f} {phys * 1e3:10.1f} {steps:6d} {phys / steps * 1e6:7.2f} {acc}")
-        if base is None:
-            base = wall
+        print(f"{label:44s} {wall * 1e3:8.1f} {cpu * 1e3:7.1f} {phys * 1e3:8.1f} {steps:6d} {phys / steps * 1e6:7.2f} {acc}")
     e = MujocoEngine()
     print(f"\na Python mj_step loop (one call and one state read per step) costs "
           f"{python_loop_us_per_step(e, model, state0):.2f} us/step at the defaults")
-    print("events: largest touchdown/liftoff error, T err: stride-time error, both in fractions of the stride")
+    print("times: min over repeats; physics: CPU ms of the bare steps; events: largest touchdown/liftoff error,"
+          " T err: stride-time error, both in fractions of the stride")
     return 0
 
 

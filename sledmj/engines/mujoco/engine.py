@@ -350,9 +350,9 @@ class _Run:
                 break
             self.gait.observe(sig, last)
             # regular samples strictly before the event row, then the events, then the row itself
-            for k in range(last):
-                if (self.steps + k + 1) % self.sample_every == 0:
-                    self.record_row(rows[k])
+            first = self.sample_every - 1 - self.steps % self.sample_every
+            for k in range(first, last, self.sample_every):  # rows whose step count is a multiple
+                self.record_row(rows[k])
             row0 = rows[last - 1] if last > 0 else cur
             cur = rows[last].copy()
             for ev in events:

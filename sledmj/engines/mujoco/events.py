@@ -79,10 +79,11 @@ class Event:
 
 def crossing(f0: float, f1: float) -> float:
     """Where in [0, 1] the line from ``f0`` to ``f1`` crosses zero (clipped)."""
+    f0, f1 = float(f0), float(f1)
     den = f0 - f1
     if den == 0.0:
         return 1.0
-    return float(min(max(f0 / den, 0.0), 1.0))
+    return min(max(f0 / den, 0.0), 1.0)
 
 
 def _first(mask: np.ndarray, start: int = 0) -> int:
