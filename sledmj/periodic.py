@@ -295,10 +295,18 @@ def solve_periodic_once(
     tv = sch.normalised_timing()[0]
     gait = gait_of_timing(tv)
     rn = float(np.linalg.norm(periodic_residuals(m, s, sch, fast)))  # all active residuals
-    ok = rn <= tol and (gait == target_gait or target_gait == "other")
-    msg = "converged" if ok else (
-        f"residual norm {rn:.2e} > {tol:.0e}" if rn > tol else f"converged to a {gait} stride, not {target_gait}"
-    )
+    duty = np.mod(tv[1::2] - tv[0::2], 1.0)
+    duty_target = np.mod(target[1::2] - target[0::2], 1.0)
+    short = [LIMBS[j] for j in range(4) if duty[j] < 0.5 * duty_target[j]]
+    ok = rn <= tol and (gait == target_gait or target_gait == "other") and not short
+    if ok:
+        msg = "converged"
+    elif rn > tol:
+        msg = f"residual norm {rn:.2e} > {tol:.0e}"
+    elif short:
+        msg = f"degenerate stance of {', '.join(short)} (duty factor under half the template's)"
+    else:
+        msg = f"converged to a {gait} stride, not {target_gait}"
     sol = Solution(m, s, 1, sch, name=name, meta={"source": "sledmj.periodic.solve_periodic", "free_params": list(free_params)})
     return PeriodicResult(
         solution=sol, residual_norm=rn, success=ok, message=msg, gait=gait, target_gait=target_gait,

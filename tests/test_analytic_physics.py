@@ -216,3 +216,11 @@ def one_stride_parameters(params, swing: dict):
         p = out[n]
         out = out.set(n, min=min(p.min, v), max=max(p.max, v), value=v)
     return out
+
+
+def test_failed_run_reports_and_keeps_its_samples_consistent(rotl_orbit):
+    bad = rotl_orbit.model.with_params(rotl_orbit.model.params.with_values({"k": 1.0}))  # legs far too soft
+    traj = AnalyticEngine(max_stride_time=3.0).simulate(bad, rotl_orbit.state0, 2)
+    assert not traj.success and traj.message.startswith("stride 0")
+    rel = traj.stride_relative_states()  # must not fail on a partial run
+    assert rel.shape == traj.states.shape

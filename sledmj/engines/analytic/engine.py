@@ -201,7 +201,7 @@ class AnalyticEngine:
         return Trajectory(
             t=t, states=y, tug_force=ft, leg_force=lf, grf=grf, stance=st.astype(bool),
             stride=stride_of[:n].copy(), events=events[: max(done, 1) if not ok else strides],
-            residuals=residuals[: max(done, 1) if not ok else strides], stride_start=starts[: max(done, 1)],
+            residuals=residuals[: max(done, 1) if not ok else strides], stride_start=starts[: min(done + 1, strides)],
             engine=self.name, mode=mode, success=ok, message=msg, rhs_evaluations=int(nfev), dense=dense,
             dense_tension=dense_tension,
         )
