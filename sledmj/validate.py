@@ -149,7 +149,16 @@ def solved_gallops(templates_dir: Path = TEMPLATES_DIR, *, log=None) -> list[Cas
         templates = load_templates(path)
         for gait, tpl in templates.gaits.items():
             name = f"{path.stem}_{gait}"
-            res = solve_periodic(Model(default_parameters(1), CONSISTENT), tpl.timing_mean, tpl.duration_mean, name=name)
+            force = float(np.mean(tpl.force_mean))
+            res = solve_periodic(Model(default_parameters(1), CONSISTENT), tpl.timing_mean, tpl.duration_mean,
+                                 force_mean=force, name=name)
+            if not res.success:  # continuation in the swing option: from the authors' orbit
+                base = solve_periodic(Model(default_parameters(1)), tpl.timing_mean, tpl.duration_mean,
+                                      force_mean=force, name=name)
+                if base.success:
+                    b = base.solution
+                    res = solve_periodic(Model(b.model.params, CONSISTENT), tpl.timing_mean, tpl.duration_mean,
+                                         guess=(b.state0, b.schedule), name=name)
             sol = res.solution
             ok = res.success
             if ok:
