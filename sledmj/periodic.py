@@ -11,8 +11,10 @@ the load height and its rate, are identically 0 here and are left out). The solv
    parameters are freed, so each step moves to the nearest point of the solution set).
 
 Periodic orbits need ``mu cos(theta_s) = sin(theta_s)`` when every foot residual is zero
-(energy), so ``mu`` is freed, and one quadruped parameter as well (``k_r`` by default; MODEL.md
-section 6 reports that with states and times alone the solver stalls on a fold).
+(energy), so ``mu`` is freed, and quadruped parameters as well (:data:`DEFAULT_FREE`; MODEL.md
+section 6 reports that with states and times alone the solver stalls on a fold). Newton's method
+from a homotopy end point does not always converge, so :func:`solve_periodic` retries with other
+homotopy schedules (:data:`RETRY_SCHEDULES`); each attempt is deterministic.
 """
 
 from __future__ import annotations
@@ -132,7 +134,7 @@ def initial_guess(model: Model, timing: Sequence[float], duration: float, *, for
 
 
 def periodic_residuals(model: Model, state0: State, schedule: Schedule, engine: AnalyticEngine | None = None) -> np.ndarray:
-    """The 25 active residuals of a single stride (NaN-filled if the stride fails)."""
+    """The 25 active residuals of a single stride (all 1e3 if the stride cannot be completed)."""
     engine = engine or AnalyticEngine(dense=False)
     tr = engine.simulate(model, state0, 1, schedule)
     if not tr.success:
