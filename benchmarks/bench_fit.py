@@ -1,0 +1,91 @@
+"""Speed of the fitting layer: cost evaluations, Jacobians, and whole fits from a cold start.
+
+Run: ``python benchmarks/bench_fit.py [--fit ind1-rotl] [--transition ind1-tranr-rotl] [--mujoco]
+[--repeat 200] [--json]``
+
+Prints the median time of one cost evaluation (prescribed analytic stride with dense tension on
+the template grid), of one residual vector Jacobian (finite differences over the decision
+vector), of NLopt's own overhead per evaluation (``LN_BOBYQA`` on the whitened problem, timed
+against the same evaluations alone), optionally of a MuJoCo forward-mode evaluation, and the
+wall time of the named fits from a cold start (written to a temporary results folder, never to
+``fitting/results``). The machine is shared: report the load (``uptime``) beside the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+
+import numpy as np
+
+from sledmj.fit.cases import load_case
+from sledmj.fit.cost import FitProblem
+from sledmj.fit.fitter import Fitter, OptimizerSettings
+from sledmj.fit.pipeline import build_target, cold_start, fit_case
+
+
+def median_time(fn, repeat: int) -> float:
+    fn()
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", default="ind1-rotl", help="case whose cold start is timed (default ind1-rotl)")
+    ap.add_argument("--fit", nargs="*", default=[], help="cases to fit from a cold start and time")
+    ap.add_argument("--transition", default=None, help="a transition case to fit and time")
+    ap.add_argument("--mujoco", action="store_true", help="also time a MuJoCo forward-mode evaluation")
+    ap.add_argument("--repeat", type=int, default=200)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    out: dict[str, object] = {"load_average": os.getloadavg()}
+    case = load_case(args.case)
+    target = build_target(case)
+    t0 = time.perf_counter()
+    start, info = cold_start(case, target)
+    out["cold_start_s"] = time.perf_counter() - t0
+    problem = FitProblem.from_solution(start, target, case.weights, kind=case.kind)
+    x = problem.x0()
+    rng = np.random.default_rng(0)
+    out["decision_vector"] = problem.n
+    out["evaluation_ms"] = 1e3 * median_time(lambda: problem.residuals(x + 1e-6 * rng.normal(size=x.size)), args.repeat)
+    out["jacobian_ms"] = 1e3 * median_time(lambda: problem.jacobian(x), max(3, args.repeat // 40))
+    st = OptimizerSettings(penalties=(1e2,), restarts=0, max_evaluations=3000, max_run_evaluations=3000, project=False)
+    p2 = FitProblem.from_solution(start, target, case.weights, kind=case.kind)
+    t0 = time.perf_counter()
+    res = Fitter(p2, st, progress=False).run(p2.x0())
+    wall = time.perf_counter() - t0
+    out["bobyqa_ms_per_evaluation"] = 1e3 * wall / res.evaluations
+    out["nlopt_overhead_ms_per_evaluation"] = out["bobyqa_ms_per_evaluation"] - out["evaluation_ms"]
+    if args.mujoco:
+        from sledmj.engines import get_engine
+
+        mp = FitProblem.from_solution(start, target, case.weights, kind=case.kind, mode="forward",
+                                      engine=get_engine("mujoco"))
+        out["mujoco_evaluation_ms"] = 1e3 * median_time(lambda: mp.residuals(mp.x0()), 10)
+    fits = {}
+    names = list(args.fit) + ([args.transition] if args.transition else [])
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            r = fit_case(load_case(name), results_dir=tmp, progress=False)
+            fits[name] = {k: r.row[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm", "evaluations", "seconds")}
+    out["fits"] = fits
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        for k, v in out.items():
+            print(f"{k}: {v}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,29 @@
+"""Fitting the quadruped-load model to the sled dogs' templates with NLopt (MODEL.md section 7).
+
+``python -m sledmj.fit [CASE ...] [--all] [--engine analytic|mujoco] [--report DIR] [--json]``
+(:mod:`sledmj.fit.cli`). The pieces, one concept each:
+
+* :mod:`sledmj.fit.cases` -- the TOML case files of ``fitting/cases`` (:func:`load_case`);
+* :mod:`sledmj.fit.cost` -- decision vector -> simulation -> ``cost = sum w (1 - R2) + w_r |R|^2``
+  (:class:`FitProblem`);
+* :mod:`sledmj.fit.fitter` -- NLopt local runs in whitened coordinates, penalty stages, restarts
+  and the projection onto ``R = 0`` (:class:`Fitter`, :class:`OptimizerSettings`);
+* :mod:`sledmj.fit.checkpoint` -- resuming an interrupted fit;
+* :mod:`sledmj.fit.pipeline` -- one case end to end: cold start, fit, result file (:func:`fit_case`);
+* :mod:`sledmj.fit.sensitivity` -- Delta k_swing scans of transition fits;
+* :mod:`sledmj.fit.report` -- the Markdown report with its figures (:mod:`sledmj.figures.fit`).
+"""
+
+from sledmj.fit.cases import CaseError, FitCase, list_cases, load_case
+from sledmj.fit.cost import CostWeights, Evaluation, FitProblem
+from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings, project
+
+__all__ = ["CaseError", "CostWeights", "Evaluation", "FitCase", "FitProblem", "FitResult", "Fitter",
+           "OptimizerSettings", "fit_case", "list_cases", "load_case", "project"]
+
+
+def fit_case(*args, **kwargs):
+    """:func:`sledmj.fit.pipeline.fit_case` (imported lazily: it pulls in both engines)."""
+    from sledmj.fit.pipeline import fit_case as _fit_case
+
+    return _fit_case(*args, **kwargs)

@@ -1,0 +1,119 @@
+"""``python -m sledmj.fit``: fit cases to the sled dogs' templates, print scores, write a report.
+
+::
+
+    python -m sledmj.fit [CASE ...] [--all] [--engine analytic|mujoco] [--max-time S]
+                         [--report DIR] [--no-fit] [--check-paper-delta] [--json] [--seed N]
+                         [--fresh] [--quiet]
+
+With no case it fits ``ind1-rotl`` and prints its score row. ``--all`` fits every case of
+``fitting/cases``. ``--check-paper-delta`` re-fits each transition with the paper's Delta
+k_swing imposed and stores the comparison in its result. ``--report DIR`` writes the Markdown report of every result in
+``--results`` after the fits (``--no-fit``: from the results already there). ``--json`` prints
+``{"case", "engine", "R2_T", "R2_F", "R2_D", "R2_w", "residual_norm", "evaluations", "seconds",
+"result_path"}`` (a list for several cases; transitions add ``"delta_k_swing"``).
+
+Exit status: 0 when every fitted case meets its targets, 1 when one misses some, 2 on an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from sledmj.errors import SledmjError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sledmj.fit", description="Fit the quadruped-load model to gait templates.")
+    p.add_argument("cases", nargs="*", metavar="CASE", help="case names (fitting/cases/<CASE>.toml) or paths; default ind1-rotl")
+    p.add_argument("--all", action="store_true", help="fit every case of the cases folder")
+    p.add_argument("--engine", choices=("analytic", "mujoco"), default=None,
+                   help="engine (default: the case's; mujoco fits run in the forward mode)")
+    p.add_argument("--max-time", type=float, default=None, metavar="S", help="wall-time limit per case, seconds")
+    p.add_argument("--report", metavar="DIR", default=None, help="write the Markdown report and figures to DIR")
+    p.add_argument("--no-fit", action="store_true",
+                   help="with --report / --check-paper-delta: use the existing results, fit nothing")
+    p.add_argument("--json", action="store_true", help="print the score rows as JSON")
+    p.add_argument("--check-paper-delta", action="store_true",
+                   help="transitions: re-fit with the paper's Delta k_swing imposed and store the comparison in the result")
+    p.add_argument("--seed", type=int, default=None, help="override the cases' seeds")
+    p.add_argument("--fresh", action="store_true", help="ignore (and overwrite) checkpoints of interrupted fits")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--cases-dir", default=None, help="folder of case files (default fitting/cases)")
+    p.add_argument("--results", default=None, help="results folder (default fitting/results)")
+    return p
+
+
+def format_row(row: dict[str, Any]) -> str:
+    s = (f"{row['case']:<16} {row['engine']:<8} R2_T {row['R2_T']:.4f}  R2_F {row['R2_F']:.4f}  "
+         f"R2_D {row['R2_D']:.4f}  R2_w {row['R2_w']:.4f}  |R| {row['residual_norm']:.1e}  "
+         f"{row['evaluations']} sims  {row['seconds']:.1f} s")
+    if "delta_k_swing" in row:
+        s += "  dk " + " ".join(f"{k} {v:+.1f}" for k, v in row["delta_k_swing"].items())
+    return s + f"  -> {row['result_path']}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from sledmj.fit.cases import CASES_DIR, DEFAULT_CASE, RESULTS_DIR, list_cases, load_case
+
+    cases_dir = Path(args.cases_dir) if args.cases_dir else CASES_DIR
+    results = Path(args.results) if args.results else RESULTS_DIR
+    if args.no_fit and not (args.report or args.check_paper_delta):
+        print("sledmj.fit: --no-fit needs --report DIR or --check-paper-delta", file=sys.stderr)
+        return 2
+    rows: list[dict[str, Any]] = []
+    missed: list[str] = []
+    try:
+        if not args.no_fit:
+            names = list_cases(cases_dir) if args.all else (args.cases or [DEFAULT_CASE])
+            cases = [load_case(n, cases_dir) for n in names]  # validate every file before fitting any
+            if args.engine:
+                cases = [c.with_engine(args.engine) for c in cases]
+            from sledmj.fit.pipeline import fit_case
+
+            for case in cases:
+                res = fit_case(case, results_dir=results, max_time=args.max_time, progress=not args.quiet,
+                               resume=not args.fresh, seed=args.seed)
+                rows.append(res.row)
+                met = res.solution.meta.get("targets_met", {})
+                if not all(met.values()):
+                    missed.append(f"{case.name}: {', '.join(k for k, v in met.items() if not v)}")
+                if res.fit.stop != "completed":
+                    print(f"sledmj.fit: {case.name}: stopped early ({res.fit.stop_message}); best point saved",
+                          file=sys.stderr)
+                if not args.json:
+                    print(format_row(res.row), flush=True)
+        if args.check_paper_delta:
+            from sledmj.fit.pipeline import paper_delta_check
+
+            names = list_cases(cases_dir) if args.all else (args.cases or [])
+            for case in (load_case(n, cases_dir) for n in names):
+                if case.kind == "transition" and "delta_k_swing" in case.paper:
+                    chk = paper_delta_check(case, results_dir=results, progress=not args.quiet)
+                    if not args.json:
+                        print(f"{case.name}: paper's Delta k imposed: R2_w {chk['scores']['R2_w']:.4f} "
+                              f"(free fit {chk['free_fit']['scores']['R2_w']:.4f}), cost {chk['cost']:.4g} "
+                              f"(free {chk['free_fit']['cost']:.4g})", flush=True)
+        if args.report:
+            from sledmj.fit.report import write_report
+
+            path = write_report(args.report, results_dir=results, cases_dir=cases_dir)
+            if not args.json:
+                print(f"report: {path}")
+    except KeyboardInterrupt:
+        print("sledmj.fit: interrupted", file=sys.stderr)
+        return 130
+    except (SledmjError, OSError, ValueError) as exc:
+        print(f"sledmj.fit: {exc}", file=sys.stderr)
+        return 2
+    if args.json and rows:
+        print(json.dumps(rows[0] if len(rows) == 1 else rows, indent=None))
+    for m in missed:
+        print(f"sledmj.fit: target missed: {m}", file=sys.stderr)
+    return 1 if missed else 0
+

@@ -1,0 +1,491 @@
+"""The NLopt fitter: penalty stages of local runs with restarts, then a projection onto R = 0.
+
+Plan of one fit (every step deterministic for a given seed):
+
+1. **Stages.** For each consistency weight ``w_r`` of ``penalties`` (increasing), local NLopt
+   runs (default ``LN_BOBYQA``) start from the stage's best point, each in coordinates whitened
+   by the Gauss-Newton metric ``J^T J`` at its start (one finite-difference Jacobian per run:
+   the problem is badly scaled, event times against stiffnesses, and this is what makes a
+   derivative-free method converge in thousands rather than tens of thousands of evaluations).
+   Restarts after the first are perturbed (Gaussian, from a generator seeded with ``(seed, run
+   index)``); a run that improves the stage by less than ``min_improvement`` ends it. Any NLopt
+   algorithm may be chosen; gradient-based ones (``LD_*``) get forward-difference gradients
+   ``2 J^T r`` of the residual vector; ``AUGLAG``/``MLSL`` take ``local_algorithm``; global ones
+   (``GN_*``) run on the bounded, unwhitened vector.
+2. **Projection.** Gauss-Newton minimum-norm steps on the consistency residuals ``R`` alone
+   (all decision variables free, bounds kept) bring the best point onto ``|R| <= tol``: a true
+   periodic orbit for a single stride (MODEL.md section 6). With the last penalty weight large,
+   the step is tiny and the scores barely move; both are recorded.
+
+Stopping: total simulations (``max_evaluations``), wall time (``max_time``), NLopt's ``ftol_rel``
+and ``xtol_rel`` per run, and Ctrl-C; whichever comes first stops cleanly, keeping the best
+point (the projection still runs unless interrupted). The progress bar (tqdm, to stderr) shows
+the best cost and its scores.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+import nlopt
+import numpy as np
+
+from sledmj.fit.checkpoint import Checkpoint, CheckpointState, fingerprint
+from sledmj.fit.cost import Evaluation, FitProblem
+
+#: Algorithms that need a local optimiser (``local_algorithm``).
+NEEDS_LOCAL = ("AUGLAG", "AUGLAG_EQ", "LN_AUGLAG", "LN_AUGLAG_EQ", "LD_AUGLAG", "LD_AUGLAG_EQ",
+               "G_MLSL", "G_MLSL_LDS", "GN_MLSL", "GN_MLSL_LDS", "GD_MLSL", "GD_MLSL_LDS")
+
+#: Weight of the squared excess over the box bounds in preconditioned (unbounded) runs.
+BOUND_PENALTY = 1e3
+
+STOP_MESSAGES = {
+    "completed": "every planned run finished",
+    "max_evaluations": "evaluation budget spent",
+    "max_time": "time limit reached",
+    "interrupted": "interrupted (Ctrl-C)",
+}
+
+
+def algorithm_id(name: str) -> int:
+    """NLopt's constant for an algorithm name (``"LN_BOBYQA"``, ``"LD_SLSQP"``, ...)."""
+    value = getattr(nlopt, name.upper(), None)
+    if not isinstance(value, int) or name.upper() in ("SUCCESS", "FAILURE") or not name[:2].upper() in ("LN", "LD", "GN", "GD", "G_", "AU"):
+        known = sorted(a for a in dir(nlopt) if a[:3] in ("LN_", "LD_", "GN_", "GD_", "G_M") or a.startswith("AUGLAG"))
+        raise ValueError(f"unknown NLopt algorithm {name!r} (known: {', '.join(known)})")
+    return value
+
+
+def uses_gradient(name: str) -> bool:
+    return name.upper().startswith(("LD_", "GD_"))
+
+
+@dataclass(frozen=True)
+class OptimizerSettings:
+    """How a fit runs (the ``[optimizer]`` table of a case file).
+
+    algorithm: NLopt algorithm name; ``local_algorithm`` for AUGLAG/MLSL.
+    penalties: consistency weights ``w_r`` of the successive stages.
+    restarts: further local runs per stage, each from the stage's best point (re-preconditioned);
+        restart_sigma: the perturbation of their start (Gaussian; in whitened units, where the
+        cost rises by about ``restart_sigma^2`` per unit, or as a fraction of each bound range
+        without preconditioning; 0 = none); min_improvement: a run that improves the stage's
+        best cost by less than this fraction ends the stage.
+    precondition: local algorithms work in coordinates whitened by the Gauss-Newton metric
+        ``J^T J`` at each run's start (singular values floored at ``precondition_floor`` times
+        the largest); box bounds then act through a penalty on the clipped excess.
+    max_evaluations: simulations in all (finite-difference ones included); max_run_evaluations:
+        per local run.
+    max_time: seconds, or None. ftol_rel, xtol_rel: NLopt's per-run tolerances.
+    initial_step: derivative-free initial step (whitened units; without preconditioning a
+        fraction of each variable's bound range).
+    gradient_step: relative forward-difference step for ``LD_*`` algorithms.
+    seed: seeds NLopt (``nlopt.srand``) and the restart perturbations.
+    tol: the projection's target ``|R|``; project: whether to project at all.
+    """
+
+    algorithm: str = "LN_BOBYQA"
+    local_algorithm: str | None = None
+    penalties: tuple[float, ...] = (1e2, 1e4)
+    restarts: int = 6
+    restart_sigma: float = 0.05
+    min_improvement: float = 1e-3
+    precondition: bool = True
+    precondition_floor: float = 1e-3
+    max_evaluations: int = 60000
+    max_run_evaluations: int = 15000
+    max_time: float | None = None
+    ftol_rel: float = 1e-9
+    xtol_rel: float = 1e-9
+    initial_step: float = 0.05
+    gradient_step: float = 1e-6
+    seed: int = 0
+    tol: float = 1e-6
+    project: bool = True
+
+    def __post_init__(self) -> None:
+        algorithm_id(self.algorithm)
+        if self.algorithm.upper() in NEEDS_LOCAL and not self.local_algorithm:
+            raise ValueError(f"algorithm {self.algorithm} needs local_algorithm (e.g. 'LN_BOBYQA')")
+        if self.local_algorithm:
+            algorithm_id(self.local_algorithm)
+        if not self.penalties or any(not (p > 0 and math.isfinite(p)) for p in self.penalties):
+            raise ValueError(f"penalties must be positive numbers, got {self.penalties}")
+        if self.restarts < 0:
+            raise ValueError(f"restarts must be >= 0, got {self.restarts}")
+        for name in ("max_evaluations", "max_run_evaluations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1")
+        if self.max_time is not None and not self.max_time > 0:
+            raise ValueError(f"max_time must be positive, got {self.max_time}")
+        if not (0 < self.initial_step <= 1) or not (0 <= self.restart_sigma <= 1):
+            raise ValueError("initial_step must be in (0, 1] and restart_sigma in [0, 1]")
+        if not (0 <= self.min_improvement < 1):
+            raise ValueError(f"min_improvement must be in [0, 1), got {self.min_improvement}")
+        if not (0 < self.precondition_floor < 1):
+            raise ValueError(f"precondition_floor must be in (0, 1), got {self.precondition_floor}")
+        if not self.tol > 0:
+            raise ValueError(f"tol must be positive, got {self.tol}")
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["penalties"] = list(self.penalties)
+        return d
+
+
+@dataclass(frozen=True)
+class ProjectionResult:
+    x: np.ndarray
+    norm_before: float
+    norm_after: float
+    iterations: int
+    evaluations: int
+    success: bool
+    message: str
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Outcome of :meth:`Fitter.run`."""
+
+    x: np.ndarray
+    evaluation: Evaluation
+    before_projection: Evaluation
+    projection: ProjectionResult | None
+    evaluations: int
+    seconds: float
+    stop: str
+    runs: list[dict[str, Any]] = field(default_factory=list)
+    history: list[tuple[int, float]] = field(default_factory=list)
+
+    @property
+    def stop_message(self) -> str:
+        return STOP_MESSAGES.get(self.stop, self.stop)
+
+
+class _Stop(Exception):
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+class Fitter:
+    """Runs :class:`OptimizerSettings` on a :class:`FitProblem`.
+
+    ``progress``: show a tqdm bar; ``checkpoint``: a :class:`Checkpoint` to write and resume
+    from; ``max_time`` overrides the settings' limit; ``callback(evals, best_cost)`` is called
+    whenever the best point improves (tests use it to interrupt a fit).
+    """
+
+    def __init__(self, problem: FitProblem, settings: OptimizerSettings, *, progress: bool = True,
+                 checkpoint: Checkpoint | None = None, max_time: float | None = None, label: str = "",
+                 callback: Callable[[int, float], None] | None = None):
+        self.problem = problem
+        self.settings = settings
+        self.progress = progress
+        self.checkpoint = checkpoint
+        self.max_time = max_time if max_time is not None else settings.max_time
+        self.label = label
+        self.callback = callback
+
+    # Plan -----------------------------------------------------------------------------------
+    def plan(self) -> list[tuple[int, int]]:
+        """``(stage, restart)`` of every local run, in order."""
+        return [(s, r) for s in range(len(self.settings.penalties)) for r in range(self.settings.restarts + 1)]
+
+    def fingerprint(self, x0: np.ndarray) -> str:
+        p = self.problem
+        return fingerprint(self.label, list(p.names), p.lower, p.upper, x0, self.settings.as_dict(),
+                           asdict(p.weights), p.kind, p.mode)
+
+    # Run ------------------------------------------------------------------------------------
+    def run(self, x0: np.ndarray, *, resume: bool = True) -> FitResult:
+        p, st = self.problem, self.settings
+        x0 = np.clip(np.asarray(x0, dtype=float), p.lower, p.upper)
+        fp = self.fingerprint(x0)
+        t_start = time.perf_counter()
+        spent_before = 0.0
+        plan = self.plan()
+        first_run = 0
+        best_x = x0.copy()
+        history: list[tuple[int, float]] = []
+        runs_done: list[dict[str, Any]] = []
+        evals0 = 0
+        resumed = self.checkpoint.load(fp) if (self.checkpoint is not None and resume) else None
+        if resumed is not None:  # replay from the start of the run that was under way
+            first_run, best_x = resumed.run, resumed.best_x.copy()
+            evals0, spent_before = resumed.evaluations, resumed.seconds
+            history, runs_done = list(resumed.history), list(resumed.runs_done)
+        p.evaluations = evals0
+        deadline = None if self.max_time is None else t_start + max(self.max_time - spent_before, 0.0)
+        nlopt.srand(int(st.seed))
+        bar = _Bar(self.progress, st.max_evaluations, self.label, initial=evals0)
+        stop = "completed"
+        if resumed is not None:
+            best_cost = resumed.best_cost
+        else:
+            best_cost = p.cost(best_x, residual_weight=st.penalties[plan[0][0]])
+        stage_of_best = plan[first_run][0] if first_run < len(plan) else len(st.penalties) - 1
+        state = {"best_x": best_x, "best_cost": best_cost, "last_bar": 0.0}
+
+        def save(run: int) -> None:
+            """Checkpoint at the start of ``run``: what a resumed fit needs to replay it exactly."""
+            if self.checkpoint is None:
+                return
+            self.checkpoint.save(CheckpointState(fp, run, state["best_x"], state["best_x"], state["best_cost"],
+                                                 p.evaluations, spent_before + time.perf_counter() - t_start,
+                                                 history, runs_done))
+
+        try:
+            for k in range(first_run, len(plan)):
+                stage, restart = plan[k]
+                wr = st.penalties[stage]
+                if stage != stage_of_best:  # the cost changed with w_r: re-evaluate the best point
+                    state["best_cost"] = p.cost(state["best_x"], residual_weight=wr)
+                    stage_of_best = stage
+                if restart > 0 and _stage_finished(runs_done, stage, st.min_improvement):
+                    continue
+                start = state["best_x"].copy()
+                before = state["best_cost"]
+                save(k)
+                rng = np.random.default_rng([st.seed, k]) if restart > 0 else None
+                if rng is not None and not (st.precondition and st.algorithm.upper().startswith(("LN_", "LD_"))):
+                    span = np.minimum(p.upper - p.lower, 10.0)
+                    start = np.clip(start + rng.normal(size=start.size) * st.restart_sigma * span, p.lower, p.upper)
+                    rng = None
+                _, c_run, res = self._local(start, wr, deadline, bar, state, history, rng)
+                runs_done.append({"run": k, "stage": stage, "restart": restart, "residual_weight": wr,
+                                  "cost_before": before, "cost": c_run, "nlopt_result": res,
+                                  "evaluations": p.evaluations})
+            save(len(plan))
+        except _Stop as s:
+            stop = s.reason
+        except KeyboardInterrupt:
+            stop = "interrupted"
+        bar.close()
+        x = state["best_x"]
+        before = p.evaluate(x)
+        proj = None
+        if st.project and stop != "interrupted":
+            try:
+                precise = p.precise()
+                precise.evaluations = p.evaluations
+                proj = project(precise, x, tol=0.3 * st.tol)
+                p.evaluations = precise.evaluations
+                x = proj.x
+            except KeyboardInterrupt:
+                stop = "interrupted"
+        final = p.evaluate(x)
+        seconds = spent_before + time.perf_counter() - t_start
+        if self.checkpoint is not None:
+            if stop == "completed":
+                self.checkpoint.clear()
+        return FitResult(x, final, before, proj, p.evaluations, seconds, stop, runs_done, history)
+
+    def _local(self, start: np.ndarray, wr: float, deadline: float | None, bar: "_Bar", state: dict,
+               history: list, perturb: np.random.Generator | None = None) -> tuple[np.ndarray, float, int]:
+        p, st = self.problem, self.settings
+        n = p.n
+        grad_based = uses_gradient(st.algorithm)
+        budget_total = st.max_evaluations
+        run_limit = p.evaluations + st.max_run_evaluations
+        algo = st.algorithm.upper()
+        precondition = st.precondition and algo.startswith(("LN_", "LD_"))
+
+        def check() -> None:
+            if p.evaluations >= budget_total:
+                raise _Stop("max_evaluations")
+            if deadline is not None and time.perf_counter() > deadline:
+                raise _Stop("max_time")
+            if p.evaluations >= run_limit:
+                raise nlopt.ForcedStop("run budget")
+
+        check()
+        if precondition:
+            # whiten with the Gauss-Newton metric at the start: x = start + S z, so that the cost's
+            # Hessian is ~identity in z (box bounds become a penalty on the clipped excess)
+            _, J0 = p.jacobian(start, residual_weight=wr, step=st.gradient_step)
+            _, sv, vt = np.linalg.svd(J0, full_matrices=False)
+            floor = max(st.precondition_floor * (sv[0] if sv.size else 1.0), 1e-8)
+            S = vt.T / np.sqrt(sv**2 + floor**2)
+        else:
+            S = None
+
+        def to_x(z: np.ndarray) -> np.ndarray:
+            return start + S @ z if S is not None else np.asarray(z, dtype=float)
+
+        def objective(z: np.ndarray, grad: np.ndarray) -> float:
+            check()
+            x = to_x(z)
+            xc = np.clip(x, p.lower, p.upper)
+            excess = x - xc
+            if grad.size:
+                r0, J = p.jacobian(xc, residual_weight=wr, step=st.gradient_step)
+                g = 2.0 * (J.T @ r0) + 2.0 * BOUND_PENALTY * excess
+                grad[:] = S.T @ g if S is not None else g
+            else:
+                r0 = p.residuals(xc, residual_weight=wr)
+            c_true = float(r0 @ r0)
+            if not math.isfinite(c_true):
+                c_true = 1e30
+            if c_true < state["best_cost"]:
+                state["best_cost"], state["best_x"] = c_true, xc.copy()
+                history.append((p.evaluations, c_true))
+                if self.callback is not None:
+                    self.callback(p.evaluations, c_true)
+            now = time.perf_counter()
+            if now - state["last_bar"] > 0.5:
+                bar.update(p.evaluations, state["best_cost"], lambda: _uncounted(p, state["best_x"], wr))
+                state["last_bar"] = now
+            return c_true + BOUND_PENALTY * float(excess @ excess)
+
+        opt = nlopt.opt(algorithm_id(st.algorithm), n)
+        if st.local_algorithm:
+            local = nlopt.opt(algorithm_id(st.local_algorithm), n)
+            local.set_ftol_rel(st.ftol_rel)
+            local.set_xtol_rel(st.xtol_rel)
+            opt.set_local_optimizer(local)
+        if S is None:
+            opt.set_lower_bounds(p.lower)
+            opt.set_upper_bounds(p.upper)
+            z0 = start.copy()
+        else:
+            z0 = np.zeros(n)
+            if perturb is not None and st.restart_sigma > 0:
+                z0 = perturb.normal(size=n) * st.restart_sigma
+        opt.set_min_objective(objective)
+        opt.set_ftol_rel(st.ftol_rel)
+        opt.set_xtol_rel(st.xtol_rel)
+        per_call = (n + 1) if grad_based else 1
+        opt.set_maxeval(max(1, (run_limit - p.evaluations) // per_call + 1))
+        if not grad_based:
+            if S is None:
+                span = np.minimum(p.upper - p.lower, 10.0)
+                opt.set_initial_step(st.initial_step * span)
+            else:
+                opt.set_initial_step(np.full(n, st.initial_step))
+        res = 0
+        try:
+            opt.optimize(z0)
+            res = int(opt.last_optimize_result())
+        except nlopt.ForcedStop:
+            res = int(nlopt.FORCED_STOP)
+        except _Stop:
+            raise
+        except (nlopt.RoundoffLimited, RuntimeError, ValueError):
+            res = int(nlopt.ROUNDOFF_LIMITED)
+        return state["best_x"], state["best_cost"], res
+
+
+def _stage_finished(runs_done: list[dict[str, Any]], stage: int, min_improvement: float) -> bool:
+    """Whether the last run of ``stage`` improved its cost by less than ``min_improvement``."""
+    last = [r for r in runs_done if r["stage"] == stage]
+    if not last:
+        return False
+    r = last[-1]
+    return r["cost"] > (1.0 - min_improvement) * r["cost_before"]
+
+
+def _uncounted(problem: FitProblem, x: np.ndarray, wr: float) -> Evaluation:
+    """Evaluate for display without touching the evaluation count (which budgets the fit)."""
+    n = problem.evaluations
+    try:
+        return problem.evaluate(x, residual_weight=wr)
+    finally:
+        problem.evaluations = n
+
+
+def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: int = 40) -> ProjectionResult:
+    """Gauss-Newton minimum-norm steps on the consistency residuals until ``|R| <= tol``.
+
+    All decision variables move (scaled units, bounds kept), each step to the nearest point of
+    the linearised solution set. The steps use the problem's independent residual rows
+    (:attr:`FitProblem.newton_rows`; success is judged on all of them) and a truncated
+    pseudo-inverse: when a step fails, the cutoff on small singular values rises (1e-10 -> 1e-6)
+    before the step is damped, since near-dependent rows (energy balance) carry only noise.
+    """
+    e0 = problem.evaluations
+    x = np.array(x, dtype=float)
+    rows = problem.newton_rows
+    r = problem.consistency(x)
+    n0 = float(np.linalg.norm(r))
+    norm = n0
+    it = 0
+    msg = "converged"
+    while norm > tol:
+        if it >= max_iter:
+            msg = f"not converged after {max_iter} steps"
+            break
+        it += 1
+        _, J = problem.jacobian(x, r, consistency_only=True, step=1e-7)
+        accepted = False
+        for rcond in (1e-10, 1e-8, 1e-6):
+            dx = _bounded_step(J[rows], -r[rows], x, problem.lower, problem.upper, rcond)
+            lam = 1.0
+            while lam > 1e-3:
+                xn = np.clip(x + lam * dx, problem.lower, problem.upper)
+                rn = problem.consistency(xn)
+                nn = float(np.linalg.norm(rn))
+                if nn < norm:
+                    accepted = True
+                    break
+                lam *= 0.5
+            if accepted:
+                break
+        if not accepted:
+            msg = f"stalled at |R| = {norm:.2e}"
+            break
+        x, r, norm = xn, rn, nn
+    return ProjectionResult(x, n0, norm, it, problem.evaluations - e0, norm <= tol, msg)
+
+
+def _bounded_step(J: np.ndarray, rhs: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  rcond: float) -> np.ndarray:
+    """Minimum-norm solution of ``J dx = rhs`` with the variables that would cross a bound held."""
+    free = np.ones(x.size, dtype=bool)
+    dx = np.zeros(x.size)
+    for _ in range(x.size):
+        dx[:] = 0.0
+        dx[free] = np.linalg.lstsq(J[:, free], rhs, rcond=rcond)[0]
+        out = free & (((x + dx) < lo) | ((x + dx) > hi))
+        if not out.any():
+            break
+        free &= ~out
+    return dx
+
+
+class _Bar:
+    """A tqdm bar over simulations with the best cost and its scores (silent when disabled)."""
+
+    def __init__(self, enabled: bool, total: int, label: str, initial: int = 0):
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, desc=label or "fit", unit="sim", dynamic_ncols=True,
+                            leave=True, mininterval=0.5)
+        self.n = initial
+        self._scores_at = -math.inf
+
+    def update(self, n: int, cost: float, evaluate: Callable[[], Evaluation]) -> None:
+        if self.bar is None:
+            return
+        self.bar.update(max(0, min(n, self.bar.total) - self.n))
+        self.n = min(n, self.bar.total)
+        post = {"cost": f"{cost:.4g}"}
+        now = time.perf_counter()
+        if now - self._scores_at > 2.0:
+            ev = evaluate()
+            self._scores_at = now
+            self._last = {"T": f"{ev.scores.R2_T:.3f}", "F": f"{ev.scores.R2_F:.3f}", "D": f"{ev.scores.R2_D:.3f}",
+                          "|R|": f"{ev.consistency_norm:.1e}"}
+        post.update(getattr(self, "_last", {}))
+        self.bar.set_postfix(post, refresh=False)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

@@ -1,0 +1,359 @@
+"""A case, end to end: template -> cold start -> NLopt fit -> result file (and cross-engine check).
+
+:func:`fit_case` is what ``python -m sledmj.fit`` runs for each case:
+
+1. the target (:class:`sledmj.scores.Target`) from the committed templates;
+2. **cold start** from Table-I defaults (with the case's bounds) through the periodic-orbit
+   solver on the template's timing and duration. For a transition the solver finds a steady
+   orbit of the first stride's gait (every swing stiffness at its Table-I value, so that the
+   stride repeats exactly) and the sequence starts as that stride twice: consistent from the
+   first evaluation, with the fit moving the second stride to the new gait. No hand-made guess
+   enters anywhere; then a load-side pre-fit (:func:`prefit`);
+3. the fit (:class:`sledmj.fit.fitter.Fitter`) in the case's mode; a MuJoCo (forward-mode) fit
+   starts from the case's analytic result, fitting it first if there is none;
+4. the result, written atomically to ``<results>/<case>.json`` (``<case>-mujoco.json`` for the
+   MuJoCo engine) as a :class:`sledmj.solution.Solution` whose extra keys carry the scores, the
+   engine and mode, the algorithm, evaluations, wall time, seed, code version and the
+   re-simulation on the other engine.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sledmj._version import __version__
+from sledmj.engines import get_engine
+from sledmj.engines.analytic import AnalyticEngine
+from sledmj.fit.cases import RESULTS_DIR, ROOT, FitCase, case_parameters, case_ties
+from sledmj.fit.checkpoint import Checkpoint
+from sledmj.fit.cost import FitProblem, delta_k_swing
+from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
+from sledmj.model import LEGS, Model, Parameters, Schedule
+from sledmj.model.parameters import k_pre_name, k_swing_name
+from sledmj.periodic import DEFAULT_FREE, solve_periodic
+from sledmj.scores import Target, score
+from sledmj.solution import Solution, load_solution
+from sledmj.templates import load_templates
+
+#: Parameters the steady first-gait orbit of a transition's cold start frees (no swing stiffness:
+#: all stay at the Table-I value, so the stride repeats exactly).
+STEADY_FREE: tuple[str, ...] = ("mu", "k", "k_r", "J", "l")
+
+#: Optimiser settings a MuJoCo fit uses unless the case's ``[optimizer.mujoco]`` says otherwise:
+#: a forward-mode stride costs ~30 ms there, so the budget is in hundreds, and the finite
+#: differences need steps above the engine's event-location noise.
+MUJOCO_OPTIMIZER = dict(penalties=(1e2, 1e4), restarts=1, max_evaluations=2500, max_run_evaluations=1000,
+                        gradient_step=1e-3, initial_step=0.1, tol=1e-6, min_improvement=1e-2)
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """What one fitted case produced."""
+
+    case: FitCase
+    solution: Solution
+    fit: FitResult
+    row: dict[str, Any]
+    path: Path
+
+
+def result_path(case: FitCase, results_dir: str | Path = RESULTS_DIR) -> Path:
+    suffix = "" if case.engine == "analytic" else f"-{case.engine}"
+    return Path(results_dir) / f"{case.name}{suffix}.json"
+
+
+def build_target(case: FitCase) -> Target:
+    """The case's target from its templates file."""
+    ts = load_templates(case.templates)
+    if case.kind == "gait":
+        if case.gait not in ts.gaits:
+            raise ValueError(f"{case.path}: [case] gait: {case.gait!r} has no template in {case.templates}")
+        return Target.from_gait(ts.gaits[case.gait], rate_hz=ts.rate_hz, name=case.name)
+    if case.transition not in ts.transitions:
+        raise ValueError(f"{case.path}: [case] transition: {case.transition!r} has no template in {case.templates}")
+    tpl = ts.transitions[case.transition]
+    if case.occurrence is not None and case.occurrence >= tpl.n:
+        raise ValueError(f"{case.path}: [case] occurrence: {case.occurrence} but {case.transition} has {tpl.n}")
+    return Target.from_transition(tpl, rate_hz=ts.rate_hz, occurrence=case.occurrence, name=case.name)
+
+
+def cold_start(case: FitCase, target: Target) -> tuple[Solution, dict[str, Any]]:
+    """Table-I defaults (case bounds) through the periodic-orbit solver on the (first) template stride."""
+    params = case_parameters(case)
+    one = Parameters(p for n, p in params.items() if not n.endswith("_1") or not n.startswith("k_swing_"))
+    # a transition starts from a steady orbit of its first gait (one swing stiffness per leg, the
+    # Table-I value), repeated: a two-stride sequence that is consistent from the first evaluation
+    steady = case.kind == "transition" or case.steady
+    free = [n for n in (STEADY_FREE if steady else DEFAULT_FREE) if one[n].vary]
+    force_mean = float(np.mean(target.force[0]))
+    t0 = time.perf_counter()
+    res = solve_periodic(Model(one), target.timing[0], float(target.durations[0]), free_params=free,
+                         force_mean=force_mean, name=case.name)
+    info = {"periodic_solver": res.message, "residual_norm": res.residual_norm, "gait": res.gait,
+            "evaluations": res.evaluations, "seconds": time.perf_counter() - t0}
+    values = res.solution.model.params.valuesdict()
+    if case.kind == "gait":
+        p = params.with_values({n: values[n] for n in one})
+        return Solution(Model(p), res.solution.state0, 1, res.solution.schedule, name=case.name), info
+    # transition: the steady first-gait stride twice; the fit moves the second towards the template
+    vals = {n: values[n] for n in one}
+    for leg in LEGS:
+        n1 = k_swing_name(leg, 1)
+        vals[n1] = float(np.clip(values[k_swing_name(leg, 0)], params[n1].min, params[n1].max))
+    p = params.with_values(vals)
+    row0 = res.solution.schedule.as_array()[0]
+    table = np.vstack([row0, row0])
+    return Solution(Model(p), res.solution.state0, 2, Schedule.from_array(table), name=case.name), info
+
+
+def mujoco_settings(case: FitCase, doc_overrides: dict[str, Any] | None = None) -> OptimizerSettings:
+    over = dict(MUJOCO_OPTIMIZER)
+    over.update(doc_overrides or {})
+    return replace(case.optimizer, **over)
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10)
+        return out.stdout.strip() if out.returncode == 0 else ""
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+
+
+def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: float | None = None,
+             progress: bool = True, resume: bool = True, seed: int | None = None, write: bool = True,
+             settings: OptimizerSettings | None = None, cross_check: bool = True) -> CaseResult:
+    """Fit one case and write its result file (see the module docstring)."""
+    t0 = time.perf_counter()
+    target = build_target(case)
+    st = settings or (case.optimizer if case.engine == "analytic" else mujoco_settings(case, case.mujoco_optimizer))
+    if seed is not None:
+        st = replace(st, seed=seed)
+    path = result_path(case, results_dir)
+    start_info: dict[str, Any]
+    if case.engine == "analytic" and case.mode == "prescribed":
+        start, start_info = cold_start(case, target)
+        engine = AnalyticEngine(dense=True)
+    else:
+        base = result_path(replace(case, engine="analytic", mode="prescribed"), results_dir)
+        if base.is_file():
+            start = load_solution(base)
+            start_info = {"from": str(base.relative_to(ROOT) if base.is_relative_to(ROOT) else base)}
+        else:
+            start = fit_case(replace(case, engine="analytic", mode="prescribed"), results_dir=results_dir,
+                             progress=progress, seed=seed, write=write, cross_check=False).solution
+            start_info = {"from": "analytic fit of the same case (run first)"}
+        start = Solution(Model(_with_case_vary(start.model.params, case)), start.state0, start.n_strides,
+                         start.schedule, name=case.name)
+        engine = get_engine(case.engine, **case.engine_settings) if case.engine == "mujoco" else AnalyticEngine(dense=True)
+    prefit_info = None
+    if case.mode == "prescribed" and case.prefit:
+        start, prefit_info = prefit(start, target, case, st, engine)
+        start_info["prefit"] = prefit_info
+    problem = FitProblem.from_solution(start, target, replace(case.weights, residual=st.penalties[-1]),
+                                       kind=case.kind, mode=case.mode, engine=engine, free_state=case.free_state,
+                                       ties=case_ties(case))
+    ckpt = Checkpoint(path.with_suffix(".ckpt.json")) if write else None
+    fitter = Fitter(problem, st, progress=progress, checkpoint=ckpt, max_time=max_time, label=case.name)
+    fit = fitter.run(problem.x0(), resume=resume)
+    seconds = time.perf_counter() - t0
+    ev = fit.evaluation
+    scores = ev.scores.as_dict()
+    row: dict[str, Any] = {"case": case.name, "engine": case.engine,
+                           **{k: scores[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm")},
+                           "evaluations": fit.evaluations, "seconds": round(seconds, 2),
+                           "result_path": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)}
+    values = problem.decision_values(fit.x)
+    full = {**{n: p.value for n, p in problem.space.items()}, **values}
+    if case.kind == "transition":
+        row["delta_k_swing"] = transition_delta(full)
+        row["delta_k_swing_next"] = delta_k_swing(full)
+    meta: dict[str, Any] = {
+        "case": case.name, "case_file": str(case.path.relative_to(ROOT) if case.path.is_relative_to(ROOT) else case.path),
+        "description": case.description, "kind": case.kind, "template": case.template_name,
+        "occurrence": "mean" if case.occurrence is None else case.occurrence,
+        "engine": case.engine, "mode": case.mode, "steady": case.steady,
+        "scores": {k: scores[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm")},
+        "residual_definition": ("norm of the 25 active periodicity residuals (MODEL.md section 6)" if case.kind == "gait"
+                                else "norm of each stride's 9 event-consistency residuals (feet on the ground at "
+                                     "their events, dz = 0 at the apex); the start-minus-end entries measure the gait change"),
+        "cost": ev.cost, "cost_terms": ev.terms, "gaits": list(ev.gaits),
+        "before_projection": {"scores": fit.before_projection.scores.as_dict(), "cost": fit.before_projection.cost},
+        "projection": None if fit.projection is None else {
+            "norm_before": fit.projection.norm_before, "norm_after": fit.projection.norm_after,
+            "iterations": fit.projection.iterations, "evaluations": fit.projection.evaluations,
+            "message": fit.projection.message},
+        "targets": case.targets, "targets_met": case.check(scores), "paper": case.paper,
+        "algorithm": st.algorithm, "optimizer": st.as_dict(), "weights": {**vars(case.weights), "residual": st.penalties[-1]},
+        "evaluations": fit.evaluations, "seconds": seconds, "stop": fit.stop, "seed": st.seed,
+        "runs": fit.runs, "cold_start": start_info, "code_version": __version__, "git_commit": git_commit(),
+    }
+    if case.kind == "transition":
+        meta["delta_k_swing"] = row["delta_k_swing"]
+        meta["delta_k_swing_next"] = row["delta_k_swing_next"]
+        meta["delta_k_swing_definition"] = (
+            "delta_k_swing: k_swing_<leg>_0 - k_pre_<leg>, the swing that starts in the first stride (and sets the "
+            "second stride's touchdowns) against the swing that ended in the first stride's touchdown; this is the "
+            "definition behind the paper's values (it reproduces them from the authors' transition files to 0.01). "
+            "delta_k_swing_next: k_swing_<leg>_1 - k_swing_<leg>_0 (the swing starting in the second stride, which "
+            "only acts after its liftoffs)")
+    if case.kind == "transition":
+        from sledmj.fit.sensitivity import sensitivity
+
+        try:
+            meta["sensitivity"] = sensitivity(problem, fit.x)
+        except Exception as exc:  # a failed scan must not lose the fit
+            meta["sensitivity"] = {"error": f"{type(exc).__name__}: {exc}"}
+    sol = problem.to_solution(fit.x, name=case.name, meta=meta)
+    if cross_check:
+        try:
+            meta["cross_engine"] = cross_engine(sol, target, case)
+        except Exception as exc:  # the other engine is a check, never a reason to lose a fit
+            meta["cross_engine"] = {"error": f"{type(exc).__name__}: {exc}"}
+        sol = Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta)
+    if write:
+        sol.save(path)
+        if ckpt is not None and fit.stop == "completed":
+            ckpt.clear()
+    return CaseResult(case, sol, fit, row, path)
+
+
+def prefit(start: Solution, target: Target, case: FitCase, st: OptimizerSettings, engine) -> tuple[Solution, dict[str, Any]]:
+    """Fit the load side alone first (``case.prefit``: tugline, load and their apex state).
+
+    From Table-I values the load (``M_L = 0.1`` on a ``k_t = 10`` line) oscillates at its own
+    frequency, about 2.6 times a stride, and the tension is a train of spikes unrelated to the
+    template; the full fit started there can settle in a basin where the line is slack most of
+    the stride. Fitting the load-side variables alone first (the body held) puts the tension on
+    the template's profile; the full fit starts from there.
+    """
+    t0 = time.perf_counter()
+    names = [n for n in case.prefit if not n.startswith("state.")]
+    states = [n[6:] for n in case.prefit if n.startswith("state.")]
+    params = start.model.params.with_vary(list(start.model.params), False).with_vary(
+        [n for n in names if start.model.params[n].vary], True)
+    sub = Solution(Model(params, start.model.options), start.state0, start.n_strides, start.schedule, name=start.name)
+    prob = FitProblem.from_solution(sub, target, replace(case.weights, residual=case.prefit_penalty), kind=case.kind,
+                                    mode="prescribed", engine=engine, free_state=[s for s in states if s in case.free_state],
+                                    ties=case_ties(case))
+    sub_st = replace(st, penalties=(case.prefit_penalty,), restarts=st.restarts, max_evaluations=case.prefit_evaluations,
+                     max_run_evaluations=case.prefit_evaluations, max_time=None, project=False)
+    res = Fitter(prob, sub_st, progress=False, label=f"{case.name} prefit").run(prob.x0(), resume=False)
+    fitted = prob.to_solution(res.x, name=start.name)
+    values = fitted.model.params.valuesdict()
+    out = Solution(Model(start.model.params.with_values({n: values[n] for n in names}), start.model.options),
+                   fitted.state0, start.n_strides, start.schedule, name=start.name)
+    info = {"variables": list(prob.names), "evaluations": res.evaluations, "seconds": time.perf_counter() - t0,
+            "scores": res.evaluation.scores.as_dict()}
+    return out, info
+
+
+def paper_delta_check(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, progress: bool = False,
+                      max_evaluations: int | None = None) -> dict[str, Any]:
+    """Re-fit a transition with the paper's Delta k_swing imposed; store the comparison in its result.
+
+    For each limb the paper gives, ``k_pre`` and ``k_swing_<leg>_0`` are fixed at the fitted
+    ``k_pre`` and ``k_pre + Delta_paper``; everything else is re-fitted from the fitted point
+    (same stages and weights). If the constrained optimum scores about as well as the free one,
+    the data do not single out one Delta k pattern (several optima). The comparison is written
+    into the result file under ``paper_delta_check``.
+    """
+    if case.kind != "transition" or "delta_k_swing" not in case.paper:
+        raise ValueError(f"{case.name}: not a transition with the paper's delta_k_swing")
+    path = result_path(case, results_dir)
+    sol = load_solution(path)
+    target = build_target(case)
+    from sledmj.model.legs import LIMB_TO_LEG
+
+    params = sol.model.params
+    fixed = {}
+    for limb, dk in case.paper["delta_k_swing"].items():
+        leg = LIMB_TO_LEG[limb]
+        kpre = params[k_pre_name(leg)].value
+        name = k_swing_name(leg, 0)
+        v = float(np.clip(kpre + dk, params[name].min, params[name].max))
+        fixed[name] = v
+        params = params.set(k_pre_name(leg), vary=False).set(name, value=v, vary=False)
+    start = Solution(Model(params, sol.model.options), sol.state0, sol.n_strides, sol.schedule, name=case.name)
+    st = case.optimizer if max_evaluations is None else replace(case.optimizer, max_evaluations=max_evaluations)
+    problem = FitProblem.from_solution(start, target, replace(case.weights, residual=st.penalties[-1]),
+                                       kind=case.kind, free_state=case.free_state)
+    t0 = time.perf_counter()
+    fit = Fitter(problem, st, progress=progress, label=f"{case.name} paper dk").run(problem.x0(), resume=False)
+    full = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(fit.x)}
+    check = {"fixed": fixed, "scores": fit.evaluation.scores.as_dict(), "cost": fit.evaluation.cost,
+             "delta_k_swing": transition_delta(full), "evaluations": fit.evaluations,
+             "seconds": time.perf_counter() - t0, "stop": fit.stop,
+             "free_fit": {"scores": sol.meta["scores"], "cost": sol.meta["cost"], "delta_k_swing": sol.meta["delta_k_swing"]}}
+    meta = dict(sol.meta)
+    meta["paper_delta_check"] = check
+    Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta).save(path)
+    return check
+
+
+def transition_delta(values: dict[str, float]) -> dict[str, float]:
+    """The paper's Delta k_swing per limb: ``k_swing_<leg>_0 - k_pre_<leg>`` (see the result's definition)."""
+    from sledmj.model.legs import LEG_TO_LIMB
+
+    out = {LEG_TO_LIMB[leg]: float(values[k_swing_name(leg, 0)] - values[k_pre_name(leg)]) for leg in LEGS}
+    return {limb: out[limb] for limb in ("LH", "LF", "RF", "RH")}
+
+
+def _with_case_vary(params: Parameters, case: FitCase) -> Parameters:
+    ref = case_parameters(case)
+    out = params
+    for n in params:
+        if n in ref:
+            out = out.set(n, vary=ref[n].vary, min=min(ref[n].min, params[n].value), max=max(ref[n].max, params[n].value))
+    return out
+
+
+def cross_engine(sol: Solution, target: Target, case: FitCase) -> dict[str, Any]:
+    """Re-simulate ``sol`` in the forward mode on both engines: scores, |R| and event differences.
+
+    The reference is the fitted sequence itself: the analytic prescribed-mode trajectory for an
+    analytic fit, the fitting engine's forward run for a forward-mode fit. Differences are the
+    largest event-time difference (stride fractions) and the largest relative stride-time
+    difference against it.
+    """
+    out: dict[str, Any] = {}
+    runs: dict[str, Any] = {}
+    for name in ("analytic", "mujoco"):
+        t0 = time.perf_counter()
+        eng = get_engine(name, **(case.engine_settings if name == case.engine == "mujoco" else {})) \
+            if name == "mujoco" else AnalyticEngine(dense=True)
+        runs[name] = (eng.simulate(sol.model, sol.state0, sol.n_strides), time.perf_counter() - t0)
+    if sol.schedule is not None:
+        ref = AnalyticEngine(dense=True).simulate(sol.model, sol.state0, sol.n_strides, sol.schedule)
+        out["reference"] = "analytic, prescribed"
+    else:
+        ref = runs[case.engine][0]
+        out["reference"] = f"{case.engine}, forward"
+    for name, (tr, secs) in runs.items():
+        entry: dict[str, Any] = {"mode": "forward", "success": bool(tr.success), "message": tr.message, "seconds": secs}
+        if tr.success and tr.n_strides >= sol.n_strides:
+            sc = score(tr, target)
+            entry["scores"] = {k: v for k, v in sc.as_dict().items() if k in ("R2_T", "R2_F", "R2_D", "R2_w")}
+            entry["residual_norm"] = float(np.linalg.norm(tr.residuals[: sol.n_strides][:, _cons_index(case)]))
+            if ref.success and ref.n_strides >= sol.n_strides:
+                T = ref.events[: sol.n_strides, 8:9]
+                d = (tr.events[: sol.n_strides, :8] - ref.events[: sol.n_strides, :8]) / T
+                d = (d + 0.5) % 1.0 - 0.5
+                entry["max_event_difference"] = float(np.max(np.abs(d)))
+                entry["max_duration_difference"] = float(
+                    np.max(np.abs(tr.events[: sol.n_strides, 8] - ref.events[: sol.n_strides, 8]) / T[:, 0]))
+        out[name] = entry
+    return out
+
+
+def _cons_index(case: FitCase) -> np.ndarray:
+    from sledmj.fit.cost import EVENT_RESIDUALS
+    from sledmj.periodic import ACTIVE_RESIDUALS
+
+    return ACTIVE_RESIDUALS if case.kind == "gait" else EVENT_RESIDUALS

@@ -1,0 +1,82 @@
+"""Sensitivity of a transition fit to each leg's Delta k_swing (MODEL.md section 7).
+
+For each leg, ``Delta k_swing`` (the paper's: ``k_swing_<leg>_0 - k_pre_<leg>``, see
+:func:`sledmj.fit.pipeline.transition_delta`) is scaled by ``1 + p`` for ``p`` from -5 % to
++5 % (41 points by default) by moving ``k_swing_<leg>_0``, everything else held at the fit. At
+each point the fit's own cost is evaluated (the objective it minimised: template terms plus
+``w_r |R|^2``), together with its template part and ``|R|``. Reported per leg: the absolute
+and relative cost change, whether the fitted point is the lowest of the scan (a local minimum
+along that direction; also checked at +-0.1 %), and the ranking of the legs by the largest
+cost change at the ends of the scan.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from sledmj.fit.cost import FitProblem
+from sledmj.model import LEGS
+from sledmj.model.legs import LEG_TO_LIMB
+from sledmj.model.parameters import k_pre_name, k_swing_name
+
+DEFAULT_PERCENT = tuple(np.linspace(-5.0, 5.0, 41))
+FINE_PERCENT = 0.1
+
+
+def sensitivity(problem: FitProblem, x: np.ndarray, *, percent: Sequence[float] = DEFAULT_PERCENT,
+                limbs: Sequence[str] = ("LH", "LF", "RF", "RH")) -> dict[str, Any]:
+    """The scan described in the module docstring, as a JSON-ready dict.
+
+    Keys: ``percent``; ``cost0`` (the fitted cost), ``template_cost0``; ``legs[limb]`` with
+    ``delta``, ``cost``, ``template_cost``, ``residual_norm``, ``cost_change``,
+    ``relative_change``, ``local_minimum``, ``end_change`` (largest |cost change| at +-5 %);
+    ``ranking`` (limbs, most sensitive first).
+    """
+    x = np.asarray(x, dtype=float)
+    pct = np.asarray(percent, dtype=float)
+    if pct.size < 3 or not np.any(pct == 0.0):
+        raise ValueError("percent needs at least 3 points including 0")
+    values = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(x)}
+    ev0 = problem.evaluate(x)
+    c0 = ev0.cost
+    t0 = c0 - ev0.terms.get("residual", 0.0)
+    out: dict[str, Any] = {"percent": pct.tolist(), "cost0": c0, "template_cost0": t0, "legs": {},
+                           "definition": "Delta k_swing = k_swing_<leg>_0 - k_pre_<leg>, scaled by 1 + p; "
+                                         "cost = the fit's objective (template terms + w_r |R|^2), all else held"}
+    limb_leg = {LEG_TO_LIMB[leg]: leg for leg in LEGS}
+    for limb in limbs:
+        leg = limb_leg[limb]
+        name = k_swing_name(leg, 0)
+        if name not in problem.names:
+            continue
+        j = problem.names.index(name)
+        kpre = values[k_pre_name(leg)]
+        delta = values[name] - kpre
+        costs, tcosts, rnorms = [], [], []
+
+        def at(p: float) -> tuple[float, float, float]:
+            xp = x.copy()
+            xp[j] = (kpre + delta * (1.0 + p / 100.0)) / problem.scale[j]
+            ev = problem.evaluate(xp)
+            return ev.cost, ev.cost - ev.terms.get("residual", 0.0), ev.consistency_norm
+
+        for p in pct:
+            c, tc, rn = (c0, t0, ev0.consistency_norm) if p == 0.0 else at(float(p))
+            costs.append(c)
+            tcosts.append(tc)
+            rnorms.append(rn)
+        costs_a = np.asarray(costs)
+        fine = [at(-FINE_PERCENT)[0], at(FINE_PERCENT)[0]]
+        local = bool(np.all(costs_a >= c0 - 1e-12 * abs(c0)) and min(fine) >= c0 - 1e-12 * abs(c0))
+        change = costs_a - c0
+        out["legs"][limb] = {
+            "parameter": name, "k_pre": kpre, "delta": delta, "cost": costs, "template_cost": tcosts,
+            "residual_norm": rnorms, "cost_change": change.tolist(),
+            "relative_change": (change / c0 if c0 > 0 else change).tolist(),
+            "local_minimum": local, "fine_cost": fine,
+            "end_change": float(max(abs(change[0]), abs(change[-1]))),
+        }
+    out["ranking"] = sorted(out["legs"], key=lambda l: -out["legs"][l]["end_change"])
+    return out

@@ -1,0 +1,75 @@
+"""Short real fits: the cost must improve; fits are deterministic; stopping rules; the projection."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from sledmj.fit.fitter import Fitter, OptimizerSettings, algorithm_id, project
+
+from test_fit_helpers import quick_problem
+
+QUICK = OptimizerSettings(penalties=(1e2,), restarts=1, max_evaluations=800, max_run_evaluations=350,
+                          min_improvement=0.0, project=False, seed=1)
+
+
+def test_a_short_fit_improves_its_cost_and_is_deterministic():
+    problem = quick_problem()
+    x0 = problem.x0()
+    c0 = problem.cost(x0, residual_weight=1e2)
+    a = Fitter(problem, QUICK, progress=False).run(x0)
+    assert a.stop == "completed"
+    assert a.evaluation.cost < 0.2 * c0
+    assert a.evaluation.scores.R2_F > problem.evaluate(x0).scores.R2_F
+    assert [r["cost"] for r in a.runs] == sorted([r["cost"] for r in a.runs], reverse=True)
+    b = Fitter(quick_problem(), QUICK, progress=False).run(x0)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.evaluations == b.evaluations
+
+
+@pytest.mark.parametrize("algorithm", ["LD_SLSQP", "LN_SBPLX", "LN_NELDERMEAD"])
+def test_other_nlopt_algorithms_run(algorithm):
+    problem = quick_problem()
+    x0 = problem.x0()
+    st = replace(QUICK, algorithm=algorithm, restarts=0, max_evaluations=400, max_run_evaluations=400)
+    res = Fitter(problem, st, progress=False).run(x0)
+    assert res.evaluation.cost < problem.cost(x0, residual_weight=1e2)
+    assert res.evaluations <= 400 + problem.n + 2
+
+
+def test_time_and_budget_limits_stop_cleanly():
+    problem = quick_problem()
+    st = replace(QUICK, restarts=5, max_evaluations=10**6, max_run_evaluations=10**5, max_time=0.5)
+    res = Fitter(problem, st, progress=False).run(problem.x0())
+    assert res.stop == "max_time" and res.seconds < 5
+    assert res.evaluation.cost <= problem.cost(problem.x0(), residual_weight=1e2)
+    res = Fitter(quick_problem(), replace(QUICK, max_evaluations=120), progress=False).run(problem.x0())
+    assert res.stop == "max_evaluations" and res.evaluations <= 125
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="unknown NLopt algorithm"):
+        OptimizerSettings(algorithm="LN_FAST")
+    with pytest.raises(ValueError, match="local_algorithm"):
+        OptimizerSettings(algorithm="AUGLAG")
+    with pytest.raises(ValueError, match="penalties"):
+        OptimizerSettings(penalties=())
+    assert algorithm_id("ln_bobyqa") == algorithm_id("LN_BOBYQA")
+
+
+def test_projection_makes_the_authors_stride_periodic(reference_dir):
+    from sledmj.anchor import read_anchor
+    from sledmj.fit.cost import CostWeights, FitProblem
+    from sledmj.scores import Target
+
+    a = read_anchor(reference_dir / "anchor-solutions" / "P3_Individual_1_RL.mat")
+    problem = FitProblem.from_solution(a.solution, Target.from_anchor(a), CostWeights(), kind="gait")
+    x0 = problem.x0()
+    assert problem.evaluate(x0).consistency_norm > 0.02
+    pr = project(problem.precise(), x0, tol=3e-7)
+    assert pr.success, pr.message
+    ev = problem.evaluate(pr.x)
+    assert ev.consistency_norm <= 1e-6
+    assert ev.scores.R2_T > 0.98  # a small move: the stride keeps its timing
