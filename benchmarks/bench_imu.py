@@ -1,0 +1,93 @@
+"""Timing of the IMU stance model: training, and prediction of a whole recording.
+
+    python benchmarks/bench_imu.py [--data DIR] [--model MODEL] [--train-steps N] [--threads T] [--json]
+
+* training: the committed model's own recipe (``TrainConfig()`` defaults on Individual 1's
+  training block); ``--train-steps N`` times only the first N steps and extrapolates to the
+  full run (``--train-steps 0`` skips training);
+* prediction: load the model file, then infer all samples of each published recording (features,
+  network, labels): the first (cold) call and the median of five warm calls.
+
+Targets (issue 6): training <= 10 min and prediction of a whole recording <= 5 s on the project's
+2-core machine. Timings on a shared machine vary with the other jobs on it; the load average is
+printed with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", help="data folder (else $SLEDMJ_DATA, else ../shared/data/sled-dogs)")
+    parser.add_argument("--model", default=str(ROOT / "models" / "imu" / "stance_individual_1.pt"))
+    parser.add_argument("--train-steps", type=int, default=None, help="time only this many training steps (0: skip)")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads for training (default: the recipe's)")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+
+    import torch
+
+    from sledmj.data import load_recording, published_paths
+    from sledmj.imu.model import StanceModel
+    from sledmj.imu.train import TrainConfig, predict, train
+
+    data = args.data or os.environ.get("SLEDMJ_DATA") or ROOT.parent / "shared" / "data" / "sled-dogs"
+    paths = published_paths(data)
+    recs = [load_recording(p) for p in paths]
+    out: dict[str, object] = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+                              "torch": torch.__version__, "load_average_start": os.getloadavg()}
+
+    full = TrainConfig() if args.threads is None else TrainConfig(threads=args.threads)
+    steps = full.steps if args.train_steps is None else args.train_steps
+    if steps:
+        cfg = dataclasses.replace(full, steps=steps)
+        res = train([recs[0]], cfg)
+        per_step = res.seconds / res.steps_done
+        out["train"] = {"recording": recs[0].name, "steps_timed": res.steps_done, "threads": cfg.threads,
+                        "seconds": res.seconds, "seconds_per_step": per_step,
+                        "full_run_seconds": per_step * full.steps if steps != full.steps else res.seconds,
+                        "full_run_steps": full.steps}
+
+    t0 = time.perf_counter()
+    model = StanceModel.load(args.model)
+    load_s = time.perf_counter() - t0
+    out["model"] = {"file": str(Path(args.model).relative_to(ROOT)) if Path(args.model).is_relative_to(ROOT) else args.model,
+                    "bytes": Path(args.model).stat().st_size, "load_seconds": load_s}
+    pred = []
+    for rec in recs:
+        cold = predict(model, rec).seconds
+        warm = [predict(model, rec).seconds for _ in range(5)]
+        pred.append({"recording": rec.name, "samples": rec.n_samples, "cold_seconds": cold,
+                     "warm_median_seconds": statistics.median(warm)})
+    out["predict_whole_recording"] = pred
+    out["load_average_end"] = os.getloadavg()
+
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        if "train" in out:
+            t = out["train"]
+            print(f"training ({t['recording']}, {t['threads']} thread(s)): {t['steps_timed']} steps in {t['seconds']:.1f} s "
+                  f"({t['seconds_per_step']:.3f} s/step) -> full {t['full_run_steps']}-step run "
+                  f"{t['full_run_seconds'] / 60:.1f} min")
+        print(f"model file {out['model']['bytes'] / 1024:.0f} kB, loaded in {load_s:.2f} s")
+        for p in pred:
+            print(f"predict {p['recording']} ({p['samples']} samples): cold {p['cold_seconds']:.2f} s, "
+                  f"warm {p['warm_median_seconds']:.3f} s")
+        print(f"load average {out['load_average_start']} -> {out['load_average_end']} on {out['cpus']} CPUs")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

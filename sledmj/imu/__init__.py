@@ -1,0 +1,77 @@
+"""Stance from the harness IMU alone: a bidirectional recurrent model of the four stance channels.
+
+Needs the optional extra ``pip install sledmj[imu]`` (PyTorch, CPU) for training and prediction;
+the windowing (:mod:`~sledmj.imu.windows`), metrics (:mod:`~sledmj.imu.metrics`) and label
+writing (:mod:`~sledmj.imu.labels`) are numpy-only and import without it.
+
+* :mod:`sledmj.imu.windows` -- per-recording standardisation of ``ax, ay, az, gx, gy, gz``,
+  contiguous time blocks, windows and stitching;
+* :mod:`sledmj.imu.model` -- :class:`StanceNet` (conv front end + bidirectional GRU) and model files;
+* :mod:`sledmj.imu.train` -- imbalance-aware training on a training block, prediction, leak checks;
+* :mod:`sledmj.imu.metrics` -- footfall IoU, touchdown order, TD/LO timing, gait comparison;
+* :mod:`sledmj.imu.labels` -- probabilities to labels, labels to a recording CSV.
+
+Command line::
+
+    python -m sledmj.imu train RECORDING.csv [...] --out MODEL [--test-fraction 0.45] [...]
+    python -m sledmj.imu predict RECORDING.csv --model MODEL --out LABELS.csv
+    python -m sledmj.imu evaluate RECORDING.csv [...] --model MODEL [--block START:STOP] [--json]
+    python -m sledmj.stats LABELS.csv          # the whole gait pipeline on inferred labels
+
+Committed models (``models/imu/``, 452 kB each: 113,636 float32 weights; each with a ``.json``
+record of its settings, training time and held-out metrics), reproduced -- bit for bit on the
+same torch build and thread count -- by (``--data`` pointing at the published recordings)::
+
+    # trained on the first 55 % of Individual 1; its last 45 % is the held-out block
+    python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv --out models/imu/stance_individual_1.pt
+    # the same for Individual 2
+    python -m sledmj.imu train Individual_2_GX010293_125_Hz.csv --out models/imu/stance_individual_2.pt
+    # both training blocks together (one model for the published recordings)
+    python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv Individual_2_GX010293_125_Hz.csv \
+        --out models/imu/stance_both.pt
+
+and scored with ``python -m sledmj.imu evaluate RECORDING.csv --model MODEL --json`` (held-out
+block of a training recording; all of a recording the model never saw, e.g. Individual 2 with
+``stance_individual_1.pt`` for the cross-individual test).
+
+(all other options at their defaults: :class:`sledmj.imu.train.TrainConfig`,
+:class:`sledmj.imu.model.ModelConfig`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sledmj.imu.labels import binarise, write_labels
+from sledmj.imu.metrics import Evaluation, evaluate_stance
+from sledmj.imu.windows import CHANNELS, Block, Standardiser, features, split_blocks
+
+_TORCH_NAMES = {
+    "ModelConfig": "sledmj.imu.model",
+    "StanceModel": "sledmj.imu.model",
+    "StanceNet": "sledmj.imu.model",
+    "TrainConfig": "sledmj.imu.train",
+    "evaluation_block": "sledmj.imu.train",
+    "predict": "sledmj.imu.train",
+    "train": "sledmj.imu.train",
+}
+
+__all__ = ["CHANNELS", "Block", "Evaluation", "Standardiser", "binarise", "evaluate_stance", "features",
+           "split_blocks", "write_labels", *_TORCH_NAMES]
+
+
+def __getattr__(name: str) -> Any:
+    """Import the torch-backed names on first use, so numpy-only users never import torch."""
+    if name in _TORCH_NAMES:
+        import importlib
+
+        try:
+            module = importlib.import_module(_TORCH_NAMES[name])
+        except ModuleNotFoundError as exc:
+            if exc.name == "torch":
+                raise ModuleNotFoundError(
+                    f"sledmj.imu.{name} needs PyTorch: pip install 'sledmj[imu]' (or pip install torch)", name="torch"
+                ) from None
+            raise
+        return getattr(module, name)
+    raise AttributeError(f"module 'sledmj.imu' has no attribute {name!r}")

@@ -1,0 +1,198 @@
+"""``python -m sledmj.imu {train,predict,evaluate}``: stance from the harness IMU (see :mod:`sledmj.imu`).
+
+* ``train RECORDING.csv [...] --out MODEL`` -- train on each recording's training block; writes
+  MODEL and ``MODEL.json`` (settings, training time, held-out metrics of each recording).
+* ``predict RECORDING.csv --model MODEL --out LABELS.csv`` -- inferred stance in the recording
+  format (+ ``LABELS.toml`` metadata), so ``python -m sledmj.stats LABELS.csv`` runs on it.
+* ``evaluate RECORDING.csv [...] --model MODEL [--block START:STOP] [--json]`` -- metrics against
+  the video labels on the recording's held-out block (a recording the model never saw: all of
+  it); ``--json`` prints ``iou_mean, iou_per_limb, order_accuracy, td_error_ms, lo_error_ms,
+  footfalls_tested`` and details (an object, or a list for several recordings).
+
+A bare published file name is looked up in the data folder (``--data DIR``, else ``$SLEDMJ_DATA``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sledmj.errors import SledmjError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from sledmj.data.registry import add_metadata_arguments
+
+    parser = argparse.ArgumentParser(prog="python -m sledmj.imu", description="Stance from the harness IMU alone.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--data", help="data folder for bare published file names (else $SLEDMJ_DATA, else the user cache)")
+        add_metadata_arguments(p)
+
+    tr = sub.add_parser("train", help="train a stance model on the training blocks of recordings")
+    tr.add_argument("recordings", nargs="+", help="recording CSV files")
+    tr.add_argument("--out", required=True, metavar="MODEL", help="model file to write (.pt); MODEL.json gets its record")
+    tr.add_argument("--test-fraction", type=float, default=0.45, help="share of each recording held out (default 0.45; 0: none)")
+    tr.add_argument("--test-at", choices=("end", "start"), default="end", help="where the held-out block lies (default end)")
+    tr.add_argument("--guard-s", type=float, default=0.5, help="gap between training and held-out blocks, s (default 0.5)")
+    tr.add_argument("--steps", type=int, default=None, help="optimiser steps")
+    tr.add_argument("--window-s", type=float, default=None, help="training window length, s")
+    tr.add_argument("--batch", type=int, default=None, help="windows per step")
+    tr.add_argument("--lr", type=float, default=None, help="peak learning rate")
+    tr.add_argument("--seed", type=int, default=None, help="random seed")
+    tr.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    tr.add_argument("--max-minutes", type=float, default=None, help="stop training after this long")
+    tr.add_argument("--hidden", type=int, default=None, help="recurrent units per direction")
+    tr.add_argument("--layers", type=int, default=None, help="recurrent layers")
+    tr.add_argument("--kind", choices=("gru", "lstm"), default=None, help="recurrent cell")
+    tr.add_argument("--quiet", action="store_true", help="no progress lines")
+    common(tr)
+    tr.set_defaults(runner=run_train)
+
+    pr = sub.add_parser("predict", help="infer the stance of a recording; write it in the recording format")
+    pr.add_argument("recording", help="recording CSV file")
+    pr.add_argument("--model", required=True, help="model file from `train`")
+    pr.add_argument("--out", required=True, metavar="LABELS.csv", help="labels file to write (+ LABELS.toml)")
+    common(pr)
+    pr.set_defaults(runner=run_predict)
+
+    ev = sub.add_parser("evaluate", help="score a model against the video labels, without leakage")
+    ev.add_argument("recordings", nargs="+", help="recording CSV files")
+    ev.add_argument("--model", required=True, help="model file from `train`")
+    ev.add_argument("--block", default=None, metavar="START:STOP",
+                    help="samples to score (default: the held-out block, or all of an unseen recording)")
+    ev.add_argument("--json", action="store_true", help="print JSON")
+    common(ev)
+    ev.set_defaults(runner=run_evaluate)
+    return parser
+
+
+def _load(path: str, args: argparse.Namespace):
+    from sledmj.stats import load_for_cli, recording_paths
+
+    return load_for_cli(recording_paths([path], all_published=False, data=args.data)[0], args)
+
+
+def _options(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:
+    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+
+
+def _finite(obj: Any) -> Any:
+    """JSON-safe copy: NaN and infinities become null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from sledmj.imu.model import ModelConfig
+    from sledmj.imu.train import TrainConfig, iter_info, train
+
+    recs = [_load(p, args) for p in args.recordings]
+    config = TrainConfig(test_fraction=args.test_fraction, test_at=args.test_at, guard_s=args.guard_s,
+                         **_options(args, ("steps", "window_s", "batch", "lr", "seed", "threads", "max_minutes")))
+    model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind")))
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    result = train(recs, config, model_config, progress=progress)
+    out = Path(args.out)
+    result.model.save(out)
+    record = {"model": out.name, "size_bytes": out.stat().st_size, "model_config": model_config.to_json(),
+              "settings": result.model.settings, "training": iter_info(result),
+              "trained_on": [r.to_json() for r in result.model.trained_on], "held_out": {}}
+    for rec in recs:
+        if result.model.training_record(rec.path.name, rec.n_samples).test_block is not None:
+            record["held_out"][rec.name] = _evaluate(result.model, rec, None)
+    _write_json(out.with_suffix(".json"), record)
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} kB, {result.n_parameters} parameters) and "
+          f"{out.with_suffix('.json')}; {result.message} in {result.seconds:.0f} s")
+    for name, ev in record["held_out"].items():
+        print(f"  {name} held-out: {_one_line(ev)}")
+    return 0
+
+
+def run_predict(args: argparse.Namespace) -> int:
+    from sledmj.imu.labels import write_labels
+    from sledmj.imu.model import StanceModel
+    from sledmj.imu.train import predict
+
+    model = StanceModel.load(args.model)
+    rec = _load(args.recording, args)
+    pred = predict(model, rec)
+    written = write_labels(rec, pred.stance, args.out)
+    seen = model.training_record(rec.path.name, rec.n_samples)
+    note = f"; note: samples {seen.train_block[0]}-{seen.train_block[1]} were training data" if seen else ""
+    print(f"wrote {written[0]} and {written[1]}: {rec.n_samples} samples inferred in {pred.seconds:.2f} s{note}")
+    return 0
+
+
+def _evaluate(model, rec, block) -> dict[str, Any]:
+    from sledmj.imu.metrics import evaluate_stance
+    from sledmj.imu.train import evaluation_block, predict
+
+    block, why = evaluation_block(model, rec, block)
+    pred = predict(model, rec, block=block)
+    ev = evaluate_stance(rec.stance, pred.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
+                         stop=block.stop, epoch_ms=rec.epoch_ms)
+    out = ev.to_json()
+    out.update({"recording": rec.name, "file": rec.path.name, "block_kind": why, "predict_seconds": pred.seconds})
+    return _finite(out)
+
+
+def _one_line(ev: dict[str, Any]) -> str:
+    return (f"IoU {ev['iou_mean']:.3f} on {ev['footfalls_tested']} footfalls, order {100 * (ev['order_accuracy'] or 0):.1f} % "
+            f"of {ev['strides_tested']} strides, TD {ev['td_error_ms']} ms, LO {ev['lo_error_ms']} ms (median |error|)")
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from sledmj.imu.model import StanceModel
+    from sledmj.imu.windows import Block
+
+    model = StanceModel.load(args.model)
+    results = []
+    for path in args.recordings:
+        rec = _load(path, args)
+        block = Block.parse(args.block, rec.n_samples) if args.block else None
+        results.append(_evaluate(model, rec, block))
+    if args.json:
+        print(json.dumps(results[0] if len(results) == 1 else results, indent=2))
+    else:
+        for ev in results:
+            print(f"{ev['recording']} ({ev['block_kind']}, samples {ev['block'][0]}-{ev['block'][1]}): {_one_line(ev)}")
+            g = ev["gait_comparison"]
+            print(f"  gaits video {g['gaits']['video']}\n  gaits IMU   {g['gaits']['inferred']}\n"
+                  f"  transition matrix |difference| {g['transition_abs_diff']} of {max(g['strides']['video'] - 1, 0)} pairs")
+    return 0
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_finite(obj), indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.runner(args)
+    except ModuleNotFoundError as exc:
+        if exc.name == "torch":
+            print("error: sledmj.imu needs PyTorch: pip install 'sledmj[imu]'", file=sys.stderr)
+            return 2
+        raise
+    except (SledmjError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,103 @@
+"""Inferred stance labels: from probabilities to 0/1 footfalls, and out to a recording CSV.
+
+:func:`binarise` thresholds the model's per-sample stance probabilities and removes what no
+galloping dog does: a swing gap inside one stance shorter than ``min_swing`` samples is filled,
+then a stance run shorter than ``min_stance`` samples is dropped (the video labels of both
+published recordings have no stance under 7 samples and no swing under 24).
+
+:func:`write_labels` writes a copy of the source recording with its four stance columns replaced
+(all other columns and the header kept as they are, trailing comma included), plus a TOML
+sidecar carrying the recording's metadata (rate, body size, limb mapping), so the file reads
+back with :func:`sledmj.data.load_recording` and ``python -m sledmj.stats LABELS.csv`` runs on it.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sledmj.data.registry import LIMBS
+from sledmj.errors import RecordingError
+
+if TYPE_CHECKING:
+    from sledmj.data.recording import Recording
+
+
+def _runs(col: np.ndarray, value: int) -> list[tuple[int, int]]:
+    """Half-open ``(start, stop)`` of each maximal run of ``value`` in a column."""
+    d = np.diff(np.concatenate([[0], (col == value).astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def binarise(prob: np.ndarray, *, threshold: float = 0.5, min_stance: int = 3, min_swing: int = 3) -> np.ndarray:
+    """``(n, 4)`` int8 stance from ``(n, 4)`` probabilities (module docstring).
+
+    Short gaps and runs touching either end of the array are kept (they may continue outside it).
+    """
+    prob = np.asarray(prob, dtype=float)
+    if prob.ndim != 2 or prob.shape[1] != 4:
+        raise ValueError(f"stance probabilities must have shape (n, 4), got {prob.shape}")
+    if not 0.0 < threshold < 1.0:
+        raise ValueError(f"threshold must be in (0, 1), got {threshold!r}")
+    out = (prob >= threshold).astype(np.int8)
+    n = out.shape[0]
+    for k in range(4):
+        col = out[:, k]
+        for a, b in _runs(col, 0):
+            if 0 < a and b < n and b - a < min_swing:
+                col[a:b] = 1
+        for a, b in _runs(col, 1):
+            if 0 < a and b < n and b - a < min_stance:
+                col[a:b] = 0
+    return out
+
+
+def write_labels(recording: Recording, stance: np.ndarray, out: str | Path, *, name: str | None = None) -> list[Path]:
+    """Write ``recording`` with its stance replaced by ``stance`` to ``out`` (+ ``out.toml``).
+
+    Args:
+        stance: ``(n, 4)`` 0/1, ``LH, LF, RF, RH`` (the recording's own order).
+        name: recording name in the sidecar (default: the source's name + " (IMU-inferred)").
+
+    Returns:
+        The CSV and sidecar paths.
+    """
+    stance = np.asarray(stance)
+    if stance.shape != (recording.n_samples, 4) or not np.isin(stance, (0, 1)).all():
+        raise ValueError(f"stance must be 0/1 of shape ({recording.n_samples}, 4), got {stance.shape}")
+    out = Path(out)
+    if out.resolve() == Path(recording.path).resolve():
+        raise RecordingError(f"{out}: refusing to overwrite the source recording; choose another --out")
+    with Path(recording.path).open(newline="", encoding="utf-8-sig") as fh:
+        lines = list(csv.reader(fh))
+    while lines and not any(c.strip() for c in lines[-1]):
+        lines.pop()
+    header = [h.strip() for h in lines[0]]
+    rows = lines[1:]
+    if len(rows) != recording.n_samples:
+        raise RecordingError(f"{recording.path}: has {len(rows)} rows but the recording read {recording.n_samples}")
+    cols = [header.index(recording.metadata.limb_mapping[limb]) for limb in LIMBS]
+    values = stance.astype(int).tolist()
+    for row, v in zip(rows, values):
+        for j, x in zip(cols, v):
+            row[j] = str(x)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh, lineterminator="\n").writerows([lines[0], *rows])
+    tmp.replace(out)
+    sidecar = out.with_suffix(".toml")
+    meta = recording.metadata
+    label = name if name is not None else f"{meta.name} (IMU-inferred)"
+    limbs = "\n".join(f"{limb} = {json.dumps(meta.limb_mapping[limb])}" for limb in LIMBS)
+    sidecar.write_text(
+        f"# metadata of {out.name}: stance inferred from the IMU of {Path(recording.path).name} by sledmj.imu\n"
+        f"name = {json.dumps(label)}\nrate_hz = {meta.rate_hz!r}\nmass_kg = {meta.mass_kg!r}\nl0_m = {meta.l0_m!r}\n"
+        f"force_zero_percentile = {meta.force_zero_percentile!r}\ng = {meta.g!r}\n\n[limbs]\n{limbs}\n",
+        encoding="utf-8",
+    )
+    return [out, sidecar]

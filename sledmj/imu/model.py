@@ -1,0 +1,221 @@
+"""The stance model: a small convolutional front end and a bidirectional GRU, four logits per sample.
+
+Input ``(batch, time, 6)`` standardised IMU features (:mod:`sledmj.imu.windows`); output
+``(batch, time, 4)`` stance logits for ``LH, LF, RF, RH``.
+
+Architecture (defaults of :class:`ModelConfig`)::
+
+    Conv1d(6 -> 32, kernel 5) + GELU    local shape of each impact (+-2 samples, ~17 ms)
+    GRU(32 -> 64, 2 layers, bidirectional, dropout 0.1)
+    Linear(128 -> 4)
+
+Why this size: a foot's stance is visible in the harness signal only through the impact and the
+body's pitch and roll over the stride, so each sample needs context of about one stride
+(~0.3 s, ~40 samples) on both sides -- hence a bidirectional recurrent layer; the second layer
+lets it combine the four limbs' events (the touchdown order) before the head. The training data
+are small: about 4,600 labelled samples (~100 strides, ~400 footfalls) in the training block of
+Individual 1. The default net has 113,636 parameters (444 kB of float32) -- more than the
+~18,000 labelled sample-limb values, so it leans on regularisation (dropout, weight decay,
+random gain and noise, random window offsets) and a fixed step budget rather than on size --
+and is small enough to train in minutes on two CPU cores and to commit. A GRU has three gates to
+an LSTM's four, so at equal width it has 25 % fewer weights and runs faster; ``kind="lstm"`` is
+available but was not tuned.
+
+Model selection, on a validation block cut from inside Individual 1's training block (samples
+0-4646: train on the first 70 %, score the last 30 %, 130 footfalls; the test block was not
+used), mean IoU: 600 steps 0.866, 1200 steps 0.877 (the default); at 1200 steps, hidden 32
+(33 k parameters) 0.870, batch 64 0.879 (but ~1.4x the time), weight EMA 0.874, +-10 % time
+stretch 0.870; at 600 steps, 3 s windows 0.868, square-root class balance 0.859, sample-interval
+inputs 0.864; thresholds 0.4-0.8 moved it by < 0.006.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import torch
+from torch import nn
+
+from sledmj.imu.windows import CHANNELS
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Shape of a :class:`StanceNet`.
+
+    Attributes:
+        n_inputs: input features per sample (6: ``ax, ay, az, gx, gy, gz``).
+        conv_channels: channels of the convolutional front end (0: no front end).
+        conv_kernel: its kernel length, samples (odd).
+        hidden: recurrent units per direction.
+        layers: stacked recurrent layers.
+        kind: ``"gru"`` or ``"lstm"``.
+        dropout: dropout between recurrent layers and before the head.
+    """
+
+    n_inputs: int = len(CHANNELS)
+    conv_channels: int = 32
+    conv_kernel: int = 5
+    hidden: int = 64
+    layers: int = 2
+    kind: str = "gru"
+    dropout: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("gru", "lstm"):
+            raise ValueError(f"kind must be 'gru' or 'lstm', got {self.kind!r}")
+        if self.conv_kernel % 2 == 0 or self.conv_kernel < 1:
+            raise ValueError(f"conv_kernel must be a positive odd number, got {self.conv_kernel}")
+        for name in ("n_inputs", "hidden", "layers"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.conv_channels < 0 or not 0.0 <= self.dropout < 1.0:
+            raise ValueError("conv_channels must be >= 0 and dropout in [0, 1)")
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class StanceNet(nn.Module):
+    """Bidirectional recurrent stance model (module docstring)."""
+
+    def __init__(self, config: ModelConfig | None = None) -> None:
+        super().__init__()
+        self.config = config = config or ModelConfig()
+        width = config.n_inputs
+        if config.conv_channels:
+            self.conv = nn.Conv1d(config.n_inputs, config.conv_channels, config.conv_kernel, padding=config.conv_kernel // 2)
+            width = config.conv_channels
+        else:
+            self.conv = None
+        rnn = nn.GRU if config.kind == "gru" else nn.LSTM
+        self.rnn = rnn(
+            width, config.hidden, num_layers=config.layers, batch_first=True, bidirectional=True,
+            dropout=config.dropout if config.layers > 1 else 0.0,
+        )
+        self.drop = nn.Dropout(config.dropout)
+        self.head = nn.Linear(2 * config.hidden, 4)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``(batch, time, n_inputs)`` features -> ``(batch, time, 4)`` stance logits."""
+        if self.conv is not None:
+            x = nn.functional.gelu(self.conv(x.transpose(1, 2))).transpose(1, 2)
+        h, _ = self.rnn(x)
+        return self.head(self.drop(h))
+
+
+def n_parameters(model: nn.Module) -> int:
+    """Number of trainable parameters."""
+    return sum(p.numel() for p in model.parameters() if p.requires_grad)
+
+
+# ------------------------------------------------------------------- model files
+
+FORMAT = "sledmj-imu-stance/1"
+
+
+@dataclass(frozen=True)
+class TrainedRecording:
+    """What a model was trained on: one recording and the samples of it it saw.
+
+    Attributes:
+        file: the CSV file name (no folder).
+        name: the recording's name.
+        n_samples: its length (with ``file``, identifies the recording).
+        train_block: ``[start, stop)`` samples the model was trained on.
+        test_block: ``[start, stop)`` held out for evaluation, or None (all of it was training data).
+    """
+
+    file: str
+    name: str
+    n_samples: int
+    train_block: tuple[int, int]
+    test_block: tuple[int, int] | None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"file": self.file, "name": self.name, "n_samples": self.n_samples,
+                "train_block": list(self.train_block), "test_block": list(self.test_block) if self.test_block else None}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> TrainedRecording:
+        tb = d.get("test_block")
+        return cls(file=d["file"], name=d["name"], n_samples=int(d["n_samples"]), train_block=tuple(d["train_block"]),
+                   test_block=tuple(tb) if tb else None)  # type: ignore[arg-type]
+
+
+@dataclass(eq=False)
+class StanceModel:
+    """A trained :class:`StanceNet` with everything needed to use and audit it.
+
+    Attributes:
+        net: the network (kept in eval mode by :meth:`load`).
+        trained_on: the recordings and blocks it was trained on.
+        settings: training and inference settings (window length, threshold, ...; JSON-ready).
+    """
+
+    net: StanceNet
+    trained_on: tuple[TrainedRecording, ...]
+    settings: dict[str, Any]
+
+    def training_record(self, file: str, n_samples: int) -> TrainedRecording | None:
+        """The training record of the recording ``file`` of ``n_samples``, or None if unseen."""
+        return next((r for r in self.trained_on if r.file == file and r.n_samples == n_samples), None)
+
+    def save(self, path) -> None:
+        """Write the model file (a torch pickle of plain tensors, numbers and strings), atomically."""
+        from pathlib import Path
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        state = {k: v.detach().to(torch.float32).clone() for k, v in self.net.state_dict().items()}
+        payload = {"format": FORMAT, "model_config": self.net.config.to_json(),
+                   "trained_on": [r.to_json() for r in self.trained_on], "settings": self.settings, "state_dict": state}
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save(payload, tmp)
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path) -> StanceModel:
+        """Read a model file written by :meth:`save` (tensors only; no code is unpickled)."""
+        from pathlib import Path
+
+        from sledmj.errors import SledmjError
+
+        path = Path(path)
+        if not path.is_file():
+            raise SledmjError(f"{path}: no such model file; train one with `python -m sledmj.imu train RECORDING.csv --out {path}`")
+        try:
+            payload = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as exc:  # torch raises many types for a foreign file
+            raise SledmjError(f"{path}: not a sledmj IMU stance model ({exc.__class__.__name__}: {exc})") from None
+        if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+            raise SledmjError(f"{path}: not a sledmj IMU stance model (format {payload.get('format') if isinstance(payload, dict) else None!r}, expected {FORMAT!r})")
+        net = StanceNet(ModelConfig(**payload["model_config"]))
+        net.load_state_dict(payload["state_dict"])
+        net.eval()
+        return cls(net=net, trained_on=tuple(TrainedRecording.from_json(d) for d in payload["trained_on"]),
+                   settings=dict(payload["settings"]))
+
+    @torch.no_grad()
+    def predict_proba(self, features, *, block=None):
+        """``(len(block), 4)`` stance probabilities for ``(n, 6)`` standardised features.
+
+        The block (default: all samples) is cut into overlapping windows of the training window
+        length x ``predict_window_factor``, run as one batch, and stitched
+        (:func:`sledmj.imu.windows.stitch`); no sample outside the block is read.
+        """
+        import numpy as np
+
+        from sledmj.imu.windows import Block, cut_windows, stitch, window_length, window_starts
+
+        features = np.asarray(features, dtype=np.float32)
+        block = Block(0, features.shape[0]) if block is None else block
+        length = window_length(block, int(self.settings["predict_window"]))
+        crop = min(int(self.settings["predict_crop"]), (length - 1) // 4)
+        hop = max(1, length - 2 * crop)
+        starts = window_starts(block, length, hop)
+        x = torch.from_numpy(cut_windows(features, starts, length))
+        self.net.eval()
+        prob = torch.sigmoid(self.net(x)).numpy()
+        return stitch(prob, starts, block, crop=crop)

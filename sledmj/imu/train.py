@@ -1,0 +1,359 @@
+"""Training the stance model on contiguous time blocks, and using it on a recording.
+
+Split (no leakage): each recording is cut into a training block and a held-out test block
+(:func:`sledmj.imu.windows.split_blocks`; by default the last 45 % is held out, with a 0.5 s
+guard gap). Training windows are drawn only from inside training blocks; nothing of the test
+block -- labels or IMU windows -- is read while training, and the model file records both blocks,
+so ``evaluate`` can refuse to score a model on samples it was trained on. Features are
+standardised with each recording's own IMU mean and SD over the whole recording (label-free,
+and exactly what prediction on a new recording does; :mod:`sledmj.imu.windows`).
+
+Loss, for stance/swing imbalance (feet are on the ground only ~23 % of the time): per-limb
+binary cross-entropy with ``pos_weight = swing / stance`` samples of that limb in the training
+data, so both classes weigh the same, plus a soft Dice term (``1 - 2 sum(p y) / (sum p + sum y)``
+per limb and window), which scores the overlap of predicted and true stance directly -- the
+quantity the IoU target measures -- and is insensitive to how much swing surrounds it.
+
+Optimisation: AdamW with a one-cycle learning rate, random windows of ``window_s`` seconds
+(batches of ``batch``), random per-channel gain and noise as augmentation, a fixed seed
+(``torch.manual_seed`` and one numpy Generator; the same torch build and thread count give the
+same weights) and a fixed number of steps -- no early stopping, so training needs no
+validation data and never looks at the test block. (The defaults were chosen on a validation
+block cut from inside Individual 1's training block; see :mod:`sledmj.imu.model`.)
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from sledmj.imu.labels import binarise
+from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, TrainedRecording, n_parameters
+from sledmj.imu.windows import Block, features, samples_for, split_blocks
+
+if TYPE_CHECKING:
+    from sledmj.data.recording import Recording
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training settings (all stored in the model file).
+
+    Attributes:
+        test_fraction: share of each recording held out as its test block (0: train on all).
+        test_at: ``"end"`` or ``"start"``: where the test block lies.
+        guard_s: gap between the blocks, s (belongs to neither).
+        window_s: training window length, s.
+        batch: windows per step.
+        steps: optimiser steps.
+        lr: peak learning rate (one-cycle schedule).
+        weight_decay: AdamW weight decay.
+        balance_power: cross-entropy ``pos_weight = (swing / stance) ** balance_power`` per limb
+            (1: stance and swing samples weigh the same; 0: plain cross-entropy).
+        dice_weight: weight of the soft Dice term next to the weighted cross-entropy.
+        gain_sd: SD of the random per-channel gain (augmentation; 0 to switch off).
+        noise_sd: SD of added Gaussian noise, in standardised units.
+        stretch: random time stretch of each window by up to this fraction (0: none; see
+            :func:`_stretched`).
+        ema_decay: if > 0, the final weights are an exponential moving average of the
+            iterates with this decay per step.
+        seed: seed of every random choice (weights, windows, augmentation, dropout).
+        threads: torch CPU threads.
+        threshold, min_stance, min_swing: turning probabilities into labels (:func:`binarise`).
+        predict_window_factor: prediction windows are this many training windows long.
+        predict_crop_s: window ends dropped when stitching predictions, s.
+        max_minutes: stop early (and say so) if training runs longer than this.
+    """
+
+    test_fraction: float = 0.45
+    test_at: str = "end"
+    guard_s: float = 0.5
+    window_s: float = 2.0
+    batch: int = 32
+    steps: int = 1200
+    lr: float = 3e-3
+    weight_decay: float = 1e-4
+    balance_power: float = 1.0
+    dice_weight: float = 1.0
+    gain_sd: float = 0.1
+    noise_sd: float = 0.05
+    stretch: float = 0.0
+    ema_decay: float = 0.0
+    seed: int = 0
+    threads: int = 1
+    threshold: float = 0.5
+    min_stance: int = 3
+    min_swing: int = 3
+    predict_window_factor: float = 2.0
+    predict_crop_s: float = 0.25
+    max_minutes: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.test_fraction < 1.0:
+            raise ValueError(f"test_fraction must be in [0, 1), got {self.test_fraction!r}")
+        if self.test_at not in ("end", "start"):
+            raise ValueError(f"test_at must be 'end' or 'start', got {self.test_at!r}")
+        for name in ("window_s", "lr", "max_minutes", "predict_window_factor"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not (0.0 <= self.stretch < 1.0 and 0.0 <= self.ema_decay < 1.0):
+            raise ValueError(f"stretch and ema_decay must be in [0, 1), got {self.stretch!r}, {self.ema_decay!r}")
+        for name in ("batch", "steps", "threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """A trained model and how training went.
+
+    Attributes:
+        model: the trained model (eval mode).
+        seconds: wall-clock training time, s.
+        steps_done: optimiser steps taken (< ``steps`` only if ``max_minutes`` stopped it).
+        loss_history: mean loss of each block of 50 steps.
+        n_parameters: trainable parameters.
+        message: one line on how it ended.
+    """
+
+    model: StanceModel
+    seconds: float
+    steps_done: int
+    loss_history: tuple[float, ...]
+    n_parameters: int
+    message: str
+
+
+@dataclass(frozen=True, eq=False)
+class _Source:
+    x: np.ndarray  # (n, 6) features
+    y: np.ndarray  # (n, 4) float32 stance
+    block: Block
+    record: TrainedRecording
+
+
+def plan_split(recording: Recording, config: TrainConfig) -> tuple[Block, Block | None]:
+    """``(train, test)`` blocks of a recording under ``config`` (test None when ``test_fraction`` is 0)."""
+    n = recording.n_samples
+    if config.test_fraction == 0:
+        return Block(0, n), None
+    guard = samples_for(config.guard_s, recording.measured_rate_hz) if config.guard_s > 0 else 0
+    return split_blocks(n, config.test_fraction, test_at=config.test_at, guard=guard)
+
+
+def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Callable[[Recording], int]) -> list[_Source]:
+    out = []
+    for rec in recordings:
+        train_block, test_block = plan_split(rec, config)
+        if len(train_block) < window(rec) * (1 + config.stretch) + 2:
+            raise ValueError(
+                f"{rec.path}: training block of {len(train_block)} samples is shorter than one "
+                f"{config.window_s} s window; lower --window-s or --test-fraction"
+            )
+        record = TrainedRecording(file=Path(rec.path).name, name=rec.name, n_samples=rec.n_samples,
+                                  train_block=(train_block.start, train_block.stop),
+                                  test_block=(test_block.start, test_block.stop) if test_block else None)
+        out.append(_Source(x=features(rec), y=rec.stance.astype(np.float32), block=train_block, record=record))
+    return out
+
+
+def _loss(logits: torch.Tensor, y: torch.Tensor, pos_weight: torch.Tensor, dice_weight: float) -> torch.Tensor:
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, pos_weight=pos_weight)
+    if not dice_weight:
+        return bce
+    p = torch.sigmoid(logits)
+    inter = (p * y).sum(dim=1)
+    dice = 1.0 - (2.0 * inter + 1.0) / (p.sum(dim=1) + y.sum(dim=1) + 1.0)
+    return bce + dice_weight * dice.mean()
+
+
+def _stretched(s: _Source, length: int, stretch: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A window resampled in time by a random factor in ``[1 / (1 + stretch), 1 + stretch]`` (log-uniform).
+
+    Features are interpolated linearly, labels taken from the nearest source sample, so a
+    stride is seen faster or slower than it was: augmentation for changes of speed.
+    """
+    f = float(np.exp(rng.uniform(-np.log1p(stretch), np.log1p(stretch))))
+    span = (length - 1) * f
+    a = float(rng.uniform(s.block.start, s.block.stop - 1 - span))
+    pos = a + f * np.arange(length)
+    lo = np.floor(pos).astype(int)
+    hi = np.minimum(lo + 1, s.block.stop - 1)
+    w = (pos - lo)[:, None].astype(np.float32)
+    x = s.x[lo] * (1 - w) + s.x[hi] * w
+    y = s.y[np.minimum(np.rint(pos).astype(int), s.block.stop - 1)]
+    return x, y
+
+
+def train(
+    recordings: Sequence[Recording],
+    config: TrainConfig | None = None,
+    model_config: ModelConfig | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> TrainResult:
+    """Train a stance model on the training blocks of ``recordings`` (module docstring).
+
+    Windows are ``window_s`` long in each recording's own measured rate, so recordings at 120 and
+    125 Hz mix; each step draws windows from the recordings in proportion to their training blocks.
+    """
+    config = config or TrainConfig()
+    model_config = model_config or ModelConfig()
+    if not recordings:
+        raise ValueError("train needs at least one recording")
+    torch.set_num_threads(config.threads)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+
+    def window(rec: Recording) -> int:
+        return samples_for(config.window_s, rec.measured_rate_hz)
+
+    sources = _sources(recordings, config, window)
+    lengths = [window(rec) for rec in recordings]
+    length = min(lengths)  # one batch shape; the rates differ by a few per cent at most
+    stance = np.concatenate([s.y[s.block.slice] for s in sources])
+    frac = stance.mean(axis=0).clip(1e-3, 1 - 1e-3)
+    pos_weight = torch.tensor(((1 - frac) / frac) ** config.balance_power, dtype=torch.float32)
+    weights = np.array([len(s.block) - length + 1 for s in sources], dtype=float)
+    weights /= weights.sum()
+
+    net = StanceNet(model_config)
+    opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=config.lr, total_steps=config.steps, pct_start=0.15)
+    t0 = time.perf_counter()
+    history, running, message = [], [], f"finished {config.steps} steps"
+    step = 0
+    ema = [p.detach().clone() for p in net.parameters()] if config.ema_decay else None
+    net.train()
+    for step in range(1, config.steps + 1):
+        which = rng.choice(len(sources), size=config.batch, p=weights)
+        xb = np.empty((config.batch, length, model_config.n_inputs), dtype=np.float32)
+        yb = np.empty((config.batch, length, 4), dtype=np.float32)
+        for k, i in enumerate(which):
+            s = sources[i]
+            if config.stretch:
+                xb[k], yb[k] = _stretched(s, length, config.stretch, rng)
+            else:
+                a = int(rng.integers(s.block.start, s.block.stop - length + 1))
+                xb[k], yb[k] = s.x[a : a + length], s.y[a : a + length]
+        if config.gain_sd:
+            xb *= rng.normal(1.0, config.gain_sd, size=(config.batch, 1, model_config.n_inputs)).astype(np.float32)
+        if config.noise_sd:
+            xb += rng.normal(0.0, config.noise_sd, size=xb.shape).astype(np.float32)
+        loss = _loss(net(torch.from_numpy(xb)), torch.from_numpy(yb), pos_weight, config.dice_weight)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        sched.step()
+        running.append(float(loss.detach()))
+        if step % 50 == 0 or step == config.steps:
+            history.append(float(np.mean(running)))
+            running = []
+            if progress:
+                progress(f"step {step}/{config.steps}  loss {history[-1]:.4f}  {time.perf_counter() - t0:.0f} s")
+        if ema is not None:
+            with torch.no_grad():
+                for e, p in zip(ema, net.parameters()):
+                    e.mul_(config.ema_decay).add_(p.detach(), alpha=1.0 - config.ema_decay)
+        if time.perf_counter() - t0 > 60 * config.max_minutes:
+            message = f"stopped after {step} of {config.steps} steps: max_minutes={config.max_minutes} reached"
+            break
+    if ema is not None:
+        with torch.no_grad():
+            for e, p in zip(ema, net.parameters()):
+                p.copy_(e)
+    net.eval()
+    seconds = time.perf_counter() - t0
+    settings = {
+        "train": asdict(config), "window_samples": length,
+        "predict_window": int(round(config.predict_window_factor * length)),
+        "predict_crop": samples_for(config.predict_crop_s, min(r.measured_rate_hz for r in recordings)),
+        "threshold": config.threshold, "min_stance": config.min_stance, "min_swing": config.min_swing,
+        "pos_weight": [float(v) for v in pos_weight], "seconds": seconds, "steps_done": step, "message": message,
+        "torch": str(torch.__version__),
+    }
+    model = StanceModel(net=net, trained_on=tuple(s.record for s in sources), settings=settings)
+    return TrainResult(model=model, seconds=seconds, steps_done=step, loss_history=tuple(history),
+                       n_parameters=n_parameters(net), message=message)
+
+
+# ------------------------------------------------------------------------- using
+
+
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """Inferred stance of one recording (or one block of it).
+
+    Attributes:
+        block: the samples predicted.
+        probability: ``(len(block), 4)`` stance probabilities, ``LH, LF, RF, RH``.
+        stance: ``(len(block), 4)`` int8 labels after :func:`binarise`.
+        seconds: wall-clock time of feature extraction + network + labels, s.
+    """
+
+    block: Block
+    probability: np.ndarray
+    stance: np.ndarray
+    seconds: float
+
+    def full_stance(self, n: int) -> np.ndarray:
+        """``(n, 4)`` stance with the predicted block filled in (zeros, i.e. swing, elsewhere)."""
+        out = np.zeros((n, 4), dtype=np.int8)
+        out[self.block.slice] = self.stance
+        return out
+
+
+def predict(model: StanceModel, recording: Recording, *, block: Block | None = None) -> Prediction:
+    """Infer the stance of ``recording`` (default: all of it) from its IMU alone."""
+    t0 = time.perf_counter()
+    torch.set_num_threads(int(model.settings.get("train", {}).get("threads", 2)))
+    block = Block(0, recording.n_samples) if block is None else block
+    prob = model.predict_proba(features(recording), block=block)
+    s = model.settings
+    stance = binarise(prob, threshold=s["threshold"], min_stance=s["min_stance"], min_swing=s["min_swing"])
+    return Prediction(block=block, probability=prob, stance=stance, seconds=time.perf_counter() - t0)
+
+
+def evaluation_block(model: StanceModel, recording: Recording, requested: Block | None = None) -> tuple[Block, str]:
+    """The block to score ``model`` on in ``recording``, and why, refusing any leak.
+
+    A recording the model never saw is scored whole (or on ``requested``). For a training
+    recording the default is its held-out test block; a requested block that overlaps the
+    training block is refused.
+
+    Raises:
+        ValueError: the requested block overlaps training samples, or the recording was
+            trained on whole (no held-out block).
+    """
+    record = model.training_record(Path(recording.path).name, recording.n_samples)
+    if record is None:
+        return (requested or Block(0, recording.n_samples)), "unseen recording"
+    train_block = Block(*record.train_block)
+    if requested is None:
+        if record.test_block is None:
+            raise ValueError(
+                f"{recording.path}: the model was trained on all of this recording; there is no held-out block to score"
+            )
+        return Block(*record.test_block), "held-out block"
+    if requested.overlaps(train_block):
+        raise ValueError(
+            f"{recording.path}: block [{requested.start}, {requested.stop}) overlaps the model's training block "
+            f"[{train_block.start}, {train_block.stop}); scoring it would leak training data"
+        )
+    return requested, "requested block (disjoint from training)"
+
+
+def iter_info(result: TrainResult) -> dict[str, Any]:
+    """A JSON-ready summary of a training run."""
+    return {"seconds": result.seconds, "steps_done": result.steps_done, "n_parameters": result.n_parameters,
+            "message": result.message, "loss_history": list(result.loss_history)}
+
+
+__all__ = ["Prediction", "TrainConfig", "TrainResult", "evaluation_block", "iter_info", "plan_split", "predict", "train"]
