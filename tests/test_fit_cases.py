@@ -56,6 +56,9 @@ def test_defaults_and_overrides():
     ({"weights": {"timing": -1.0}}, "[weights]"),
     ({"targets": {"R2_X": 0.9}}, "[targets] R2_X"),
     ({"extra": {}}, "[extra]"),
+    ({"screen": {"delta_starts": [[0, 0, 0, 0]]}}, "[screen]"),
+    ({"case": {"name": "t", "templates": "x.json", "transition": "RotL->TranR"},
+      "screen": {"delta_starts": [[0, 0, 0]]}}, "[screen] delta_starts[0]"),
 ])
 def test_errors_name_the_file_and_the_key(patch, key):
     doc = {k: dict(v) for k, v in GOOD.items()}

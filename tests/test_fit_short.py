@@ -73,3 +73,28 @@ def test_projection_makes_the_authors_stride_periodic(reference_dir):
     ev = problem.evaluate(pr.x)
     assert ev.consistency_norm <= 1e-6
     assert ev.scores.R2_T > 0.98  # a small move: the stride keeps its timing
+
+
+def test_a_short_forward_mode_fit_on_mujoco():
+    from sledmj.engines import get_engine
+    from sledmj.fit.cases import RESULTS_DIR
+    from sledmj.fit.cost import FitProblem
+    from sledmj.solution import load_solution
+    from test_fit_helpers import _start
+
+    _, target, _ = _start()
+    path = RESULTS_DIR / "ind1-rotl.json"
+    if not path.is_file():
+        pytest.skip("needs the committed analytic result of ind1-rotl as a start")
+    sol = load_solution(path)
+    p = sol.model.params.with_vary(list(sol.model.params), False).with_vary(["k_t", "H_L"], True)
+    start = type(sol)(sol.model.with_params(p), sol.state0, 1, None)
+    problem = FitProblem.from_solution(start, target, quick_problem().weights, kind="gait", mode="forward",
+                                       engine=get_engine("mujoco"), free_state=("x_load",))
+    assert problem.names == ("k_t", "H_L", "state.x_load")
+    x0 = problem.x0()
+    st = replace(QUICK, restarts=0, max_evaluations=40, max_run_evaluations=40, gradient_step=1e-3)
+    res = Fitter(problem, st, progress=False).run(x0)
+    assert res.evaluation.success and res.evaluation.cost <= problem.cost(x0, residual_weight=1e2)
+    sol_out = problem.to_solution(res.x)
+    assert sol_out.schedule is None  # forward mode: the events emerge

@@ -30,6 +30,10 @@ bounds and varies, except ``l_b`` (fixed by default, MODEL.md section 4). Exampl
     [optimizer.mujoco]      # overrides for --engine mujoco (forward-mode fits)
     max_evaluations = 2500
 
+    [screen]                # transitions: basin hopping over imposed Delta k_swing patterns
+    delta_starts = [[20, 0, 0, -20], [0, 20, -20, 0]]     # LH, LF, RF, RH (0 = left free)
+    evaluations = 20000
+
     [targets]               # floors: R2_T, R2_F, R2_D, R2_w, residual_norm (a ceiling)
     R2_T = 0.99
 
@@ -63,7 +67,7 @@ DEFAULT_CASE = "ind1-rotl"
 LIMBS = ("LH", "LF", "RF", "RH")
 SCORE_KEYS = ("R2_T", "R2_F", "R2_D", "R2_w")
 
-_TABLES = {"case", "parameters", "state", "weights", "optimizer", "prefit", "targets", "paper"}
+_TABLES = {"case", "parameters", "state", "weights", "optimizer", "prefit", "screen", "targets", "paper"}
 #: Variables of the load-side pre-fit (see :func:`sledmj.fit.pipeline.prefit`).
 DEFAULT_PREFIT = ("M_L", "k_t", "l_t", "H_L", "state.x_load", "state.dx_load")
 _CASE_KEYS = {"name", "description", "templates", "gait", "transition", "occurrence", "engine", "mode", "engine_settings",
@@ -113,6 +117,8 @@ class FitCase:
     prefit: tuple[str, ...] = DEFAULT_PREFIT
     prefit_penalty: float = 1e2
     prefit_evaluations: int = 3000
+    screen_starts: tuple[tuple[float, float, float, float], ...] = ()
+    screen_evaluations: int = 12000
     targets: dict[str, float] = field(default_factory=dict)
     paper: dict[str, Any] = field(default_factory=dict)
 
@@ -320,6 +326,20 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
     prefit_evals = pf.get("evaluations", 3000)
     if isinstance(prefit_evals, bool) or not isinstance(prefit_evals, int) or prefit_evals < 0:
         raise _err(path, "[prefit] evaluations", f"expected a non-negative integer, got {prefit_evals!r}")
+    sc = doc.get("screen") or {}
+    if set(sc) - {"delta_starts", "evaluations"}:
+        raise _err(path, f"[screen] {sorted(set(sc) - {'delta_starts', 'evaluations'})[0]}",
+                   "unknown key (known: delta_starts, evaluations)")
+    if sc and transition is None:
+        raise _err(path, "[screen]", "basin hopping over Delta k_swing is for transitions")
+    starts = []
+    for k, row in enumerate(sc.get("delta_starts", [])):
+        if not isinstance(row, list) or len(row) != 4:
+            raise _err(path, f"[screen] delta_starts[{k}]", "expected [LH, LF, RF, RH]")
+        starts.append(tuple(_number(path, f"[screen] delta_starts[{k}]", v) for v in row))
+    screen_evals = sc.get("evaluations", 12000)
+    if isinstance(screen_evals, bool) or not isinstance(screen_evals, int) or screen_evals < 1:
+        raise _err(path, "[screen] evaluations", f"expected a positive integer, got {screen_evals!r}")
     targets = {}
     for k, v in (doc.get("targets") or {}).items():
         if k not in (*SCORE_KEYS, "residual_norm"):
@@ -343,7 +363,8 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
                    parameters=params,
                    free_state=free_state, weights=weights, optimizer=optimizer, mujoco_optimizer=mujoco_opt,
                    prefit=prefit_vars if prefit_evals > 0 else (), prefit_penalty=prefit_penalty,
-                   prefit_evaluations=prefit_evals, targets=targets, paper=paper)
+                   prefit_evaluations=prefit_evals, screen_starts=tuple(starts), screen_evaluations=screen_evals,
+                   targets=targets, paper=paper)
 
 
 def case_ties(case: FitCase) -> dict[str, str]:

@@ -8,9 +8,10 @@ exactly where the uninterrupted one would (fits are deterministic for a seed whe
 evaluations or tolerances, not by time); at most one run's work is redone. The best point of
 an interrupted run is not lost either: the fitter returns it and the result file holds it.
 
-The file is JSON, written atomically next to the result (``<result>.ckpt.json``, git-ignored), and is
-removed when the fit completes. A checkpoint made for another case, another decision space or
-other optimiser settings is refused (``fingerprint``).
+The file is JSON, written atomically next to the result (``<result>.ckpt.json``, git-ignored). It
+is removed when the fit ends with nothing left to do (completed, or its evaluation budget spent)
+and kept after Ctrl-C or a time limit. A checkpoint made for another case, another decision space
+or other optimiser settings is refused (``fingerprint``).
 """
 
 from __future__ import annotations

@@ -19,8 +19,9 @@ say directly how much of which score a unit of cost buys. :meth:`FitProblem.resi
 the vector whose squared norm is the cost (for Gauss-Newton steps and finite-difference
 gradients); :meth:`FitProblem.cost` the scalar.
 
-``ties`` make a parameter follow another (``{"k_pre_BL": "k_swing_BL_0", ...}``: a steady gait,
-one swing stiffness per leg); a tied parameter does not vary itself.
+``ties`` make a parameter follow another, ``dep = src`` or ``dep = src + offset`` (``{"k_pre_BL":
+"k_swing_BL_0", ...}``: a steady gait, one swing stiffness per leg; ``{"k_swing_BL_0": ("k_pre_BL",
+-23.8)}``: an imposed Delta k_swing); a tied parameter does not vary itself.
 
 Two modes:
 
@@ -113,13 +114,14 @@ class FitProblem:
 
     def __init__(self, space: Parameters, model: Model, target: Target, weights: CostWeights, *,
                  kind: Kind, mode: Mode = "prescribed", engine: Engine | None = None,
-                 ties: dict[str, str] | None = None):
+                 ties: dict[str, str | tuple[str, float]] | None = None):
         if kind not in ("gait", "transition"):
             raise ValueError(f"kind must be 'gait' or 'transition', got {kind!r}")
         if mode not in ("prescribed", "forward"):
             raise ValueError(f"mode must be 'prescribed' or 'forward', got {mode!r}")
-        self.ties = dict(ties or {})
-        for dep, src in self.ties.items():
+        self.ties: dict[str, tuple[str, float]] = {
+            dep: (src, 0.0) if isinstance(src, str) else (str(src[0]), float(src[1])) for dep, src in (ties or {}).items()}
+        for dep, (src, _) in self.ties.items():
             if dep not in space or src not in space:
                 raise ValueError(f"tie {dep} = {src}: unknown parameter")
             if space[dep].vary:
@@ -166,8 +168,8 @@ class FitProblem:
     @classmethod
     def from_solution(cls, solution: Solution, target: Target, weights: CostWeights, *, kind: Kind,
                       mode: Mode = "prescribed", engine: Engine | None = None,
-                      free_state: Sequence[str] = DEFAULT_FREE_STATE, ties: dict[str, str] | None = None
-                      ) -> "FitProblem":
+                      free_state: Sequence[str] = DEFAULT_FREE_STATE,
+                      ties: dict[str, str | tuple[str, float]] | None = None) -> "FitProblem":
         """The problem whose decision space starts at ``solution`` (its parameters' vary flags and bounds)."""
         if solution.schedule is None and mode == "prescribed":
             raise ValueError(f"solution {solution.name!r} has no schedule: the prescribed mode needs one")
@@ -203,8 +205,8 @@ class FitProblem:
     # Simulation -----------------------------------------------------------------------------
     def _arrays(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray, np.ndarray | None]:
         values, y0, table = self._raw_arrays(x)
-        for dep, src in self.ties.items():
-            values[dep] = values[src]
+        for dep, (src, offset) in self.ties.items():
+            values[dep] = values[src] + offset
         return values, y0, table
 
     def _raw_arrays(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray, np.ndarray | None]:
@@ -313,7 +315,8 @@ class FitProblem:
         """The :class:`Solution` of ``x``: prescribed mode keeps the schedule, forward mode has none."""
         decision = self.space.update_from_vector(np.asarray(x, dtype=float), scaled=True, clip=True)
         if self.ties:
-            decision = decision.with_values({dep: decision[src].value for dep, src in self.ties.items()})
+            decision = decision.with_values({dep: _within(decision[dep], decision[src].value + off)
+                                             for dep, (src, off) in self.ties.items()})
         model, state0, schedule = unpack(decision, self.model, self.n_strides)
         # every model parameter keeps its own bounds; the vary flags are those of the fit
         return Solution(model, state0, self.n_strides, schedule if self.mode == "prescribed" else None,
@@ -323,8 +326,8 @@ class FitProblem:
         """``{name: value}`` of the varying entries of ``x`` (unscaled), and of the tied ones."""
         v = np.clip(np.asarray(x, dtype=float), self.lower, self.upper) * self.scale
         out = {n: float(xi) for n, xi in zip(self.names, v)}
-        for dep, src in self.ties.items():
-            out[dep] = out[src] if src in out else self.space[src].value
+        for dep, (src, off) in self.ties.items():
+            out[dep] = (out[src] if src in out else self.space[src].value) + off
         return out
 
     def delta_k_swing(self, x: np.ndarray) -> dict[str, float]:
@@ -347,6 +350,11 @@ class FitProblem:
             xp[j] += h
             J[:, j] = (f(xp) - r0) / h
         return r0, J
+
+
+def _within(p, value: float) -> float:
+    """``value`` widened into a parameter's bounds check: a tied value may not leave them."""
+    return float(min(max(value, p.min), p.max))
 
 
 def delta_k_swing(values: dict[str, float]) -> dict[str, float]:

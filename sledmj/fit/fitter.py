@@ -281,9 +281,8 @@ class Fitter:
                 stop = "interrupted"
         final = p.evaluate(x)
         seconds = spent_before + time.perf_counter() - t_start
-        if self.checkpoint is not None:
-            if stop == "completed":
-                self.checkpoint.clear()
+        if self.checkpoint is not None and stop in ("completed", "max_evaluations"):
+            self.checkpoint.clear()  # nothing left to resume
         return FitResult(x, final, before, proj, p.evaluations, seconds, stop, runs_done, history)
 
     def _local(self, start: np.ndarray, wr: float, deadline: float | None, bar: "_Bar", state: dict,

@@ -10,7 +10,8 @@
    first evaluation, with the fit moving the second stride to the new gait. No hand-made guess
    enters anywhere; then a load-side pre-fit (:func:`prefit`);
 3. the fit (:class:`sledmj.fit.fitter.Fitter`) in the case's mode; a MuJoCo (forward-mode) fit
-   starts from the case's analytic result, fitting it first if there is none;
+   starts from the case's analytic result, fitting it first if there is none; a transition then
+   hops between Delta k_swing basins (:func:`hop`) and keeps the best optimum;
 4. the result, written atomically to ``<results>/<case>.json`` (``<case>-mujoco.json`` for the
    MuJoCo engine) as a :class:`sledmj.solution.Solution` whose extra keys carry the scores, the
    engine and mode, the algorithm, evaluations, wall time, seed, code version and the
@@ -162,12 +163,14 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
     ckpt = Checkpoint(path.with_suffix(".ckpt.json")) if write else None
     fitter = Fitter(problem, st, progress=progress, checkpoint=ckpt, max_time=max_time, label=case.name)
     fit = fitter.run(problem.x0(), resume=resume)
+    if case.mode == "prescribed" and case.screen_starts and fit.stop in ("completed", "max_evaluations"):
+        problem, fit, start_info["hops"] = hop(problem, fit, target, case, st, engine, progress=progress)
     seconds = time.perf_counter() - t0
     ev = fit.evaluation
     scores = ev.scores.as_dict()
     row: dict[str, Any] = {"case": case.name, "engine": case.engine,
                            **{k: scores[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm")},
-                           "evaluations": fit.evaluations, "seconds": round(seconds, 2),
+                           "evaluations": fit.evaluations + _extra_evaluations(start_info), "seconds": round(seconds, 2),
                            "result_path": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)}
     values = problem.decision_values(fit.x)
     full = {**{n: p.value for n, p in problem.space.items()}, **values}
@@ -191,7 +194,8 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
             "message": fit.projection.message},
         "targets": case.targets, "targets_met": case.check(scores), "paper": case.paper,
         "algorithm": st.algorithm, "optimizer": st.as_dict(), "weights": {**vars(case.weights), "residual": st.penalties[-1]},
-        "evaluations": fit.evaluations, "seconds": seconds, "stop": fit.stop, "seed": st.seed,
+        "evaluations": row["evaluations"], "fit_evaluations": fit.evaluations, "seconds": seconds, "stop": fit.stop,
+        "seed": st.seed,
         "runs": fit.runs, "cold_start": start_info, "code_version": __version__, "git_commit": git_commit(),
     }
     if case.kind == "transition":
@@ -210,17 +214,19 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
             meta["sensitivity"] = sensitivity(problem, fit.x)
         except Exception as exc:  # a failed scan must not lose the fit
             meta["sensitivity"] = {"error": f"{type(exc).__name__}: {exc}"}
+    meta = finite(meta)
     sol = problem.to_solution(fit.x, name=case.name, meta=meta)
     if cross_check:
         try:
             meta["cross_engine"] = cross_engine(sol, target, case)
         except Exception as exc:  # the other engine is a check, never a reason to lose a fit
             meta["cross_engine"] = {"error": f"{type(exc).__name__}: {exc}"}
+        meta = finite(meta)
         sol = Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta)
     if write:
         sol.save(path)
-        if ckpt is not None and fit.stop == "completed":
-            ckpt.clear()
+        if ckpt is not None and fit.stop in ("completed", "max_evaluations"):
+            ckpt.clear()  # kept only where a resume can go on: after Ctrl-C or a time limit
     return CaseResult(case, sol, fit, row, path)
 
 
@@ -258,43 +264,133 @@ def paper_delta_check(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, p
                       max_evaluations: int | None = None) -> dict[str, Any]:
     """Re-fit a transition with the paper's Delta k_swing imposed; store the comparison in its result.
 
-    For each limb the paper gives, ``k_pre`` and ``k_swing_<leg>_0`` are fixed at the fitted
-    ``k_pre`` and ``k_pre + Delta_paper``; everything else is re-fitted from the fitted point
-    (same stages and weights). If the constrained optimum scores about as well as the free one,
-    the data do not single out one Delta k pattern (several optima). The comparison is written
-    into the result file under ``paper_delta_check``.
+    For each limb the paper gives, ``k_swing_<leg>_0`` is tied to ``k_pre_<leg> + Delta_paper``
+    (``k_pre`` free); everything else is re-fitted from the fitted point (same stages and
+    weights). Two starts for ``k_pre``: the fitted value, and midway between the fitted pair
+    (each clipped so both stiffnesses stay in bounds); the better is kept, both are recorded. If
+    the constrained optimum scores about as well as the free one, the data do not single out one
+    Delta k pattern (several optima). The comparison is written into the result file under
+    ``paper_delta_check``.
     """
     if case.kind != "transition" or "delta_k_swing" not in case.paper:
         raise ValueError(f"{case.name}: not a transition with the paper's delta_k_swing")
     path = result_path(case, results_dir)
     sol = load_solution(path)
     target = build_target(case)
-    from sledmj.model.legs import LIMB_TO_LEG
-
-    params = sol.model.params
-    fixed = {}
-    for limb, dk in case.paper["delta_k_swing"].items():
-        leg = LIMB_TO_LEG[limb]
-        kpre = params[k_pre_name(leg)].value
-        name = k_swing_name(leg, 0)
-        v = float(np.clip(kpre + dk, params[name].min, params[name].max))
-        fixed[name] = v
-        params = params.set(k_pre_name(leg), vary=False).set(name, value=v, vary=False)
-    start = Solution(Model(params, sol.model.options), sol.state0, sol.n_strides, sol.schedule, name=case.name)
     st = case.optimizer if max_evaluations is None else replace(case.optimizer, max_evaluations=max_evaluations)
-    problem = FitProblem.from_solution(start, target, replace(case.weights, residual=st.penalties[-1]),
-                                       kind=case.kind, free_state=case.free_state)
-    t0 = time.perf_counter()
-    fit = Fitter(problem, st, progress=progress, label=f"{case.name} paper dk").run(problem.x0(), resume=False)
-    full = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(fit.x)}
-    check = {"fixed": fixed, "scores": fit.evaluation.scores.as_dict(), "cost": fit.evaluation.cost,
-             "delta_k_swing": transition_delta(full), "evaluations": fit.evaluations,
-             "seconds": time.perf_counter() - t0, "stop": fit.stop,
+    attempts = []
+    imposed = {limb: float(dk) for limb, dk in case.paper["delta_k_swing"].items()}
+    for how in ("fitted k_pre", "midway"):
+        problem = imposed_problem(sol, target, case, imposed, how=how, residual_weight=st.penalties[-1])
+        t0 = time.perf_counter()
+        fit = Fitter(problem, st, progress=progress, label=f"{case.name} paper dk ({how})").run(problem.x0(), resume=False)
+        full = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(fit.x)}
+        attempts.append({"start": how, "imposed": imposed, "scores": fit.evaluation.scores.as_dict(),
+                         "cost": fit.evaluation.cost, "delta_k_swing": transition_delta(full),
+                         "evaluations": fit.evaluations, "seconds": time.perf_counter() - t0, "stop": fit.stop})
+    ok = [a for a in attempts if np.isfinite(a["cost"]) and np.isfinite(a["scores"]["R2_w"])]
+    best = min(ok or attempts, key=lambda a: a["cost"] if np.isfinite(a["cost"]) else np.inf)
+    check = {**best, "attempts": attempts,
              "free_fit": {"scores": sol.meta["scores"], "cost": sol.meta["cost"], "delta_k_swing": sol.meta["delta_k_swing"]}}
+    check = finite(check)
     meta = dict(sol.meta)
     meta["paper_delta_check"] = check
     Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta).save(path)
     return check
+
+
+def finite(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (result files are strict JSON)."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return finite(obj.item())
+    return obj
+
+
+def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[str, float], *, how: str = "midway",
+                    residual_weight: float = 1e6, engine=None) -> FitProblem:
+    """The transition problem with ``Delta k_swing`` imposed for the limbs in ``deltas``.
+
+    ``k_swing_<leg>_0`` is tied to ``k_pre_<leg> + Delta`` (``k_pre`` free). ``k_pre`` starts at
+    its value in ``sol`` (``how="fitted k_pre"``) or midway between the pair of ``sol``
+    (``"midway"``), clipped so that both stiffnesses stay within their bounds.
+    """
+    from sledmj.model.legs import LIMB_TO_LEG
+
+    params = sol.model.params
+    ties: dict[str, tuple[str, float]] = {}
+    for limb, dk in deltas.items():
+        leg = LIMB_TO_LEG[limb]
+        pre, post = k_pre_name(leg), k_swing_name(leg, 0)
+        lo = max(params[pre].min, params[post].min - dk)
+        hi = min(params[pre].max, params[post].max - dk)
+        guess = params[pre].value if how == "fitted k_pre" else 0.5 * (params[pre].value + params[post].value - dk)
+        kpre = float(np.clip(guess, lo, hi))
+        params = params.set(pre, value=kpre, vary=True, min=lo, max=hi).set(post, value=kpre + dk, vary=False)
+        ties[post] = (pre, float(dk))
+    start = Solution(Model(params, sol.model.options), sol.state0, sol.n_strides, sol.schedule, name=sol.name)
+    return FitProblem.from_solution(start, target, replace(case.weights, residual=residual_weight), kind=case.kind,
+                                    free_state=case.free_state, ties=ties,
+                                    engine=engine if engine is not None else AnalyticEngine(dense=True))
+
+
+def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings, engine, *,
+        progress: bool = False) -> tuple[FitProblem, FitResult, dict[str, Any]]:
+    """Basin hopping over Delta k_swing for a transition fit (``[screen]`` of its case).
+
+    Two-stride fits have several optima with different Delta k patterns. From the free optimum,
+    each pattern of ``screen.delta_starts`` (limbs ``LH, LF, RF, RH``; a generic grid, not the
+    paper's values; zeros are left free) is imposed (:func:`imposed_problem`) and fitted for
+    ``screen.evaluations`` simulations and projected onto ``R = 0``, so that the hops compare with
+    the free optimum on the same footing; the best imposed optimum, if it beats the free one, is
+    released and fitted again with every Delta free. Returns the winning problem and fit, and a
+    record of every hop. Deterministic like the rest.
+    """
+    t0 = time.perf_counter()
+    wr = st.penalties[-1]
+    free_sol = problem.to_solution(fit.x, name=case.name)
+    rows: list[dict[str, Any]] = []
+    sub = replace(st, max_evaluations=case.screen_evaluations, max_run_evaluations=min(st.max_run_evaluations,
+                  case.screen_evaluations // 3), restarts=2, max_time=None, project=True)
+    best: tuple[float, FitProblem, FitResult] | None = None
+    for k, deltas in enumerate(case.screen_starts):
+        imposed = {limb: float(d) for limb, d in zip(("LH", "LF", "RF", "RH"), deltas) if d != 0}
+        if not imposed:
+            continue
+        prob = imposed_problem(free_sol, target, case, imposed, residual_weight=wr, engine=engine)
+        res = Fitter(prob, sub, progress=False, label=f"{case.name} hop {k}").run(prob.x0(), resume=False)
+        full = {**{n: q.value for n, q in prob.space.items()}, **prob.decision_values(res.x)}
+        rows.append({"imposed": imposed, "cost": res.evaluation.cost, "scores": res.evaluation.scores.as_dict(),
+                     "delta_k_swing": transition_delta(full), "evaluations": res.evaluations})
+        c = res.evaluation.cost
+        if np.isfinite(c) and (best is None or c < best[0]):
+            best = (c, prob, res)
+    info: dict[str, Any] = {"free_cost": fit.evaluation.cost, "hops": rows, "released": None,
+                            "evaluations": int(sum(r["evaluations"] for r in rows))}
+    out_problem, out_fit = problem, fit
+    if best is not None and best[0] < fit.evaluation.cost:
+        hop_sol = best[1].to_solution(best[2].x, name=case.name)
+        # release: the same decision space as the free fit, started at the best imposed optimum
+        released = FitProblem.from_solution(
+            Solution(Model(_with_case_vary(hop_sol.model.params, case), hop_sol.model.options), hop_sol.state0,
+                     hop_sol.n_strides, hop_sol.schedule, name=case.name),
+            target, replace(case.weights, residual=wr), kind=case.kind, mode=case.mode, engine=engine,
+            free_state=case.free_state, ties=case_ties(case))
+        res = Fitter(released, replace(st, max_time=None), progress=progress, label=f"{case.name} released").run(
+            released.x0(), resume=False)
+        info["released"] = {"from_hop": int(np.argmin([r["cost"] for r in rows])), "cost": res.evaluation.cost,
+                            "scores": res.evaluation.scores.as_dict(), "evaluations": res.evaluations}
+        info["evaluations"] += res.evaluations
+        if res.evaluation.cost < fit.evaluation.cost:
+            out_problem, out_fit = released, res
+    info["seconds"] = time.perf_counter() - t0
+    info["chosen"] = "free" if out_fit is fit else "released"
+    return out_problem, out_fit, info
 
 
 def transition_delta(values: dict[str, float]) -> dict[str, float]:
@@ -303,6 +399,11 @@ def transition_delta(values: dict[str, float]) -> dict[str, float]:
 
     out = {LEG_TO_LIMB[leg]: float(values[k_swing_name(leg, 0)] - values[k_pre_name(leg)]) for leg in LEGS}
     return {limb: out[limb] for limb in ("LH", "LF", "RF", "RH")}
+
+
+def _extra_evaluations(info: dict[str, Any]) -> int:
+    """Simulations of the pre-fit and the Delta k hops (the cold start's periodic solve not counted)."""
+    return int((info.get("prefit") or {}).get("evaluations", 0) + (info.get("hops") or {}).get("evaluations", 0))
 
 
 def _with_case_vary(params: Parameters, case: FitCase) -> Parameters:

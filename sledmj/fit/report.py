@@ -124,8 +124,8 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
                   if res[c.name] is not None and "paper_delta_check" in res[c.name]]
         if checks:
             w("Several optima? Each transition re-fitted with the paper's Δk_swing imposed (for the limbs the "
-              "paper gives, `k_pre` and `k_swing_<leg>_0` fixed at the fitted `k_pre` and `k_pre + Δ_paper`; "
-              "everything else re-fitted from the free optimum with the same stages and weights; "
+              "paper gives, `k_swing_<leg>_0` tied to `k_pre_<leg> + Δ_paper`, `k_pre` free; everything else "
+              "re-fitted from the free optimum with the same stages and weights; "
               "`python -m sledmj.fit --all --no-fit --check-paper-delta`):")
             w("")
             w("| case | free fit: R²_w / cost | paper's Δk imposed: R²_w / R²_T / R²_F / R²_D / cost | Δk then (LH, LF, RF, RH) |")
@@ -219,6 +219,22 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
                 except Exception as exc:  # a figure must not stop the report
                     w(f"(figure failed: {type(exc).__name__}: {exc})")
                     w("")
+        hops = (d.get("cold_start") or {}).get("hops")
+        if hops:
+            w(f"Basin hopping over Δk_swing from the free optimum (cost {hops['free_cost']:.4g}): each pattern imposed "
+              "and fitted; the best, if better, released with every Δ free "
+              f"({hops['evaluations']} simulations, {hops['seconds']:.0f} s; kept: {hops['chosen']} fit):")
+            w("")
+            w("| imposed Δk | cost | R²_w | Δk (LH, LF, RF, RH) |")
+            w("|---|---|---|---|")
+            for r in hops["hops"]:
+                ds = ", ".join(f"{l} {v:+.0f}" for l, v in r["imposed"].items())
+                da = ", ".join(f"{r['delta_k_swing'][l]:+.1f}" for l in LIMBS)
+                w(f"| {ds} | {r['cost']:.4g} | {_f(r['scores'].get('R2_w'))} | {da} |")
+            rel = hops.get("released")
+            if rel:
+                w(f"| released (all Δ free) | {rel['cost']:.4g} | {_f(rel['scores'].get('R2_w'))} | (the fit above if kept) |")
+            w("")
         sens = d.get("sensitivity")
         if c.kind == "transition" and sens and "legs" in sens:
             w("Sensitivity to each leg's Δk_swing (-5 % .. +5 %, "
