@@ -10,8 +10,12 @@ Swing stiffnesses are named per leg and per swing phase:
   stride's touchdown): the authors' ``k_pre`` of stride 0;
 * ``k_swing_<leg>_<n>`` (``n = 0, 1, ...``): the swing that *starts* in stride ``n`` (at that
   leg's liftoff); it is stride ``n``'s ``k_post`` and stride ``n + 1``'s ``k_pre``. This is the
-  paper's stride-wise stiffness ``k_swing,i^n`` (counted from 0 here), so a transition from
-  stride 0 to stride 1 has ``Delta k_swing,i = k_swing_<leg>_1 - k_swing_<leg>_0``.
+  paper's stride-wise stiffness ``k_swing,i^n`` (counted from 0 here).
+
+The paper's ``Delta k_swing,i`` of a two-stride transition is ``k_swing_<leg>_0 - k_pre_<leg>``:
+the swing that starts in the first stride (and places the second stride's touchdowns) against
+the swing before it; from the authors' transition files this reproduces the published values
+(e.g. TranR->RotL: LH -23.80, RH +23.11).
 """
 
 from __future__ import annotations
