@@ -24,7 +24,6 @@ from sledmj.engines.analytic.integrator import (
     attempt_step,
     dense_coefficients,
     dense_eval,
-    dense_eval_component,
 )
 
 OK, FULL, STEP_TOO_SMALL, NO_EVENT, DEGENERATE = 0, 1, 2, 3, 4

@@ -110,19 +110,6 @@ def dense_eval(F, y0, t0, h, t, out):
 
 
 @njit(cache=True)
-def dense_eval_component(F, y0, t0, h, t, j):
-    x = (t - t0) / h
-    acc = 0.0
-    for i in range(N_POW):
-        acc += F[N_POW - 1 - i, j]
-        if i % 2 == 0:
-            acc *= x
-        else:
-            acc *= 1.0 - x
-    return acc + y0[j]
-
-
-@njit(cache=True)
 def attempt_step(y, t, h_abs, t_bound, c, stance, ksw, rtol, atol, K, ynew, tmp):
     """Take one accepted step from ``t`` towards ``t_bound`` (``K[0]`` = f(t, y) on entry).
 
