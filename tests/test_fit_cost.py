@@ -78,3 +78,55 @@ def test_a_failed_simulation_costs_a_fixed_penalty():
     assert np.all(r == FAILED_ENTRY) and r.size == problem.residuals(problem.x0()).size
     ev = short.evaluate(short.x0())
     assert not ev.success and math.isnan(ev.scores.R2_T) and "stride" in ev.message
+
+
+def test_admissibility_flags_a_foot_that_dips_before_its_touchdown(reference_dir):
+    from sledmj.anchor import read_anchor
+    from sledmj.engines.analytic.dynamics import pack_constants
+    from sledmj.fit.cost import ADMISSIBILITY_SAMPLES, admissibility_violations
+
+    a = read_anchor(reference_dir / "anchor-solutions" / "P4_RL_TR_Individual_1.mat")
+    sol = a.solution
+    traj = get_engine("analytic").simulate(sol.model, sol.state0, 2, sol.schedule)
+    v = admissibility_violations(traj, pack_constants(sol.model), 2).reshape(-1, 5)
+    assert v.shape == (2 * ADMISSIBILITY_SAMPLES, 5)
+    assert v[:, 0].max() > 0.05  # BL (LH) re-emerges ahead of the hip, then dips below ground
+    assert np.all(v >= 0)
+    # the term enters the cost with its weight, and only when asked for
+    target = Target.from_anchor(a)
+    on = FitProblem.from_solution(sol, target, CostWeights(admissibility=1e2), kind="transition")
+    off = FitProblem.from_solution(sol, target, CostWeights(), kind="transition")
+    ev_on, ev_off = on.evaluate(on.x0()), off.evaluate(off.x0())
+    assert ev_on.terms["admissibility"] == pytest.approx(1e2 * float(v.ravel() @ v.ravel()), rel=1e-9)
+    assert "admissibility" not in ev_off.terms
+    assert ev_on.cost == pytest.approx(ev_off.cost + ev_on.terms["admissibility"], rel=1e-9)
+    assert on.residuals(on.x0()).size == off.residuals(off.x0()).size + v.size
+
+
+def test_a_fitted_single_stride_is_admissible():
+    from sledmj.engines.analytic.dynamics import pack_constants
+    from sledmj.fit.cases import RESULTS_DIR
+    from sledmj.fit.cost import admissibility_violations
+    from sledmj.solution import load_solution
+
+    path = RESULTS_DIR / "ind1-rotl.json"
+    if not path.is_file():
+        pytest.skip("result not committed")
+    sol = load_solution(path)
+    traj = get_engine("analytic").simulate(sol.model, sol.state0, 1, sol.schedule)
+    assert np.max(admissibility_violations(traj, pack_constants(sol.model), 1)) == 0.0
+
+
+def test_order_term_penalises_a_swapped_touchdown_pair(reference_dir):
+    from sledmj.anchor import read_anchor
+
+    a = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")
+    target = Target.from_anchor(a)
+    right = FitProblem.from_solution(a.solution, target, CostWeights(order=1e4), kind="transition")
+    ev = right.evaluate(right.x0())
+    assert ev.gaits == ("TranR", "RotL") and ev.terms["order"] == 0.0
+    # the same solution scored against a target whose second stride is TranR again
+    wrong_target = Target(np.vstack([target.timing[0], target.timing[0]]), target.durations, target.grids,
+                          target.force, target.duration_points)
+    wrong = FitProblem.from_solution(a.solution, wrong_target, CostWeights(order=1e4), kind="transition")
+    assert wrong.evaluate(wrong.x0()).terms["order"] > 1.0

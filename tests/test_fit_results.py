@@ -37,6 +37,9 @@ def test_committed_result_resimulates_to_its_scores(name):
         assert set(sol.meta["delta_k_swing"]) == {"LH", "LF", "RF", "RH"}
         assert len(sol.meta["sensitivity"]["percent"]) >= 41
     assert all(sol.meta["targets_met"].values()), sol.meta["targets_met"]
+    # the event-driven mode reproduces the fitted sequence (no foot dips before its touchdown, ...)
+    fwd = sol.meta["cross_engine"]["analytic"]
+    assert fwd["success"] and fwd["max_event_difference"] < 1e-3, fwd
     assert sol.meta["gaits"] == list(build_target(case).gait_sequence)
 
 

@@ -94,7 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             names = list_cases(cases_dir) if args.all else (args.cases or [])
             for case in (load_case(n, cases_dir) for n in names):
                 if case.kind == "transition" and "delta_k_swing" in case.paper:
-                    chk = paper_delta_check(case, results_dir=results, progress=not args.quiet)
+                    chk = paper_delta_check(case, results_dir=results, progress=not args.quiet, max_evaluations=60000)
                     if not args.json:
                         print(f"{case.name}: paper's Delta k imposed: R2_w {chk['scores']['R2_w']:.4f} "
                               f"(free fit {chk['free_fit']['scores']['R2_w']:.4f}), cost {chk['cost']:.4g} "

@@ -14,6 +14,13 @@ so that it *is* ``1 - R2`` of the matching score (sledmj's scorer, :mod:`sledmj.
   their touchdowns and liftoffs, ``dz = 0`` at each stride's final apex); the 18 start-minus-end
   entries of a transition's strides measure the change of gait and are not constrained.
 
+Two optional terms (weight 0 by default; the transition cases use them): ``order`` squares how
+far each pair of consecutive touchdowns falls short of the template's order (by a margin of
+:data:`ORDER_MARGIN`): R2_T alone hardly sees a swapped hind pair, which is all that separates
+TranR from RotL; ``admissibility`` squares the violations of the event-driven mode's rules
+(:func:`admissibility_violations`), so that the fitted sequence is what the forward mode and
+MuJoCo reproduce.
+
 So with unit weights ``cost = (1 - R2_T) + (1 - R2_F) + (1 - R2_D) + w_r |R|^2``: the weights
 say directly how much of which score a unit of cost buys. :meth:`FitProblem.residuals` returns
 the vector whose squared norm is the cost (for Gauss-Newton steps and finite-difference
@@ -71,9 +78,11 @@ class CostWeights:
     force: float = 1.0
     duration: float = 1.0
     residual: float = 1e3
+    admissibility: float = 0.0
+    order: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("timing", "force", "duration", "residual"):
+        for name in ("timing", "force", "duration", "residual", "admissibility", "order"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"cost weight {name!r} must be finite and >= 0, got {v}")
@@ -102,6 +111,64 @@ class _Sim:
     events: np.ndarray | None  # (strides x 9)
     tension: np.ndarray | None  # concatenated over the target's grids
     consistency: np.ndarray | None
+    admissibility: np.ndarray | None = None
+
+
+#: Smallest touchdown separation (stride fractions) the order term asks of consecutive touchdowns
+#: (or half the template's, if that is smaller).
+ORDER_MARGIN = 0.02
+
+#: Samples per stride of the admissibility check.
+ADMISSIBILITY_SAMPLES = 100
+
+
+def admissibility_violations(traj: Trajectory, c: np.ndarray, n_strides: int,
+                             samples: int = ADMISSIBILITY_SAMPLES) -> np.ndarray:
+    """Where a prescribed stride sequence breaks the event-driven (forward) mode's rules, per sample.
+
+    A solution of the prescribed events can have ``R = 0`` and still not be what the forward mode
+    (and a physics engine) would do: a swing foot that has re-emerged ahead of the hip (MODEL.md
+    section 5) and dips below the ground again before its prescribed touchdown, a stance leg
+    longer than its rest length before its prescribed liftoff, or a torso already descending
+    between the last liftoff and the stride-ending apex. Returns, on ``samples`` instants per
+    stride, ``(strides * samples) x 5`` violations (4 legs, then the apex), 0 where admissible:
+    the depth of the foot below ground, the stretch of the stance leg, the downward speed.
+    """
+    from sledmj.engines.analytic.dynamics import C_L, C_LB
+
+    n = n_strides
+    u = (np.arange(samples) + 0.5) / samples
+    times = np.concatenate([traj.stride_start[k] + u * traj.events[k, 8] for k in range(n)])
+    y = traj.dense(times)
+    st = traj.dense.stance(times)
+    l, lb = c[C_L], c[C_LB]
+    out = np.zeros((times.size, 5))
+    idx = np.arange(times.size)
+    for i in range(4):
+        side, arm = (-1.0, lb) if i in (0, 2) else (1.0, 1.0 - lb)
+        att = y[:, 2] + side * arm * np.sin(y[:, 4])
+        psi = y[:, 6 + 2 * i] + y[:, 4]
+        h = att - l * np.cos(psi)
+        stance = st[:, i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            length = att / np.cos(psi)
+        out[:, i] = np.where(stance, np.maximum(length - l, 0.0), 0.0)
+        swing = ~stance
+        start = swing & np.concatenate([[True], stance[:-1]])  # first sample of each swing run
+        run_start = np.maximum.accumulate(np.where(start, idx, 0))
+        armed_at = np.maximum.accumulate(np.where(swing & (psi > 0) & (h > 0), idx, -1))
+        last = swing & np.concatenate([stance[1:], [False]])  # the sample just before a touchdown
+        armed = swing & (armed_at >= run_start) & ~last
+        out[:, i] += np.where(armed, np.maximum(-h, 0.0), 0.0)
+    for k in range(n):
+        sl = slice(k * samples, (k + 1) * samples)
+        T = traj.events[k, 8]
+        lo = np.mod(traj.events[k, [1, 3, 5, 7]], T).max()
+        tk = u * T
+        after = (tk > lo) & (np.arange(samples) < samples - 1)
+        out[sl, 4] = np.where(after, np.maximum(-y[sl, 3], 0.0), 0.0)
+    out[~np.isfinite(out)] = 1.0
+    return out.ravel()
 
 
 class FitProblem:
@@ -163,6 +230,13 @@ class FitProblem:
         #: Rows of :meth:`consistency` that are independent (what Newton steps solve).
         self.newton_rows = np.array([s * self._cons_idx.size + k for s in range(self.n_strides) for k in keep])
         self.n_template = 8 * t.n_strides + self._force_exp.size + t.n_strides
+        # touchdown order of each template stride: consecutive pairs (earlier, later) and the margin
+        self._order_pairs = []
+        for k in range(t.n_strides):
+            td = np.mod(t.timing[k, 0::2], 1.0)
+            o = np.argsort(td)
+            self._order_pairs.append([(int(a), int(b), min(ORDER_MARGIN, 0.5 * (td[b] - td[a]))) for a, b in zip(o[:-1], o[1:])])
+        self.n_order = 3 * t.n_strides if weights.order > 0 else 0
 
     # Construction ---------------------------------------------------------------------------
     @classmethod
@@ -243,7 +317,10 @@ class FitProblem:
         cons = traj.residuals[:n][:, self._cons_idx].ravel()
         if not (np.all(np.isfinite(tension)) and np.all(np.isfinite(cons))):
             return _Sim(traj, None, None, None)
-        return _Sim(traj, events, tension, cons)
+        adm = None
+        if self.weights.admissibility > 0 and self.mode == "prescribed":
+            adm = admissibility_violations(traj, c, n)
+        return _Sim(traj, events, tension, cons, adm)
 
     def simulate(self, x: np.ndarray) -> Trajectory | None:
         """The trajectory of ``x`` (None if the engine could not start)."""
@@ -258,7 +335,12 @@ class FitProblem:
         rt = math.sqrt(w.timing / self._ss_timing) * (timing - self._timing_exp).ravel()
         rf = math.sqrt(w.force / self._ss_force) * (sim.tension - self._force_exp)
         rd = np.sqrt(w.duration * self._u2 / self._ss_duration) * (T - self.target.durations)
-        return np.concatenate([rt, rf, rd])
+        if not self.n_order:
+            return np.concatenate([rt, rf, rd])
+        td = np.mod(timing - np.arange(self.n_strides)[:, None], 1.0)[:, 0::2]
+        ro = np.array([max(0.0, m - (td[k, b] - td[k, a])) for k, pairs in enumerate(self._order_pairs)
+                       for a, b, m in pairs])
+        return np.concatenate([rt, rf, rd, math.sqrt(w.order) * ro])
 
     def residuals(self, x: np.ndarray, *, residual_weight: float | None = None) -> np.ndarray:
         """The vector whose squared norm is :meth:`cost`: template terms, then ``sqrt(w_r) R``."""
@@ -266,11 +348,19 @@ class FitProblem:
         sim = self._simulate(x)
         return self._residuals_of(sim, wr)
 
+    @property
+    def n_admissibility(self) -> int:
+        on = self.weights.admissibility > 0 and self.mode == "prescribed"
+        return self.n_strides * ADMISSIBILITY_SAMPLES * 5 if on else 0
+
     def _residuals_of(self, sim: _Sim, wr: float) -> np.ndarray:
-        m = self.n_template + self.n_strides * self._cons_idx.size
+        m = self.n_template + self.n_order + self.n_strides * self._cons_idx.size + self.n_admissibility
         if sim.events is None:
             return np.full(m, FAILED_ENTRY)
-        return np.concatenate([self._template_residuals(sim), math.sqrt(wr) * sim.consistency])
+        parts = [self._template_residuals(sim), math.sqrt(wr) * sim.consistency]
+        if self.n_admissibility:
+            parts.append(math.sqrt(self.weights.admissibility) * sim.admissibility)
+        return np.concatenate(parts)
 
     def consistency(self, x: np.ndarray) -> np.ndarray:
         """The constrained residuals ``R`` alone (NaN-free; FAILED_ENTRY-filled on failure)."""
@@ -308,6 +398,12 @@ class FitProblem:
         terms = {"timing": float(r[:k] @ r[:k]), "force": float(r[k:kf] @ r[k:kf]),
                  "duration": float(r[kf:self.n_template] @ r[kf:self.n_template]),
                  "residual": float(wr * cons_norm**2)}
+        if self.n_order:
+            ro = r[self.n_template:self.n_template + self.n_order]
+            terms["order"] = float(ro @ ro)
+        if self.n_admissibility:
+            terms["admissibility"] = float(self.weights.admissibility * sim.admissibility @ sim.admissibility)
+            extras["admissibility_max"] = float(np.max(sim.admissibility))
         return Evaluation(float(r @ r), terms, sc, cons_norm, True, "completed", tuple(gait_of_timing(t) for t in timing))
 
     # Back to objects ------------------------------------------------------------------------

@@ -38,7 +38,9 @@ def _e(v: Any) -> str:
 def _load(path: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
-    return json.loads(path.read_text(encoding="utf-8"))
+    d = json.loads(path.read_text(encoding="utf-8"))
+    d["_path"] = path
+    return d
 
 
 def _rel(path: Path, base: Path) -> str:
@@ -69,7 +71,11 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
       "orbit when <= 1e-6) and of the 9 event-consistency residuals of each stride for transitions. Single strides "
       "are fitted as steady gaits (`steady = true`: one swing stiffness per leg, `k_pre = k_post`), so the fitted "
       "stride repeats as it is in a multi-stride simulation; the authors' single strides have separate "
-      "`k_pre` and `k_post` and are periodic only as one stride.")
+      "`k_pre` and `k_post` and are periodic only as one stride. Transitions start from a free apex state; their "
+      "cost adds two terms: the template's touchdown order (R²_T alone hardly sees the swapped hind pair that is all "
+      "that separates TranR from RotL) and admissibility (no foot below ground between its re-emergence ahead of "
+      "the hip and its touchdown, compressed stance legs, a rising torso before the apex), so that the event-driven "
+      "mode reproduces the fitted sequence.")
     w("")
     w("## Scores against the paper (Table II is the floor)")
     w("")
@@ -142,6 +148,11 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
     w("Every result is re-simulated in the forward (event-driven) mode on both engines from its initial state and "
       "parameters. `events` is the largest event-time difference from the fitted stride sequence, in stride "
       "fractions; R² are the scores of that trajectory.")
+    w("")
+    w("Admissibility (largest violation of the forward mode's rules along the fitted sequence: a foot below "
+      "ground after re-emerging ahead of the hip and before its touchdown, a stretched stance leg, a falling torso "
+      "before the apex; `sledmj.fit.cost.admissibility_violations`): "
+      + ", ".join(f"{c.name} {_e(_admissibility(res[c.name]))}" for c in cases if res[c.name] is not None) + ".")
     w("")
     w("| result | engine, mode | forward analytic: events / R²_T / R²_F / R²_D | forward MuJoCo: events / R²_T / R²_F / R²_D |")
     w("|---|---|---|---|")
@@ -264,6 +275,25 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
     path = out / "README.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
     return path
+
+
+def _admissibility(d: dict[str, Any]) -> float | None:
+    """Largest admissibility violation of a result's prescribed sequence (None without a schedule)."""
+    from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.engines.analytic.dynamics import pack_constants
+    from sledmj.fit.cost import admissibility_violations
+    from sledmj.solution import load_solution
+
+    path = d.get("_path")
+    if path is None:
+        return None
+    sol = load_solution(path)
+    if sol.schedule is None:
+        return None
+    traj = AnalyticEngine(dense=True).simulate(sol.model, sol.state0, sol.n_strides, sol.schedule)
+    if not traj.success:
+        return None
+    return float(np.max(admissibility_violations(traj, pack_constants(sol.model), sol.n_strides)))
 
 
 def _scores_line(s: dict[str, Any]) -> str:
