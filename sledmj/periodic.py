@@ -5,10 +5,17 @@ the load height and its rate, are identically 0 here and are left out). The solv
 
 1. builds an initial apex state and event times from the template's timing vector and
    duration and the model's parameters alone (:func:`initial_guess`; physics, not hand-tuning);
-2. minimises ``|R|^2 + w^2 |timing - template|^2`` with bounds (trust-region least squares), so the
-   orbit it lands on keeps the template's footfall order and timing;
-3. drives ``R`` to zero by Gauss-Newton minimum-norm steps (the system is underdetermined once
-   parameters are freed, so each step moves to the nearest point of the solution set).
+2. minimises ``|R|^2 + w^2 |timing - template|^2`` with bounds for a decreasing sequence of
+   weights ``w`` (a homotopy; bounded Levenberg-Marquardt with Broyden-updated Jacobians,
+   :func:`sledmj.solvers.levenberg_marquardt`), so the orbit it lands on keeps the template's
+   footfall order and timing;
+3. drives ``R`` to zero by minimum-norm Gauss-Newton steps (the system is underdetermined once
+   parameters are freed, so each step moves to the nearest point of the solution set;
+   :func:`sledmj.solvers.newton_min_norm`), with damped steps as the fallback.
+
+When the swing stiffnesses are free (the default), :func:`solve_periodic` first finds a steady
+orbit with them held, then frees them from it: two smaller problems converge where the large
+one, from the built guess, often does not (RotL of Individual 1).
 
 Periodic orbits need ``mu cos(theta_s) = sin(theta_s)`` when every foot residual is zero
 (energy), so ``mu`` is freed, and quadruped parameters as well (:data:`DEFAULT_FREE`; MODEL.md
@@ -25,7 +32,6 @@ from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.model import LEGS, LIMBS, Model, Parameters, Schedule, State
@@ -34,6 +40,7 @@ from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
 from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
 from sledmj.model.parameters import swing_stiffness_table
 from sledmj.solution import Solution
+from sledmj.solvers import levenberg_marquardt, newton_min_norm
 
 #: Residual entries a periodic stride must zero: all but load height and rate (always 0 here).
 ACTIVE_RESIDUALS = np.array([i for i in range(27) if i not in (11, 12)])
@@ -163,32 +170,67 @@ class PeriodicResult:
 RETRY_SCHEDULES: tuple[tuple[float, ...], ...] = ((1.0, 0.3), (3.0, 1.0, 0.3), (1.0, 0.3, 0.1, 0.0))
 
 
+#: Template weight of the refinement that frees the swing stiffnesses from a steady orbit.
+REFINE_WEIGHTS: tuple[float, ...] = (0.1,)
+
+
+def _is_swing_stiffness(name: str) -> bool:
+    return name.startswith("k_pre_") or name.startswith("k_swing_")
+
+
 def solve_periodic(
     model: Model,
     timing: Sequence[float],
     duration: float,
     *,
+    free_params: Sequence[str] | None = None,
     schedules: Sequence[Sequence[float]] = RETRY_SCHEDULES,
     **options,
 ) -> PeriodicResult:
     """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
 
-    Runs :func:`solve_periodic_once` with each homotopy schedule of ``schedules`` in turn until
-    one succeeds; returns the first success, or the attempt with the smallest residual. Options
-    are those of :func:`solve_periodic_once`.
+    When ``free_params`` (default :data:`DEFAULT_FREE`) includes swing stiffnesses, the solve
+    has two levels: a steady orbit first, with the swing stiffnesses held at the model's values
+    (fewer unknowns: it converges from the physics-built guess for every gallop), then the
+    swing stiffnesses freed from that orbit with a light template pull (:data:`REFINE_WEIGHTS`).
+    Each level runs :func:`solve_periodic_once` with the homotopy schedules of ``schedules`` in
+    turn until one succeeds. If the two-level path fails, every parameter of ``free_params`` is
+    freed from the start (the same retries). Returns the first success, or the attempt with the
+    smallest residual. Options are those of :func:`solve_periodic_once`.
     """
     t0 = time.perf_counter()
-    best: PeriodicResult | None = None
+    free = tuple(DEFAULT_FREE if free_params is None else free_params)
     evaluations = 0
-    for weights in schedules:
-        res = solve_periodic_once(model, timing, duration, template_weights=tuple(weights), **options)
-        evaluations += res.evaluations
-        if best is None or res.success or (not best.success and res.residual_norm < best.residual_norm):
-            best = res
-        if res.success:
-            break
-    assert best is not None
-    return replace(best, evaluations=evaluations, seconds=time.perf_counter() - t0)
+    best: PeriodicResult | None = None
+
+    def attempt(m: Model, names: Sequence[str], schedule_list, guess=None) -> PeriodicResult:
+        nonlocal evaluations, best
+        last = None
+        for weights in schedule_list:
+            res = solve_periodic_once(m, timing, duration, free_params=names, guess=guess,
+                                      template_weights=tuple(weights), **options)
+            evaluations += res.evaluations
+            if best is None or (res.success and not best.success) or (not best.success and res.residual_norm < best.residual_norm):
+                best = res
+            last = res
+            if res.success:
+                break
+        assert last is not None
+        return last
+
+    base = tuple(n for n in free if not _is_swing_stiffness(n))
+    done = None
+    if base != free:
+        steady = attempt(model, base, schedules)
+        if steady.success:
+            s = steady.solution
+            refined = attempt(s.model, free, (REFINE_WEIGHTS,), guess=(s.state0, s.schedule))
+            done = refined if refined.success else None
+    if done is None:
+        done = attempt(model, free, schedules)
+    out = done if done.success else best
+    assert out is not None
+    return replace(out, evaluations=evaluations, seconds=time.perf_counter() - t0)
 
 
 def solve_periodic_once(
@@ -202,7 +244,9 @@ def solve_periodic_once(
     template_weights: Sequence[float] = (1.0, 0.3),
     tol: float = 1e-9,
     max_newton: int = 25,
-    stage_evaluations: int = 60,
+    stage_iterations: int = 60,
+    stage_jacobians: int = 6,
+    newton_jacobians: int = 12,
     engine: AnalyticEngine | None = None,
     name: str = "",
 ) -> PeriodicResult:
@@ -239,60 +283,28 @@ def solve_periodic_once(
                       swing_stiffness_table(values, 1), y0, 1, table)
         return tr.residuals[0, SOLVER_RESIDUALS] if tr.success else np.full(SOLVER_RESIDUALS.size, 1e3)
 
-    def augmented(x: np.ndarray, w: float) -> np.ndarray:
-        r = resid(x)
+    def template_terms(x: np.ndarray, w: float) -> np.ndarray:
         table = dmap.arrays(x)[2]
         T = table[0, 8]
         tv = (np.mod(table[0, :8], T) / T)[list(ANAT_FROM_MODEL)]
         dt = (tv - target + 0.5) % 1.0 - 0.5
-        return np.concatenate([r, w * dt, [w * (T - duration) / duration]])
+        return np.concatenate([w * dt, [w * (T - duration) / duration]])
 
-    x = x0
+    x, J, r = x0, None, None
     for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
-        x = least_squares(augmented, x, args=(w,), bounds=(lo, hi), method="trf", xtol=1e-10, ftol=1e-10,
-                          gtol=1e-10, max_nfev=stage_evaluations).x
-    r = resid(x)
+        st = levenberg_marquardt(resid, x, lo, hi, extra=lambda z, w=w: template_terms(z, w), jac0=J, f0=r,
+                                 max_iter=stage_iterations, max_jac=stage_jacobians)
+        x, J, r = st.x, st.jac, st.fun
     history = [float(np.linalg.norm(r))]
-    # Gauss-Newton minimum-norm steps on R = 0; the Jacobian is rebuilt only when a step stalls
-    def jacobian(x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        J = np.empty((r.size, x.size))
-        for j in range(x.size):
-            hstep = 1e-7 * max(1.0, abs(x[j]))
-            xp = x.copy()
-            xp[j] += hstep
-            J[:, j] = (resid(xp) - r) / hstep
-        return J
-
-    J = None
-    fresh = False
-    for _ in range(max_newton):
-        if history[-1] <= 0.3 * tol:
-            break
-        if J is None:
-            J, fresh = jacobian(x, r), True
-        dxs = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
-        xn = np.clip(x + dxs, lo, hi)
-        rn = resid(xn)
-        if np.linalg.norm(rn) < 0.5 * history[-1]:
-            x, r = xn, rn
-            history.append(float(np.linalg.norm(r)))
-            fresh = False
-            continue
-        if not fresh:  # stale Jacobian: rebuild and retry
-            J = None
-            continue
-        lam = 0.5
-        while lam > 1e-3:  # fresh Jacobian: damp the step
-            xn = np.clip(x + lam * dxs, lo, hi)
-            rn = resid(xn)
-            if np.linalg.norm(rn) < history[-1]:
-                break
-            lam *= 0.5
-        else:
-            break
-        x, r = xn, rn
-        history.append(float(np.linalg.norm(r)))
-        J = None
+    # R = 0 from the last stage's Jacobian: Gauss-Newton minimum-norm steps, else damped steps
+    nw = newton_min_norm(resid, x, lo, hi, tol=0.3 * tol, jac0=J, f0=r, max_iter=max_newton, max_jac=newton_jacobians)
+    history.append(float(nw.cost))
+    if not nw.success:
+        nw2 = levenberg_marquardt(resid, x, lo, hi, jac0=J, f0=r, max_iter=4 * max_newton, max_jac=8,
+                                  lam0=1e-6, ftol=0.0, xtol=0.0, f_target=0.3 * tol, marquardt=False)
+        history.append(float(np.linalg.norm(nw2.fun)))
+        nw = nw2 if np.linalg.norm(nw2.fun) < nw.cost else nw
+    x = nw.x
     m, s, sch = split(x)
     tv = sch.normalised_timing()[0]
     gait = gait_of_timing(tv)

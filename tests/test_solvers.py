@@ -1,0 +1,103 @@
+"""The Broyden-updated solvers on problems with closed-form answers."""
+
+import numpy as np
+import pytest
+
+from sledmj.solvers import _broyden, fd_jacobian, levenberg_marquardt, newton_min_norm
+
+INF = np.full(2, np.inf)
+
+
+def rosenbrock(x):
+    return np.array([10.0 * (x[1] - x[0] ** 2), 1.0 - x[0]])
+
+
+def test_broyden_update_satisfies_the_secant_condition():
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(3, 4))
+    dx, df = rng.normal(size=4), rng.normal(size=3)
+    J0 = J.copy()
+    _broyden(J, dx, df)
+    np.testing.assert_allclose(J @ dx, df, atol=1e-12)
+    # least change: directions orthogonal to dx are untouched
+    v = np.linalg.svd(dx[None, :])[2][1]
+    np.testing.assert_allclose(J @ v, J0 @ v, atol=1e-12)
+
+
+def test_forward_differences_step_inside_the_upper_bound():
+    calls = []
+
+    def f(x):
+        calls.append(x.copy())
+        return np.array([x[0] ** 2, 3.0 * x[1]])
+
+    x = np.array([1.0, 2.0])
+    J = fd_jacobian(f, x, f(x), np.zeros(2), np.array([1.0, 5.0]), 1e-7)
+    np.testing.assert_allclose(J, [[2.0, 0.0], [0.0, 3.0]], atol=1e-5)
+    assert all(c[0] <= 1.0 for c in calls)  # x0 is at its upper bound: differenced backwards
+
+
+def test_levenberg_marquardt_finds_the_rosenbrock_minimum_with_few_jacobians():
+    res = levenberg_marquardt(rosenbrock, np.array([-1.2, 1.0]), -10 * np.ones(2), 10 * np.ones(2),
+                              max_iter=200, max_jac=30, ftol=0.0, xtol=1e-14)
+    np.testing.assert_allclose(res.x, [1.0, 1.0], atol=1e-6)
+    assert res.cost < 1e-12
+    assert res.njev < 30 and res.nfev < 30 * 3 + 200  # Broyden steps in between rebuilds
+
+
+def test_levenberg_marquardt_stops_on_an_active_bound():
+    # unconstrained minimum (1, 1); with x0 <= 0.5 the constrained one is x0 = 0.5, x1 = 0.25
+    res = levenberg_marquardt(rosenbrock, np.array([-1.2, 1.0]), np.array([-10.0, -10.0]), np.array([0.5, 10.0]),
+                              max_iter=300, max_jac=40, ftol=0.0, xtol=1e-14)
+    np.testing.assert_allclose(res.x, [0.5, 0.25], atol=1e-6)
+
+
+def test_levenberg_marquardt_with_a_cheap_extra_residual():
+    # min (x0 - 1)^2 + (x1 - 2)^2 [expensive] + 4 (x0 - x1)^2 [cheap]: closed form below
+    def fun(x):
+        return np.array([x[0] - 1.0, x[1] - 2.0])
+
+    def extra(x):
+        return np.array([2.0 * (x[0] - x[1])])
+
+    res = levenberg_marquardt(fun, np.zeros(2), -INF, INF, extra=extra, ftol=0.0, xtol=1e-14, max_iter=100)
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [2.0, -2.0]])
+    b = np.array([1.0, 2.0, 0.0])
+    np.testing.assert_allclose(res.x, np.linalg.lstsq(A, b, rcond=None)[0], atol=1e-8)
+    assert res.njev == 1  # a linear residual: the first Jacobian is exact, Broyden keeps it
+
+
+def test_newton_min_norm_moves_to_the_nearest_solution():
+    # underdetermined linear system: the minimum-norm step from x0 is x0 - pinv(A) (A x0 - b)
+    A = np.array([[1.0, 2.0, -1.0]])
+    b = np.array([3.0])
+    x0 = np.array([0.3, -0.2, 0.5])
+    res = newton_min_norm(lambda x: A @ x - b, x0, -np.full(3, np.inf), np.full(3, np.inf), tol=1e-12)
+    assert res.success
+    np.testing.assert_allclose(res.x, x0 - np.linalg.pinv(A) @ (A @ x0 - b), atol=1e-9)
+    # nonlinear: the unit circle from (2, 1) is reached at the nearest point, (2, 1)/sqrt(5)
+    res = newton_min_norm(lambda x: np.array([x @ x - 1.0]), np.array([2.0, 1.0]), -INF, INF, tol=1e-13)
+    assert res.success
+    np.testing.assert_allclose(res.x, np.array([2.0, 1.0]) / np.sqrt(5.0), atol=1e-6)
+
+
+def test_newton_min_norm_respects_bounds():
+    # x0 + x1 = 3 from (0, 0) with x0 <= 1: the step puts x0 on its bound and x1 = 2
+    res = newton_min_norm(lambda x: np.array([x[0] + x[1] - 3.0]), np.zeros(2), -INF, np.array([1.0, np.inf]), tol=1e-12)
+    assert res.success
+    np.testing.assert_allclose(res.x, [1.0, 2.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["lm", "newton"])
+def test_evaluation_counts_include_finite_differences(solver):
+    n = [0]
+
+    def f(x):
+        n[0] += 1
+        return np.array([x[0] - 1.0, x[1] + 1.0])
+
+    if solver == "lm":
+        res = levenberg_marquardt(f, np.zeros(2), -INF, INF)
+    else:
+        res = newton_min_norm(f, np.zeros(2), -INF, INF, tol=1e-12)
+    assert res.nfev == n[0] and res.njev >= 1
