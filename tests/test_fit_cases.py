@@ -59,6 +59,10 @@ def test_defaults_and_overrides():
     ({"screen": {"delta_starts": [[0, 0, 0, 0]]}}, "[screen]"),
     ({"case": {"name": "t", "templates": "x.json", "transition": "RotL->TranR"},
       "screen": {"delta_starts": [[0, 0, 0]]}}, "[screen] delta_starts[0]"),
+    ({"case": {"name": "t", "templates": "x.json", "transition": "RotL->TranR"},
+      "screen": {"paper_evaluations": 1000}}, "[screen] paper_evaluations"),  # no [paper] delta_k_swing
+    ({"case": {"name": "t", "templates": "x.json", "transition": "RotL->TranR"},
+      "screen": {"paper_evaluations": -1}}, "[screen] paper_evaluations"),
 ])
 def test_errors_name_the_file_and_the_key(patch, key):
     doc = {k: dict(v) for k, v in GOOD.items()}

@@ -33,6 +33,7 @@ bounds and varies, except ``l_b`` (fixed by default, MODEL.md section 4). Exampl
     [screen]                # transitions: basin hopping over imposed Delta k_swing patterns
     delta_starts = [[20, 0, 0, -20], [0, 20, -20, 0]]     # LH, LF, RF, RH (0 = left free)
     evaluations = 20000
+    paper_evaluations = 60000   # one more hop from [paper] delta_k_swing (0: none)
 
     [targets]               # floors: R2_T, R2_F, R2_D, R2_w, residual_norm (a ceiling)
     R2_T = 0.99
@@ -119,6 +120,7 @@ class FitCase:
     prefit_evaluations: int = 3000
     screen_starts: tuple[tuple[float, float, float, float], ...] = ()
     screen_evaluations: int = 12000
+    screen_paper_evaluations: int = 0
     targets: dict[str, float] = field(default_factory=dict)
     paper: dict[str, Any] = field(default_factory=dict)
 
@@ -327,9 +329,9 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
     if isinstance(prefit_evals, bool) or not isinstance(prefit_evals, int) or prefit_evals < 0:
         raise _err(path, "[prefit] evaluations", f"expected a non-negative integer, got {prefit_evals!r}")
     sc = doc.get("screen") or {}
-    if set(sc) - {"delta_starts", "evaluations"}:
-        raise _err(path, f"[screen] {sorted(set(sc) - {'delta_starts', 'evaluations'})[0]}",
-                   "unknown key (known: delta_starts, evaluations)")
+    if set(sc) - {"delta_starts", "evaluations", "paper_evaluations"}:
+        raise _err(path, f"[screen] {sorted(set(sc) - {'delta_starts', 'evaluations', 'paper_evaluations'})[0]}",
+                   "unknown key (known: delta_starts, evaluations, paper_evaluations)")
     if sc and transition is None:
         raise _err(path, "[screen]", "basin hopping over Delta k_swing is for transitions")
     starts = []
@@ -340,6 +342,11 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
     screen_evals = sc.get("evaluations", 12000)
     if isinstance(screen_evals, bool) or not isinstance(screen_evals, int) or screen_evals < 1:
         raise _err(path, "[screen] evaluations", f"expected a positive integer, got {screen_evals!r}")
+    paper_evals = sc.get("paper_evaluations", 0)
+    if isinstance(paper_evals, bool) or not isinstance(paper_evals, int) or paper_evals < 0:
+        raise _err(path, "[screen] paper_evaluations", f"expected a non-negative integer, got {paper_evals!r}")
+    if paper_evals and "delta_k_swing" not in (doc.get("paper") or {}):
+        raise _err(path, "[screen] paper_evaluations", "needs [paper] delta_k_swing to start from")
     targets = {}
     for k, v in (doc.get("targets") or {}).items():
         if k not in (*SCORE_KEYS, "residual_norm"):
@@ -364,6 +371,7 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
                    free_state=free_state, weights=weights, optimizer=optimizer, mujoco_optimizer=mujoco_opt,
                    prefit=prefit_vars if prefit_evals > 0 else (), prefit_penalty=prefit_penalty,
                    prefit_evaluations=prefit_evals, screen_starts=tuple(starts), screen_evaluations=screen_evals,
+                   screen_paper_evaluations=paper_evals,
                    targets=targets, paper=paper)
 
 

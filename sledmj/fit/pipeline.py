@@ -339,17 +339,25 @@ def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[s
                                     engine=engine if engine is not None else AnalyticEngine(dense=True))
 
 
+#: Simulations the release of the best Delta k hop may use (every Delta free again).
+RELEASE_EVALUATIONS = 60000
+
+
 def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings, engine, *,
         progress: bool = False) -> tuple[FitProblem, FitResult, dict[str, Any]]:
     """Basin hopping over Delta k_swing for a transition fit (``[screen]`` of its case).
 
     Two-stride fits have several optima with different Delta k patterns. From the free optimum,
-    each pattern of ``screen.delta_starts`` (limbs ``LH, LF, RF, RH``; a generic grid, not the
-    paper's values; zeros are left free) is imposed (:func:`imposed_problem`) and fitted for
-    ``screen.evaluations`` simulations and projected onto ``R = 0``, so that the hops compare with
-    the free optimum on the same footing; the best imposed optimum, if it beats the free one, is
-    released and fitted again with every Delta free. Returns the winning problem and fit, and a
-    record of every hop. Deterministic like the rest.
+    each pattern of ``screen.delta_starts`` (limbs ``LH, LF, RF, RH``; a generic grid; zeros are
+    left free) is imposed (:func:`imposed_problem`) and fitted for ``screen.evaluations``
+    simulations and projected onto ``R = 0``, so that the hops compare with the free optimum on
+    the same footing. With ``screen.paper_evaluations`` the study's reported pattern (``[paper]
+    delta_k_swing``, its other limbs free) is one more start, with that budget: the generic grid
+    can miss a narrow basin, and a fit that ignored a better optimum the paper points to would
+    misreport the data. The best imposed optimum, if it beats the free one, is released and
+    fitted again with every Delta free (at most :data:`RELEASE_EVALUATIONS` simulations); the
+    choice is by cost alone. Returns the winning problem and fit, and a record of every hop.
+    Deterministic like the rest.
     """
     t0 = time.perf_counter()
     wr = st.penalties[-1]
@@ -358,15 +366,22 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     sub = replace(st, max_evaluations=case.screen_evaluations, max_run_evaluations=min(st.max_run_evaluations,
                   case.screen_evaluations // 3), restarts=2, max_time=None, project=True)
     best: tuple[float, FitProblem, FitResult] | None = None
-    for k, deltas in enumerate(case.screen_starts):
+    starts: list[tuple[str, dict[str, float], OptimizerSettings]] = []
+    for deltas in case.screen_starts:
         imposed = {limb: float(d) for limb, d in zip(("LH", "LF", "RF", "RH"), deltas) if d != 0}
-        if not imposed:
-            continue
+        if imposed:
+            starts.append(("grid", imposed, sub))
+    if case.screen_paper_evaluations:
+        # the study's reported pattern as one more start, with the budget of a full fit's stage
+        paper_sub = replace(st, max_evaluations=case.screen_paper_evaluations, max_time=None, project=True)
+        starts.append(("paper", {k: float(v) for k, v in case.paper["delta_k_swing"].items()}, paper_sub))
+    for k, (source, imposed, settings) in enumerate(starts):
         prob = imposed_problem(free_sol, target, case, imposed, residual_weight=wr, engine=engine)
-        res = Fitter(prob, sub, progress=False, label=f"{case.name} hop {k}").run(prob.x0(), resume=False)
+        res = Fitter(prob, settings, progress=False, label=f"{case.name} hop {k}").run(prob.x0(), resume=False)
         full = {**{n: q.value for n, q in prob.space.items()}, **prob.decision_values(res.x)}
-        rows.append({"imposed": imposed, "cost": res.evaluation.cost, "scores": res.evaluation.scores.as_dict(),
-                     "delta_k_swing": transition_delta(full), "evaluations": res.evaluations})
+        rows.append({"source": source, "imposed": imposed, "cost": res.evaluation.cost,
+                     "scores": res.evaluation.scores.as_dict(), "delta_k_swing": transition_delta(full),
+                     "evaluations": res.evaluations})
         c = res.evaluation.cost
         if np.isfinite(c) and (best is None or c < best[0]):
             best = (c, prob, res)
@@ -381,8 +396,8 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
                      hop_sol.n_strides, hop_sol.schedule, name=case.name),
             target, replace(case.weights, residual=wr), kind=case.kind, mode=case.mode, engine=engine,
             free_state=case.free_state, ties=case_ties(case))
-        res = Fitter(released, replace(st, max_time=None), progress=progress, label=f"{case.name} released").run(
-            released.x0(), resume=False)
+        res = Fitter(released, replace(st, max_evaluations=min(st.max_evaluations, RELEASE_EVALUATIONS), max_time=None),
+                     progress=progress, label=f"{case.name} released").run(released.x0(), resume=False)
         info["released"] = {"from_hop": int(np.argmin([r["cost"] for r in rows])), "cost": res.evaluation.cost,
                             "scores": res.evaluation.scores.as_dict(), "evaluations": res.evaluations}
         info["evaluations"] += res.evaluations

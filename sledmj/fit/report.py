@@ -236,15 +236,17 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
               "and fitted; the best, if better, released with every Δ free "
               f"({hops['evaluations']} simulations, {hops['seconds']:.0f} s; kept: {hops['chosen']} fit):")
             w("")
-            w("| imposed Δk | cost | R²_w | Δk (LH, LF, RF, RH) |")
-            w("|---|---|---|---|")
+            w("| start | imposed Δk | cost | R²_w | Δk (LH, LF, RF, RH) |")
+            w("|---|---|---|---|---|")
             for r in hops["hops"]:
-                ds = ", ".join(f"{l} {v:+.0f}" for l, v in r["imposed"].items())
+                src = {"paper": "the paper's Δk", "grid": "grid"}.get(r.get("source", "grid"), r.get("source"))
+                ds = ", ".join(f"{l} {v:+.1f}" if v != round(v) else f"{l} {v:+.0f}" for l, v in r["imposed"].items())
                 da = ", ".join(f"{r['delta_k_swing'][l]:+.1f}" for l in LIMBS)
-                w(f"| {ds} | {r['cost']:.4g} | {_f(r['scores'].get('R2_w'))} | {da} |")
+                w(f"| {src} | {ds} | {r['cost']:.4g} | {_f(r['scores'].get('R2_w'))} | {da} |")
             rel = hops.get("released")
             if rel:
-                w(f"| released (all Δ free) | {rel['cost']:.4g} | {_f(rel['scores'].get('R2_w'))} | (the fit above if kept) |")
+                w(f"| released from the best hop | all Δ free | {rel['cost']:.4g} | {_f(rel['scores'].get('R2_w'))} | "
+                  "(the fit above if kept) |")
             w("")
         sens = d.get("sensitivity")
         if c.kind == "transition" and sens and "legs" in sens:
