@@ -53,6 +53,8 @@ def test_errors_exit_with_2(capsys, tmp_path):
     assert main(["no-such-case", "--results", str(tmp_path)]) == 2
     assert "no such case file" in capsys.readouterr().err
     assert main(["--no-fit"]) == 2
+    assert main(["ind1-rotl-tranr", "--sensitivity"]) == 2  # a fit computes the scans itself
+    assert "--no-fit" in capsys.readouterr().err
 
 
 def test_tiny_fit_json_and_report(tmp_path):

@@ -166,7 +166,8 @@ def plot_sensitivity(sens: Mapping[str, Any], *, relative: bool = False, ax: "Ax
     """Cost change against the perturbation of each leg's Delta k_swing (``sens``: a sensitivity dict).
 
     ``sens`` holds ``percent`` (the perturbations, %) and per limb ``cost_change`` (absolute) and
-    ``relative_change`` (fraction of the fitted cost) under ``legs[limb]``.
+    ``relative_change`` (fraction of the fitted cost) under ``legs[limb]``; ``None`` entries
+    (points of a consistent scan that could not be projected) are gaps.
     """
     ax = ax if ax is not None else new_axes(4.0, 2.8)
     p = np.asarray(sens["percent"], dtype=float)
@@ -175,14 +176,15 @@ def plot_sensitivity(sens: Mapping[str, Any], *, relative: bool = False, ax: "Ax
         leg = sens["legs"].get(limb)
         if leg is None:
             continue
-        y = np.asarray(leg[key], dtype=float) * (100.0 if relative else 1.0)
+        y = np.array([np.nan if v is None else v for v in leg[key]], dtype=float) * (100.0 if relative else 1.0)
         ax.plot(p, y, color=LIMB_COLORS[limb], lw=1.6, marker="o", ms=2.2, label=f"{limb} (Δk {leg['delta']:+.1f})")
     ax.axhline(0.0, color="0.7", lw=0.6)
     ax.axvline(0.0, color="0.7", lw=0.6)
     ax.set_xlabel("perturbation of Δk_swing (%)")
     ax.set_ylabel("cost change (%)" if relative else "cost change")
     ax.set_yscale("symlog", linthresh=1e-4 if not relative else 1e-2)
-    lows = [min(np.asarray(sens["legs"][l][key], dtype=float)) for l in sens["legs"]]
+    lows = [np.nanmin(np.array([np.nan if v is None else v for v in sens["legs"][l][key]], dtype=float))
+            for l in sens["legs"]]
     if lows and min(lows) >= 0.0:  # a minimum: every change is a rise
         ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=7.5, frameon=False)

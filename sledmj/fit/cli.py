@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the score rows as JSON")
     p.add_argument("--check-paper-delta", action="store_true",
                    help="transitions: re-fit with the paper's Delta k_swing imposed and store the comparison in the result")
+    p.add_argument("--sensitivity", action="store_true",
+                   help="with --no-fit: recompute the Delta k_swing sensitivity scans of the transition results")
     p.add_argument("--seed", type=int, default=None, help="override the cases' seeds")
     p.add_argument("--fresh", action="store_true", help="ignore (and overwrite) checkpoints of interrupted fits")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -63,8 +65,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     cases_dir = Path(args.cases_dir) if args.cases_dir else CASES_DIR
     results = Path(args.results) if args.results else RESULTS_DIR
-    if args.no_fit and not (args.report or args.check_paper_delta):
-        print("sledmj.fit: --no-fit needs --report DIR or --check-paper-delta", file=sys.stderr)
+    if args.no_fit and not (args.report or args.check_paper_delta or args.sensitivity):
+        print("sledmj.fit: --no-fit needs --report DIR, --check-paper-delta or --sensitivity", file=sys.stderr)
+        return 2
+    if args.sensitivity and not args.no_fit:
+        print("sledmj.fit: --sensitivity recomputes the scans of existing results: use it with --no-fit "
+              "(a fit computes them anyway)", file=sys.stderr)
         return 2
     rows: list[dict[str, Any]] = []
     missed: list[str] = []
@@ -99,6 +105,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         print(f"{case.name}: paper's Delta k imposed: R2_w {chk['scores']['R2_w']:.4f} "
                               f"(free fit {chk['free_fit']['scores']['R2_w']:.4f}), cost {chk['cost']:.4g} "
                               f"(free {chk['free_fit']['cost']:.4g})", flush=True)
+        if args.sensitivity:
+            from sledmj.fit.pipeline import rescan_sensitivity
+
+            names = list_cases(cases_dir) if args.all else (args.cases or [])
+            for case in (load_case(n, cases_dir) for n in names):
+                if case.kind == "transition":
+                    scans = rescan_sensitivity(case, results_dir=results)
+                    if not args.json:
+                        cons = scans.get("consistent", {})
+                        print(f"{case.name}: sensitivity ranking, events held: {', '.join(scans.get('ranking', []))}; "
+                              f"events re-solved: {', '.join(cons.get('ranking', []))}", flush=True)
         if args.report:
             from sledmj.fit.report import write_report
 

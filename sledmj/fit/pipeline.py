@@ -208,12 +208,7 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
             "delta_k_swing_next: k_swing_<leg>_1 - k_swing_<leg>_0 (the swing starting in the second stride, which "
             "only acts after its liftoffs)")
     if case.kind == "transition":
-        from sledmj.fit.sensitivity import sensitivity
-
-        try:
-            meta["sensitivity"] = sensitivity(problem, fit.x)
-        except Exception as exc:  # a failed scan must not lose the fit
-            meta["sensitivity"] = {"error": f"{type(exc).__name__}: {exc}"}
+        meta["sensitivity"] = sensitivity_scans(problem, fit.x)
     meta = finite(meta)
     sol = problem.to_solution(fit.x, name=case.name, meta=meta)
     if cross_check:
@@ -258,6 +253,42 @@ def prefit(start: Solution, target: Target, case: FitCase, st: OptimizerSettings
     info = {"variables": list(prob.names), "evaluations": res.evaluations, "seconds": time.perf_counter() - t0,
             "scores": res.evaluation.scores.as_dict()}
     return out, info
+
+
+def sensitivity_scans(problem: FitProblem, x: np.ndarray) -> dict[str, Any]:
+    """Both Delta k_swing scans of a transition fit (:mod:`sledmj.fit.sensitivity`), JSON-ready.
+
+    The held-events scan at the top level, the scan with re-solved events under ``consistent``;
+    a scan that fails is recorded as ``{"error": ...}`` (it must not lose the fit).
+    """
+    from sledmj.fit.sensitivity import consistent_sensitivity, sensitivity
+
+    try:
+        out = sensitivity(problem, x)
+    except Exception as exc:
+        out = {"error": f"{type(exc).__name__}: {exc}"}
+    try:
+        out["consistent"] = consistent_sensitivity(problem, x)
+    except Exception as exc:
+        out["consistent"] = {"error": f"{type(exc).__name__}: {exc}"}
+    return finite(out)
+
+
+def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) -> dict[str, Any]:
+    """Recompute the sensitivity scans of a committed transition result and store them in it."""
+    if case.kind != "transition":
+        raise ValueError(f"{case.name}: the Delta k_swing scans are for transitions")
+    path = result_path(case, results_dir)
+    sol = load_solution(path)
+    wr = float(sol.meta.get("weights", {}).get("residual", case.optimizer.penalties[-1]))
+    problem = FitProblem.from_solution(sol, build_target(case), replace(case.weights, residual=wr), kind=case.kind,
+                                       engine=AnalyticEngine(dense=True), free_state=case.free_state,
+                                       ties=case_ties(case))
+    scans = sensitivity_scans(problem, problem.x0())
+    meta = dict(sol.meta)
+    meta["sensitivity"] = scans
+    Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta).save(path)
+    return scans
 
 
 def paper_delta_check(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, progress: bool = False,

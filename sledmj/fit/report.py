@@ -253,24 +253,31 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
             w("Sensitivity to each leg's Δk_swing (-5 % .. +5 %, "
               f"{len(sens['percent'])} points; {sens.get('definition', '')}):")
             w("")
-            w("| limb | Δk_swing | cost change at -5 % | at +5 % | relative at -5 % | at +5 % | local minimum |")
-            w("|---|---|---|---|---|---|---|")
-            for limb in sens["ranking"]:
-                L = sens["legs"][limb]
-                w(f"| {limb} | {L['delta']:+.2f} | {L['cost_change'][0]:.3g} | {L['cost_change'][-1]:.3g} | "
-                  f"{100 * L['relative_change'][0]:.3g} % | {100 * L['relative_change'][-1]:.3g} % | "
-                  f"{'yes' if L['local_minimum'] else 'no'} |")
-            w("")
-            w(f"Ranking (most sensitive first): {', '.join(sens['ranking'])}.")
-            w("")
+            _sensitivity_table(w, sens)
+            cons = sens.get("consistent") or {}
+            if "legs" in cons:
+                w("With the event times re-solved at every point (a consistent two-stride sequence, |R| <= 1e-6; "
+                  "cost = the template terms, fitted "
+                  f"{cons['template_cost0']:.4g}; `sledmj.fit.sensitivity.consistent_sensitivity`): the held-events "
+                  "scan above is dominated by the residual penalty, this one says how much worse the motion fits "
+                  "the data:")
+                w("")
+                _sensitivity_table(w, cons)
+            elif "error" in cons:
+                w(f"(consistent scan failed: {cons['error']})")
+                w("")
             if figures:
-                try:
-                    png = _sensitivity_figure(c, sens, out)
-                    w(f"![{c.name} sensitivity]({png.name})")
-                    w("")
-                except Exception as exc:
-                    w(f"(sensitivity figure failed: {type(exc).__name__}: {exc})")
-                    w("")
+                for scan, stem, what in ((sens, f"sensitivity_{c.name}", "events held"),
+                                         (cons, f"sensitivity_consistent_{c.name}", "events re-solved")):
+                    if "legs" not in scan:
+                        continue
+                    try:
+                        png = _sensitivity_figure(c, scan, out, stem=stem, what=what)
+                        w(f"![{c.name} sensitivity, {what}]({png.name})")
+                        w("")
+                    except Exception as exc:
+                        w(f"(sensitivity figure failed: {type(exc).__name__}: {exc})")
+                        w("")
             if render:
                 w(_render_strip(c, results_dir / f"{c.name}.json", out))
                 w("")
@@ -329,14 +336,30 @@ def _case_figure(case: FitCase, result: Path, out: Path) -> Path:
     return out / f"{stem}.png"
 
 
-def _sensitivity_figure(case: FitCase, sens: dict[str, Any], out: Path) -> Path:
+def _sensitivity_figure(case: FitCase, sens: dict[str, Any], out: Path, *, stem: str, what: str) -> Path:
     from sledmj.figures.fit import sensitivity_figure
     from sledmj.figures.style import save
 
-    stem = f"sensitivity_{case.name}"
-    save(sensitivity_figure(sens, title=f"{case.name}: cost against each leg's Δk_swing"), out, stem,
+    save(sensitivity_figure(sens, title=f"{case.name}: cost against each leg's Δk_swing ({what})"), out, stem,
          formats=("png",), dpi=DPI)
     return out / f"{stem}.png"
+
+
+def _sensitivity_table(w, sens: dict[str, Any]) -> None:
+    """The per-leg rows of a sensitivity scan (ends of the scan, local minimum) and the ranking."""
+    def g(v, scale=1.0, unit=""):
+        return "–" if v is None else f"{scale * v:.3g}{unit}"
+
+    w("| limb | Δk_swing | cost change at -5 % | at +5 % | relative at -5 % | at +5 % | local minimum |")
+    w("|---|---|---|---|---|---|---|")
+    for limb in sens.get("ranking", []):
+        L = sens["legs"][limb]
+        w(f"| {limb} | {L['delta']:+.2f} | {g(L['cost_change'][0])} | {g(L['cost_change'][-1])} | "
+          f"{g(L['relative_change'][0], 100, ' %')} | {g(L['relative_change'][-1], 100, ' %')} | "
+          f"{'yes' if L['local_minimum'] else 'no'} |")
+    w("")
+    w(f"Ranking (most sensitive first): {', '.join(sens.get('ranking', []))}.")
+    w("")
 
 
 def _render_strip(case: FitCase, result: Path, out: Path) -> str:

@@ -8,6 +8,14 @@ each point the fit's own cost is evaluated (the objective it minimised: template
 and relative cost change, whether the fitted point is the lowest of the scan (a local minimum
 along that direction; also checked at +-0.1 %), and the ranking of the legs by the largest
 cost change at the ends of the scan.
+
+Held event times make that scan dominated by ``w_r |R|^2``: a 5 % change of a swing stiffness
+moves the foot off its prescribed touchdown, so the cost rises by orders of magnitude whatever
+the leg. :func:`consistent_sensitivity` asks the physical question instead: with that leg's
+Delta k_swing changed, and the event times of both strides re-solved so that the sequence is
+consistent again (``|R| <= 1e-6``, a projection on the event times alone: 18 unknowns for the
+18 event residuals), how much worse does the motion fit the template (the template terms of
+the cost, without the residual penalty)?
 """
 
 from __future__ import annotations
@@ -17,11 +25,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from sledmj.fit.cost import FitProblem
+from sledmj.fit.fitter import project
 from sledmj.model import LEGS
 from sledmj.model.legs import LEG_TO_LIMB
 from sledmj.model.parameters import k_pre_name, k_swing_name
 
 DEFAULT_PERCENT = tuple(np.linspace(-5.0, 5.0, 41))
+#: Points of the consistent scan (each needs a projection, ~100 simulations).
+CONSISTENT_PERCENT = tuple(np.linspace(-5.0, 5.0, 41))
 FINE_PERCENT = 0.1
 
 
@@ -79,4 +90,70 @@ def sensitivity(problem: FitProblem, x: np.ndarray, *, percent: Sequence[float] 
             "end_change": float(max(abs(change[0]), abs(change[-1]))),
         }
     out["ranking"] = sorted(out["legs"], key=lambda l: -out["legs"][l]["end_change"])
+    return out
+
+
+def consistent_sensitivity(problem: FitProblem, x: np.ndarray, *, percent: Sequence[float] = CONSISTENT_PERCENT,
+                           limbs: Sequence[str] = ("LH", "LF", "RF", "RH"), tol: float = 1e-6) -> dict[str, Any]:
+    """The scan of :func:`sensitivity` with the event times re-solved at every point (module docstring).
+
+    Keys as :func:`sensitivity` (``cost`` is the template cost here), plus per leg
+    ``projected`` (whether each point reached ``|R| <= tol``); points that did not are ``None``
+    and left out of the minimum check and the ranking.
+    """
+    x = np.asarray(x, dtype=float)
+    pct = np.asarray(percent, dtype=float)
+    if pct.size < 3 or not np.any(pct == 0.0):
+        raise ValueError("percent needs at least 3 points including 0")
+    values = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(x)}
+    events = [n for n in problem.space if n.startswith("event.")]
+
+    def template_cost(vals: dict[str, float]) -> tuple[float | None, float]:
+        space = problem.space.with_values(vals).with_vary(list(problem.space), False).with_vary(events, True)
+        sub = FitProblem(space, problem.model, problem.target, problem.weights, kind=problem.kind, mode=problem.mode,
+                         engine=problem.engine, ties=problem.ties)
+        pr = project(sub, sub.x0(), tol=tol)
+        ev = sub.evaluate(pr.x)
+        ok = pr.norm_after <= tol and np.isfinite(ev.cost)
+        return (ev.cost - ev.terms.get("residual", 0.0)) if ok else None, pr.norm_after
+
+    c0, _ = template_cost(values)
+    out: dict[str, Any] = {"percent": pct.tolist(), "template_cost0": c0, "legs": {},
+                           "definition": "Delta k_swing = k_swing_<leg>_0 - k_pre_<leg>, scaled by 1 + p; event times "
+                                         "of both strides re-solved to |R| <= 1e-6; cost = the template terms"}
+    if c0 is None:
+        out["message"] = "the fitted point itself could not be projected"
+        return out
+    limb_leg = {LEG_TO_LIMB[leg]: leg for leg in LEGS}
+    for limb in limbs:
+        leg = limb_leg[limb]
+        name = k_swing_name(leg, 0)
+        if name not in problem.names:
+            continue
+        kpre = values[k_pre_name(leg)]
+        delta = values[name] - kpre
+        costs: list[float | None] = []
+        norms: list[float] = []
+        for p in pct:
+            if p == 0.0:
+                costs.append(c0)
+                norms.append(0.0)
+                continue
+            c, rn = template_cost({**values, name: kpre + delta * (1.0 + p / 100.0)})
+            costs.append(c)
+            norms.append(rn)
+        ok = np.array([c is not None for c in costs])
+        ca = np.array([c if c is not None else np.nan for c in costs])
+        change = ca - c0
+        ends = [v for v in (change[0], change[-1]) if np.isfinite(v)]
+        out["legs"][limb] = {
+            "parameter": name, "k_pre": kpre, "delta": delta, "cost": costs, "residual_norm": norms,
+            "projected": ok.tolist(),
+            "cost_change": [float(v) if np.isfinite(v) else None for v in change],
+            "relative_change": [float(v / c0) if np.isfinite(v) and c0 > 0 else None for v in change],
+            "local_minimum": bool(np.all(ca[ok] >= c0 - 1e-12 * abs(c0))),
+            "end_change": float(max(abs(v) for v in ends)) if ends else None,
+        }
+    ranked = [l for l in out["legs"] if out["legs"][l]["end_change"] is not None]
+    out["ranking"] = sorted(ranked, key=lambda l: -out["legs"][l]["end_change"])
     return out
