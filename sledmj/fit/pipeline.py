@@ -132,6 +132,7 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
              settings: OptimizerSettings | None = None, cross_check: bool = True) -> CaseResult:
     """Fit one case and write its result file (see the module docstring)."""
     t0 = time.perf_counter()
+    commit = git_commit()  # the code this fit runs, read before it starts (the tree may change meanwhile)
     target = build_target(case)
     st = settings or (case.optimizer if case.engine == "analytic" else mujoco_settings(case, case.mujoco_optimizer))
     if seed is not None:
@@ -196,7 +197,7 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
         "algorithm": st.algorithm, "optimizer": st.as_dict(), "weights": {**vars(case.weights), "residual": st.penalties[-1]},
         "evaluations": row["evaluations"], "fit_evaluations": fit.evaluations, "seconds": seconds, "stop": fit.stop,
         "seed": st.seed,
-        "runs": fit.runs, "cold_start": start_info, "code_version": __version__, "git_commit": git_commit(),
+        "runs": fit.runs, "cold_start": start_info, "code_version": __version__, "git_commit": commit,
     }
     if case.kind == "transition":
         meta["delta_k_swing"] = row["delta_k_swing"]
