@@ -84,22 +84,20 @@ def _broyden(J: np.ndarray, dx: np.ndarray, df: np.ndarray) -> None:
         J += np.outer(df - J @ dx, dx) / nn
 
 
-def _bounded_step(M: np.ndarray, g: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Minimiser of ``0.5 s^T M s + g^T s`` over ``lo <= x + s <= hi``, by fixing variables at bounds.
+def _active_set(solve, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+    """A step that respects ``lo <= x + s <= hi``: variables that would cross a bound are put on it.
 
-    Variables at a bound that the gradient pushes outwards are held; a step that would cross a
-    bound puts that variable on it and the rest is re-solved with it fixed (a few passes of a
-    primal active-set method; exact when the active set settles).
+    ``solve(free, step)`` returns the step of the ``free`` variables given the fixed ones' steps
+    (the entries of ``step`` off ``free``). A few passes of a primal
+    active-set method, exact when the set settles, so the step keeps its quality instead of
+    being clipped.
     """
-    fixed = ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0))
     step = np.zeros_like(x)
-    step[fixed] = 0.0
     for _ in range(4):
         free = ~fixed
         if not np.any(free):
             break
-        rhs = -g[free] - M[np.ix_(free, fixed)] @ step[fixed]
-        step[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
+        step[free] = solve(free, step)
         below, above = x + step < lo, x + step > hi
         crossing = (below | above) & free
         if not np.any(crossing):
@@ -108,30 +106,23 @@ def _bounded_step(M: np.ndarray, g: np.ndarray, x: np.ndarray, lo: np.ndarray, h
         step[above & free] = (hi - x)[above & free]
         fixed = fixed | crossing
     return step
+
+
+def _bounded_step(M: np.ndarray, g: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Minimiser of ``0.5 s^T M s + g^T s`` over ``lo <= x + s <= hi``; variables at a bound that
+    the gradient pushes outwards are held from the start."""
+    def solve(free: np.ndarray, step: np.ndarray) -> np.ndarray:
+        return np.linalg.solve(M[np.ix_(free, free)], -g[free] - M[np.ix_(free, ~free)] @ step[~free])
+
+    return _active_set(solve, x, lo, hi, ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)))
 
 
 def _bounded_min_norm_step(J: np.ndarray, f: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Minimum-norm ``s`` with ``J s = -f`` (least squares if none) and ``lo <= x + s <= hi``.
+    """Minimum-norm ``s`` with ``J s = -f`` (least squares if none) and ``lo <= x + s <= hi``."""
+    def solve(free: np.ndarray, step: np.ndarray) -> np.ndarray:
+        return np.linalg.lstsq(J[:, free], -f - J[:, ~free] @ step[~free], rcond=1e-12)[0]
 
-    A variable whose step would cross a bound is put on it and the rest re-solved with it
-    fixed (a few passes), so the step keeps its Newton quality instead of being clipped.
-    """
-    fixed = np.zeros(x.size, dtype=bool)
-    step = np.zeros_like(x)
-    for _ in range(4):
-        free = ~fixed
-        if not np.any(free):
-            break
-        rhs = -f - J[:, fixed] @ step[fixed]
-        step[free] = np.linalg.lstsq(J[:, free], rhs, rcond=1e-12)[0]
-        below, above = x + step < lo, x + step > hi
-        crossing = (below | above) & free
-        if not np.any(crossing):
-            break
-        step[below & free] = (lo - x)[below & free]
-        step[above & free] = (hi - x)[above & free]
-        fixed = fixed | crossing
-    return step
+    return _active_set(solve, x, lo, hi, np.zeros(x.size, dtype=bool))
 
 
 def levenberg_marquardt(
