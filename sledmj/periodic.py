@@ -170,8 +170,8 @@ class PeriodicResult:
 RETRY_SCHEDULES: tuple[tuple[float, ...], ...] = ((1.0, 0.3), (3.0, 1.0, 0.3), (1.0, 0.3, 0.1, 0.0))
 
 
-#: Template weight of the refinement that frees the swing stiffnesses from a steady orbit.
-REFINE_WEIGHTS: tuple[float, ...] = (0.1,)
+#: Homotopy schedules of the refinement that frees the swing stiffnesses from a steady orbit.
+REFINE_SCHEDULES: tuple[tuple[float, ...], ...] = ((0.1,), (0.3,))
 
 
 def _is_swing_stiffness(name: str) -> bool:
@@ -192,11 +192,13 @@ def solve_periodic(
     When ``free_params`` (default :data:`DEFAULT_FREE`) includes swing stiffnesses, the solve
     has two levels: a steady orbit first, with the swing stiffnesses held at the model's values
     (fewer unknowns: it converges from the physics-built guess for every gallop), then the
-    swing stiffnesses freed from that orbit with a light template pull (:data:`REFINE_WEIGHTS`).
-    Each level runs :func:`solve_periodic_once` with the homotopy schedules of ``schedules`` in
-    turn until one succeeds. If the two-level path fails, every parameter of ``free_params`` is
-    freed from the start (the same retries). Returns the first success, or the attempt with the
-    smallest residual. Options are those of :func:`solve_periodic_once`.
+    swing stiffnesses freed from that orbit with a light template pull (:data:`REFINE_SCHEDULES`).
+    Each level runs :func:`solve_periodic_once` with its homotopy schedules in turn until one
+    succeeds. If the refinement fails, the steady orbit is returned (a periodic stride near the
+    template, its swing stiffnesses those of ``model``; ``message`` says so); if the steady level
+    fails, every parameter of ``free_params`` is freed from the start (``schedules`` again).
+    Returns the first success, or the attempt with the smallest residual. Options are those of
+    :func:`solve_periodic_once`.
     """
     t0 = time.perf_counter()
     free = tuple(DEFAULT_FREE if free_params is None else free_params)
@@ -224,8 +226,9 @@ def solve_periodic(
         steady = attempt(model, base, schedules)
         if steady.success:
             s = steady.solution
-            refined = attempt(s.model, free, (REFINE_WEIGHTS,), guess=(s.state0, s.schedule))
-            done = refined if refined.success else None
+            refined = attempt(s.model, free, REFINE_SCHEDULES, guess=(s.state0, s.schedule))
+            done = refined if refined.success else replace(
+                steady, message=f"converged (steady orbit: freeing the swing stiffnesses did not, {refined.message})")
     if done is None:
         done = attempt(model, free, schedules)
     out = done if done.success else best
