@@ -32,6 +32,7 @@ from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.model import LEGS, LIMBS, Model, Parameters, Schedule, State
@@ -170,6 +171,55 @@ class PeriodicResult:
 RETRY_SCHEDULES: tuple[tuple[float, ...], ...] = ((1.0, 0.3), (3.0, 1.0, 0.3), (1.0, 0.3, 0.1, 0.0))
 
 
+def _trf_homotopy(resid, template_terms, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  template_weights: Sequence[float], stage_evaluations: int, max_newton: int,
+                  tol: float) -> tuple[np.ndarray, list[float]]:
+    """``method="trf"`` of :func:`solve_periodic_once`: least-squares stages, then Newton steps."""
+    x = x0
+    for w in template_weights:
+        x = least_squares(lambda z, w=w: np.concatenate([resid(z), template_terms(z, w)]), x, bounds=(lo, hi),
+                          method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=stage_evaluations).x
+    r = resid(x)
+    history = [float(np.linalg.norm(r))]
+    J = None
+    fresh = False
+    for _ in range(max_newton):
+        if history[-1] <= 0.3 * tol:
+            break
+        if J is None:
+            J = np.empty((r.size, x.size))
+            for j in range(x.size):
+                h = 1e-7 * max(1.0, abs(x[j]))
+                xp = x.copy()
+                xp[j] += h
+                J[:, j] = (resid(xp) - r) / h
+            fresh = True
+        dxs = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
+        xn = np.clip(x + dxs, lo, hi)
+        rn = resid(xn)
+        if np.linalg.norm(rn) < 0.5 * history[-1]:
+            x, r = xn, rn
+            history.append(float(np.linalg.norm(r)))
+            fresh = False
+            continue
+        if not fresh:  # stale Jacobian: rebuild and retry
+            J = None
+            continue
+        lam = 0.5
+        while lam > 1e-3:  # fresh Jacobian: damp the step
+            xn = np.clip(x + lam * dxs, lo, hi)
+            rn = resid(xn)
+            if np.linalg.norm(rn) < history[-1]:
+                break
+            lam *= 0.5
+        else:
+            break
+        x, r = xn, rn
+        history.append(float(np.linalg.norm(r)))
+        J = None
+    return x, history
+
+
 #: Homotopy schedules of the refinement that frees the swing stiffnesses from a steady orbit.
 REFINE_SCHEDULES: tuple[tuple[float, ...], ...] = ((0.1,), (0.3,))
 
@@ -250,6 +300,7 @@ def solve_periodic_once(
     stage_iterations: int = 60,
     stage_jacobians: int = 6,
     newton_jacobians: int = 12,
+    method: str = "broyden",
     engine: AnalyticEngine | None = None,
     name: str = "",
 ) -> PeriodicResult:
@@ -259,6 +310,13 @@ def solve_periodic_once(
     ``free_params`` (default :data:`DEFAULT_FREE`) are freed alongside them; every other model
     parameter is held. Success means ``|R| <= tol`` and a touchdown order of the same gallop as
     the template.
+
+    ``method="broyden"`` (default): the homotopy stages and Newton steps of :mod:`sledmj.solvers`,
+    Jacobians rebuilt only when a step fails. ``method="trf"``: each stage by
+    ``scipy.optimize.least_squares`` (trust-region reflective, a fresh finite-difference Jacobian
+    every iteration, at most ``stage_iterations`` evaluations per stage), then Newton steps with a
+    fresh Jacobian whenever one stalls: 3-7x the simulations, and each stage ends nearer its
+    minimum, which makes it the fits' cold start (:func:`sledmj.fit.pipeline.cold_start`).
     """
     if free_params is None:
         free_params = DEFAULT_FREE
@@ -293,21 +351,28 @@ def solve_periodic_once(
         dt = (tv - target + 0.5) % 1.0 - 0.5
         return np.concatenate([w * dt, [w * (T - duration) / duration]])
 
-    x, J, r = x0, None, None
-    for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
-        st = levenberg_marquardt(resid, x, lo, hi, extra=lambda z, w=w: template_terms(z, w), jac0=J, f0=r,
-                                 max_iter=stage_iterations, max_jac=stage_jacobians)
-        x, J, r = st.x, st.jac, st.fun
-    history = [float(np.linalg.norm(r))]
-    # R = 0 from the last stage's Jacobian: Gauss-Newton minimum-norm steps, else damped steps
-    nw = newton_min_norm(resid, x, lo, hi, tol=0.3 * tol, jac0=J, f0=r, max_iter=max_newton, max_jac=newton_jacobians)
-    history.append(float(nw.cost))
-    if not nw.success:
-        nw2 = levenberg_marquardt(resid, x, lo, hi, jac0=J, f0=r, max_iter=4 * max_newton, max_jac=8,
-                                  lam0=1e-6, ftol=0.0, xtol=0.0, f_target=0.3 * tol, marquardt=False)
-        history.append(float(np.linalg.norm(nw2.fun)))
-        nw = nw2 if np.linalg.norm(nw2.fun) < nw.cost else nw
-    x = nw.x
+    if method == "trf":
+        x, history = _trf_homotopy(resid, template_terms, x0, lo, hi, template_weights, stage_iterations,
+                                   max_newton, tol)
+    elif method == "broyden":
+        x, J, r = x0, None, None
+        for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
+            st = levenberg_marquardt(resid, x, lo, hi, extra=lambda z, w=w: template_terms(z, w), jac0=J, f0=r,
+                                     max_iter=stage_iterations, max_jac=stage_jacobians)
+            x, J, r = st.x, st.jac, st.fun
+        history = [float(np.linalg.norm(r))]
+        # R = 0 from the last stage's Jacobian: Gauss-Newton minimum-norm steps, else damped steps
+        nw = newton_min_norm(resid, x, lo, hi, tol=0.3 * tol, jac0=J, f0=r, max_iter=max_newton,
+                             max_jac=newton_jacobians)
+        history.append(float(nw.cost))
+        if not nw.success:
+            nw2 = levenberg_marquardt(resid, x, lo, hi, jac0=J, f0=r, max_iter=4 * max_newton, max_jac=8,
+                                      lam0=1e-6, ftol=0.0, xtol=0.0, f_target=0.3 * tol, marquardt=False)
+            history.append(float(np.linalg.norm(nw2.fun)))
+            nw = nw2 if np.linalg.norm(nw2.fun) < nw.cost else nw
+        x = nw.x
+    else:
+        raise ValueError(f"method must be 'broyden' or 'trf', got {method!r}")
     m, s, sch = split(x)
     tv = sch.normalised_timing()[0]
     gait = gait_of_timing(tv)

@@ -49,3 +49,16 @@ def test_gait_of_timing_follows_model_md_table():
     assert gait_of_timing(tv(0.1, 0.6, 0.4, 0.2)) == "RotR"  # LH, RH, RF, LF
     assert gait_of_timing(tv(0.1, 0.2, 0.4, 0.6)) == "other"
     assert gait_of_timing(tv(0.1, 0.4, 0.6, 0.1)) == "other"  # tie
+
+
+def test_trust_region_method_finds_the_same_kind_of_orbit():
+    from sledmj.periodic import solve_periodic_once
+
+    g = TEMPLATES.gaits["RotR"]
+    free = ("mu", "k", "k_r", "J", "l")
+    a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, free_params=free, method="trf")
+    b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, free_params=free)
+    assert a.success and b.success and a.gait == b.gait == "RotR"
+    assert a.evaluations > b.evaluations  # fresh Jacobians every iteration
+    with pytest.raises(ValueError, match="method"):
+        solve_periodic_once(Model.default(), g.timing_mean, g.duration_mean, method="newton")
