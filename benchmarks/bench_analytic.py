@@ -91,11 +91,15 @@ def main() -> None:
         per.append(t_pre)
         print(f"{f.stem:34s} {1e3 * t_pre:9.3f} {1e3 * t_nd:9.3f} {nfev:10.0f} {1e3 * t_sp:9.1f} {1e3 * t_fw:10.3f}")
     print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
-    print("\nperiodic-orbit solve, Individual 1 templates, Table-I start (s):")
+    print("\nperiodic-orbit solve, Individual 1 templates, Table-I start (s); default method (Broyden-updated")
+    print("Jacobians, two levels) beside method='trf' (scipy least_squares stages, fresh Jacobians):")
     tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
     for gait, g in tp.gaits.items():
-        r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)))
-        print(f"  {gait:6s} {r.seconds:6.2f} s  |R| = {r.residual_norm:.1e}  evaluations {r.evaluations}  {r.message}")
+        for method in ("broyden", "trf"):
+            r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)),
+                               method=method)
+            print(f"  {gait:6s} {method:8s} {r.seconds:6.2f} s  |R| = {r.residual_norm:.1e}  strides simulated "
+                  f"{r.evaluations:5d}  {r.message}")
 
 
 if __name__ == "__main__":
