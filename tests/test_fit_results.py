@@ -36,6 +36,9 @@ def test_committed_result_resimulates_to_its_scores(name):
     else:
         assert set(sol.meta["delta_k_swing"]) == {"LH", "LF", "RF", "RH"}
         assert len(sol.meta["sensitivity"]["percent"]) >= 41
+        cons = sol.meta["sensitivity"]["consistent"]  # the scan with the events re-solved
+        assert len(cons["percent"]) >= 41 and sorted(cons["ranking"]) == ["LF", "LH", "RF", "RH"]
+        assert all(all(leg["projected"]) for leg in cons["legs"].values())
     assert all(sol.meta["targets_met"].values()), sol.meta["targets_met"]
     # the event-driven mode reproduces the fitted sequence (no foot dips before its touchdown, ...)
     fwd = sol.meta["cross_engine"]["analytic"]
