@@ -180,43 +180,10 @@ def _trf_homotopy(resid, template_terms, x0: np.ndarray, lo: np.ndarray, hi: np.
         x = least_squares(lambda z, w=w: np.concatenate([resid(z), template_terms(z, w)]), x, bounds=(lo, hi),
                           method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=stage_evaluations).x
     r = resid(x)
-    history = [float(np.linalg.norm(r))]
-    J = None
-    fresh = False
-    for _ in range(max_newton):
-        if history[-1] <= 0.3 * tol:
-            break
-        if J is None:
-            J = np.empty((r.size, x.size))
-            for j in range(x.size):
-                h = 1e-7 * max(1.0, abs(x[j]))
-                xp = x.copy()
-                xp[j] += h
-                J[:, j] = (resid(xp) - r) / h
-            fresh = True
-        dxs = np.linalg.lstsq(J, -r, rcond=1e-12)[0]
-        xn = np.clip(x + dxs, lo, hi)
-        rn = resid(xn)
-        if np.linalg.norm(rn) < 0.5 * history[-1]:
-            x, r = xn, rn
-            history.append(float(np.linalg.norm(r)))
-            fresh = False
-            continue
-        if not fresh:  # stale Jacobian: rebuild and retry
-            J = None
-            continue
-        lam = 0.5
-        while lam > 1e-3:  # fresh Jacobian: damp the step
-            xn = np.clip(x + lam * dxs, lo, hi)
-            rn = resid(xn)
-            if np.linalg.norm(rn) < history[-1]:
-                break
-            lam *= 0.5
-        else:
-            break
-        x, r = xn, rn
-        history.append(float(np.linalg.norm(r)))
-        J = None
+    nw = newton_min_norm(resid, x, lo, hi, tol=0.3 * tol, f0=r, max_iter=max_newton, max_jac=max_newton,
+                         secant=False, bounded=False)
+    history = [float(np.linalg.norm(r)), float(nw.cost)]
+    x = nw.x
     return x, history
 
 

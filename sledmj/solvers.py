@@ -50,8 +50,8 @@ class SolverResult:
 class _Counted:
     """``fun`` with an evaluation counter and forward-difference Jacobians that stay inside bounds."""
 
-    def __init__(self, fun: Residual, lo: np.ndarray, hi: np.ndarray, rel_step: float) -> None:
-        self.fun, self.lo, self.hi, self.rel_step = fun, lo, hi, rel_step
+    def __init__(self, fun: Residual, lo: np.ndarray, hi: np.ndarray, rel_step: float, inside: bool = True) -> None:
+        self.fun, self.lo, self.hi, self.rel_step, self.inside = fun, lo, hi, rel_step, inside
         self.nfev = 0
         self.njev = 0
 
@@ -61,15 +61,17 @@ class _Counted:
 
     def jacobian(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
         self.njev += 1
-        return fd_jacobian(self, x, f, self.lo, self.hi, self.rel_step)
+        return fd_jacobian(self, x, f, self.lo, self.hi, self.rel_step, self.inside)
 
 
-def fd_jacobian(fun: Residual, x: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, rel_step: float) -> np.ndarray:
-    """Forward differences of ``fun`` at ``x`` (``f = fun(x)``), stepping backwards at an upper bound."""
+def fd_jacobian(fun: Residual, x: np.ndarray, f: np.ndarray, lo: np.ndarray, hi: np.ndarray, rel_step: float,
+                inside: bool = True) -> np.ndarray:
+    """Forward differences of ``fun`` at ``x`` (``f = fun(x)``), stepping backwards at an upper
+    bound (``inside=False``: always forwards)."""
     J = np.empty((f.size, x.size))
     for j in range(x.size):
         h = rel_step * max(1.0, abs(x[j]))
-        if x[j] + h > hi[j]:
+        if inside and x[j] + h > hi[j]:
             h = -h
         xp = x.copy()
         xp[j] += h
@@ -230,6 +232,8 @@ def newton_min_norm(
     max_iter: int = 30,
     max_jac: int = 6,
     rel_step: float = 1e-7,
+    secant: bool = True,
+    bounded: bool = True,
 ) -> SolverResult:
     """Drive ``fun(x)`` to ``|fun| <= tol``; underdetermined systems move to the nearest solution.
 
@@ -237,10 +241,13 @@ def newton_min_norm(
     rebuilds; a step that does not halve ``|fun|`` triggers a rebuild, and with a fresh
     Jacobian a backtracking line search. Starts from ``jac0`` (the Jacobian at ``x0``, with
     ``f0 = fun(x0)``) when given, e.g. the last Jacobian of :func:`levenberg_marquardt`.
+    ``secant=False`` keeps a Jacobian as it was built; ``bounded=False`` clips steps (and
+    differences forwards) instead of solving them with the variables at bounds held: the
+    plain textbook iteration, which ``sledmj.periodic``'s ``method="trf"`` uses.
     """
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     x = np.clip(np.asarray(x0, dtype=float), lo, hi)
-    F = _Counted(fun, lo, hi, rel_step)
+    F = _Counted(fun, lo, hi, rel_step, inside=bounded)
     f = F(x) if f0 is None else np.asarray(f0, dtype=float)
     J = None if jac0 is None else np.array(jac0, dtype=float)
     fresh = False
@@ -255,12 +262,13 @@ def newton_min_norm(
                 message = "Jacobian limit"
                 break
             J, fresh = F.jacobian(x, f), True
-        step = _bounded_min_norm_step(J, f, x, lo, hi)
+        step = _bounded_min_norm_step(J, f, x, lo, hi) if bounded else np.linalg.lstsq(J, -f, rcond=1e-12)[0]
         xn = np.clip(x + step, lo, hi)
         fn = F(xn)
         nn = float(np.linalg.norm(fn))
         if nn < 0.5 * norm:
-            _broyden(J, xn - x, fn - f)
+            if secant:
+                _broyden(J, xn - x, fn - f)
             x, f, norm, fresh = xn, fn, nn, False
             continue
         if not fresh:  # the updated Jacobian misled: rebuild at x

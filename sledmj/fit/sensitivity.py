@@ -36,6 +36,17 @@ CONSISTENT_PERCENT = tuple(np.linspace(-5.0, 5.0, 41))
 FINE_PERCENT = 0.1
 
 
+def _swing_changes(problem: FitProblem, values: dict[str, float], limbs: Sequence[str]):
+    """``(limb, k_swing_<leg>_0 name, k_pre, Delta k_swing)`` of each limb whose swing stiffness varies."""
+    limb_leg = {LEG_TO_LIMB[leg]: leg for leg in LEGS}
+    for limb in limbs:
+        leg = limb_leg[limb]
+        name = k_swing_name(leg, 0)
+        if name in problem.names:
+            kpre = values[k_pre_name(leg)]
+            yield limb, name, kpre, values[name] - kpre
+
+
 def sensitivity(problem: FitProblem, x: np.ndarray, *, percent: Sequence[float] = DEFAULT_PERCENT,
                 limbs: Sequence[str] = ("LH", "LF", "RF", "RH")) -> dict[str, Any]:
     """The scan described in the module docstring, as a JSON-ready dict.
@@ -56,15 +67,8 @@ def sensitivity(problem: FitProblem, x: np.ndarray, *, percent: Sequence[float] 
     out: dict[str, Any] = {"percent": pct.tolist(), "cost0": c0, "template_cost0": t0, "legs": {},
                            "definition": "Delta k_swing = k_swing_<leg>_0 - k_pre_<leg>, scaled by 1 + p; "
                                          "cost = the fit's objective (template terms + w_r |R|^2), all else held"}
-    limb_leg = {LEG_TO_LIMB[leg]: leg for leg in LEGS}
-    for limb in limbs:
-        leg = limb_leg[limb]
-        name = k_swing_name(leg, 0)
-        if name not in problem.names:
-            continue
+    for limb, name, kpre, delta in _swing_changes(problem, values, limbs):
         j = problem.names.index(name)
-        kpre = values[k_pre_name(leg)]
-        delta = values[name] - kpre
         costs, tcosts, rnorms = [], [], []
 
         def at(p: float) -> tuple[float, float, float]:
@@ -124,14 +128,7 @@ def consistent_sensitivity(problem: FitProblem, x: np.ndarray, *, percent: Seque
     if c0 is None:
         out["message"] = "the fitted point itself could not be projected"
         return out
-    limb_leg = {LEG_TO_LIMB[leg]: leg for leg in LEGS}
-    for limb in limbs:
-        leg = limb_leg[limb]
-        name = k_swing_name(leg, 0)
-        if name not in problem.names:
-            continue
-        kpre = values[k_pre_name(leg)]
-        delta = values[name] - kpre
+    for limb, name, kpre, delta in _swing_changes(problem, values, limbs):
         costs: list[float | None] = []
         norms: list[float] = []
         for p in pct:
