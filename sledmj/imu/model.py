@@ -26,7 +26,11 @@ Model selection, on a validation block cut from inside Individual 1's training b
 used), mean IoU: 600 steps 0.866, 1200 steps 0.877 (the default); at 1200 steps, hidden 32
 (33 k parameters) 0.870, batch 64 0.879 (but ~1.4x the time), weight EMA 0.874, +-10 % time
 stretch 0.870; at 600 steps, 3 s windows 0.868, square-root class balance 0.859, sample-interval
-inputs 0.864; thresholds 0.4-0.8 moved it by < 0.006.
+inputs 0.864; thresholds 0.4-0.8 moved it by < 0.006. Later checks on the same validation
+block: the default re-measured at 0.877 (1200 steps, 341 s); two hidden-32 members averaged
+0.866 (each member 0.870 / 0.864, 266-277 s, so three do not fit the 10-minute training budget);
+prediction windowing, shifted-grid averaging, per-limb thresholds and minimum run lengths gave
+nothing. On the test block, batch 64 (trained once) scored 0.867 against the default's 0.868.
 """
 
 from __future__ import annotations
