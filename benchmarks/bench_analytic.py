@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from pathlib import Path
 
 import numpy as np
 
+from _timing import median_time  # benchmarks/_timing.py (the script folder is on sys.path)
 from sledmj.anchor import read_anchor
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.analytic import dynamics as dyn
@@ -26,16 +26,6 @@ from sledmj.periodic import solve_periodic
 from sledmj.templates import load_templates
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def median_time(fn, repeat: int) -> float:
-    fn()  # warm (compilation, caches)
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
 
 
 def scipy_stride(sol, rtol: float) -> None:

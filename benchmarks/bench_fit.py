@@ -16,26 +16,16 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import tempfile
 import time
 
 import numpy as np
 
+from _timing import median_time  # benchmarks/_timing.py (the script folder is on sys.path)
 from sledmj.fit.cases import load_case
 from sledmj.fit.cost import FitProblem
 from sledmj.fit.fitter import Fitter, OptimizerSettings
 from sledmj.fit.pipeline import build_target, cold_start, fit_case
-
-
-def median_time(fn, repeat: int) -> float:
-    fn()
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
 
 
 def main() -> int:

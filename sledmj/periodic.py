@@ -35,7 +35,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.model import LEGS, LIMBS, Model, Parameters, Schedule, State
+from sledmj.model import LEGS, LIMBS, Model, Schedule, State
 from sledmj.engines.analytic.dynamics import constants_from_values
 from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
 from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND

@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from sledmj.atomic import atomic_write, atomic_write_json
+from sledmj.atomic import atomic_write, atomic_write_json, json_safe
 
 
 def test_atomic_write_replaces_whole_and_keeps_old_on_failure(tmp_path):
@@ -23,3 +23,13 @@ def test_atomic_write_replaces_whole_and_keeps_old_on_failure(tmp_path):
         atomic_write(p, boom)
     assert '"a": 1' in p.read_text()
     assert [q.name for q in tmp_path.iterdir()] == ["r.json"]  # no temporary left behind
+
+
+def test_json_safe_makes_strict_json(tmp_path):
+    import numpy as np
+
+    obj = {"a": float("nan"), "b": [float("inf"), np.float64(2.5), np.int64(3)], "c": (1, "x"), "d": {"e": -float("inf")}}
+    safe = json_safe(obj)
+    assert safe == {"a": None, "b": [None, 2.5, 3], "c": [1, "x"], "d": {"e": None}}
+    assert type(safe["b"][1]) is float and type(safe["b"][2]) is int
+    atomic_write_json(tmp_path / "s.json", safe)  # allow_nan=False would raise on a leftover NaN

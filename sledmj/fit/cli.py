@@ -3,12 +3,12 @@
 ::
 
     python -m sledmj.fit [CASE ...] [--all] [--engine analytic|mujoco] [--max-time S]
-                         [--report DIR] [--no-fit] [--check-paper-delta] [--json] [--seed N]
+                         [--report DIR] [--no-fit] [--sensitivity] [--json] [--seed N]
                          [--fresh] [--quiet]
 
 With no case it fits ``ind1-rotl`` and prints its score row. ``--all`` fits every case of
-``fitting/cases``. ``--check-paper-delta`` re-fits each transition with the paper's Delta
-k_swing imposed and stores the comparison in its result. ``--report DIR`` writes the Markdown report of every result in
+``fitting/cases``. ``--no-fit --sensitivity`` recomputes the Delta k_swing scans of the
+transition results. ``--report DIR`` writes the Markdown report of every result in
 ``--results`` after the fits (``--no-fit``: from the results already there). ``--json`` prints
 ``{"case", "engine", "R2_T", "R2_F", "R2_D", "R2_w", "residual_norm", "evaluations", "seconds",
 "result_path"}`` (a list for several cases; transitions add ``"delta_k_swing"``).
@@ -36,10 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-time", type=float, default=None, metavar="S", help="wall-time limit per case, seconds")
     p.add_argument("--report", metavar="DIR", default=None, help="write the Markdown report and figures to DIR")
     p.add_argument("--no-fit", action="store_true",
-                   help="with --report / --check-paper-delta: use the existing results, fit nothing")
+                   help="with --report / --sensitivity: use the existing results, fit nothing")
     p.add_argument("--json", action="store_true", help="print the score rows as JSON")
-    p.add_argument("--check-paper-delta", action="store_true",
-                   help="transitions: re-fit with the paper's Delta k_swing imposed and store the comparison in the result")
     p.add_argument("--sensitivity", action="store_true",
                    help="with --no-fit: recompute the Delta k_swing sensitivity scans of the transition results")
     p.add_argument("--seed", type=int, default=None, help="override the cases' seeds")
@@ -65,8 +63,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     cases_dir = Path(args.cases_dir) if args.cases_dir else CASES_DIR
     results = Path(args.results) if args.results else RESULTS_DIR
-    if args.no_fit and not (args.report or args.check_paper_delta or args.sensitivity):
-        print("sledmj.fit: --no-fit needs --report DIR, --check-paper-delta or --sensitivity", file=sys.stderr)
+    if args.no_fit and not (args.report or args.sensitivity):
+        print("sledmj.fit: --no-fit needs --report DIR or --sensitivity", file=sys.stderr)
         return 2
     if args.sensitivity and not args.no_fit:
         print("sledmj.fit: --sensitivity recomputes the scans of existing results: use it with --no-fit "
@@ -94,17 +92,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                           file=sys.stderr)
                 if not args.json:
                     print(format_row(res.row), flush=True)
-        if args.check_paper_delta:
-            from sledmj.fit.pipeline import paper_delta_check
-
-            names = list_cases(cases_dir) if args.all else (args.cases or [])
-            for case in (load_case(n, cases_dir) for n in names):
-                if case.kind == "transition" and "delta_k_swing" in case.paper:
-                    chk = paper_delta_check(case, results_dir=results, progress=not args.quiet, max_evaluations=60000)
-                    if not args.json:
-                        print(f"{case.name}: paper's Delta k imposed: R2_w {chk['scores']['R2_w']:.4f} "
-                              f"(free fit {chk['free_fit']['scores']['R2_w']:.4f}), cost {chk['cost']:.4g} "
-                              f"(free {chk['free_fit']['cost']:.4g})", flush=True)
         if args.sensitivity:
             from sledmj.fit.pipeline import rescan_sensitivity
 

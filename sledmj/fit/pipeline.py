@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from sledmj._version import __version__
+from sledmj.atomic import json_safe
 from sledmj.engines import get_engine
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.fit.cases import RESULTS_DIR, ROOT, FitCase, case_parameters, case_ties
@@ -212,14 +213,14 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
             "only acts after its liftoffs)")
     if case.kind == "transition":
         meta["sensitivity"] = sensitivity_scans(problem, fit.x)
-    meta = finite(meta)
+    meta = json_safe(meta)
     sol = problem.to_solution(fit.x, name=case.name, meta=meta)
     if cross_check:
         try:
             meta["cross_engine"] = cross_engine(sol, target, case)
         except Exception as exc:  # the other engine is a check, never a reason to lose a fit
             meta["cross_engine"] = {"error": f"{type(exc).__name__}: {exc}"}
-        meta = finite(meta)
+        meta = json_safe(meta)
         sol = Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta)
     if write:
         sol.save(path)
@@ -274,7 +275,7 @@ def sensitivity_scans(problem: FitProblem, x: np.ndarray) -> dict[str, Any]:
         out["consistent"] = consistent_sensitivity(problem, x)
     except Exception as exc:
         out["consistent"] = {"error": f"{type(exc).__name__}: {exc}"}
-    return finite(out)
+    return json_safe(out)
 
 
 def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) -> dict[str, Any]:
@@ -294,65 +295,12 @@ def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) 
     return scans
 
 
-def paper_delta_check(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, progress: bool = False,
-                      max_evaluations: int | None = None) -> dict[str, Any]:
-    """Re-fit a transition with the paper's Delta k_swing imposed; store the comparison in its result.
-
-    For each limb the paper gives, ``k_swing_<leg>_0`` is tied to ``k_pre_<leg> + Delta_paper``
-    (``k_pre`` free); everything else is re-fitted from the fitted point (same stages and
-    weights). Two starts for ``k_pre``: the fitted value, and midway between the fitted pair
-    (each clipped so both stiffnesses stay in bounds); the better is kept, both are recorded. If
-    the constrained optimum scores about as well as the free one, the data do not single out one
-    Delta k pattern (several optima). The comparison is written into the result file under
-    ``paper_delta_check``.
-    """
-    if case.kind != "transition" or "delta_k_swing" not in case.paper:
-        raise ValueError(f"{case.name}: not a transition with the paper's delta_k_swing")
-    path = result_path(case, results_dir)
-    sol = load_solution(path)
-    target = build_target(case)
-    st = case.optimizer if max_evaluations is None else replace(case.optimizer, max_evaluations=max_evaluations)
-    attempts = []
-    imposed = {limb: float(dk) for limb, dk in case.paper["delta_k_swing"].items()}
-    for how in ("fitted k_pre", "midway"):
-        problem = imposed_problem(sol, target, case, imposed, how=how, residual_weight=st.penalties[-1])
-        t0 = time.perf_counter()
-        fit = Fitter(problem, st, progress=progress, label=f"{case.name} paper dk ({how})").run(problem.x0(), resume=False)
-        full = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(fit.x)}
-        attempts.append({"start": how, "imposed": imposed, "scores": fit.evaluation.scores.as_dict(),
-                         "cost": fit.evaluation.cost, "delta_k_swing": transition_delta(full),
-                         "evaluations": fit.evaluations, "seconds": time.perf_counter() - t0, "stop": fit.stop})
-    ok = [a for a in attempts if np.isfinite(a["cost"]) and np.isfinite(a["scores"]["R2_w"])]
-    best = min(ok or attempts, key=lambda a: a["cost"] if np.isfinite(a["cost"]) else np.inf)
-    check = {**best, "attempts": attempts,
-             "free_fit": {"scores": sol.meta["scores"], "cost": sol.meta["cost"], "delta_k_swing": sol.meta["delta_k_swing"]}}
-    check = finite(check)
-    meta = dict(sol.meta)
-    meta["paper_delta_check"] = check
-    Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta).save(path)
-    return check
-
-
-def finite(obj: Any) -> Any:
-    """``obj`` with every non-finite float replaced by None (result files are strict JSON)."""
-    if isinstance(obj, float):
-        return obj if np.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [finite(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return finite(obj.item())
-    return obj
-
-
-def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[str, float], *, how: str = "midway",
+def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[str, float], *,
                     residual_weight: float = 1e6, engine=None) -> FitProblem:
     """The transition problem with ``Delta k_swing`` imposed for the limbs in ``deltas``.
 
-    ``k_swing_<leg>_0`` is tied to ``k_pre_<leg> + Delta`` (``k_pre`` free). ``k_pre`` starts at
-    its value in ``sol`` (``how="fitted k_pre"``) or midway between the pair of ``sol``
-    (``"midway"``), clipped so that both stiffnesses stay within their bounds.
+    ``k_swing_<leg>_0`` is tied to ``k_pre_<leg> + Delta`` (``k_pre`` free). ``k_pre`` starts
+    midway between the pair of ``sol``, clipped so that both stiffnesses stay within their bounds.
     """
     from sledmj.model.legs import LIMB_TO_LEG
 
@@ -363,8 +311,7 @@ def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[s
         pre, post = k_pre_name(leg), k_swing_name(leg, 0)
         lo = max(params[pre].min, params[post].min - dk)
         hi = min(params[pre].max, params[post].max - dk)
-        guess = params[pre].value if how == "fitted k_pre" else 0.5 * (params[pre].value + params[post].value - dk)
-        kpre = float(np.clip(guess, lo, hi))
+        kpre = float(np.clip(0.5 * (params[pre].value + params[post].value - dk), lo, hi))
         params = params.set(pre, value=kpre, vary=True, min=lo, max=hi).set(post, value=kpre + dk, vary=False)
         ties[post] = (pre, float(dk))
     start = Solution(Model(params, sol.model.options), sol.state0, sol.n_strides, sol.schedule, name=sol.name)

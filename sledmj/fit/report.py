@@ -126,22 +126,6 @@ def write_report(out_dir: str | Path, *, results_dir: str | Path = RESULTS_DIR, 
               + " | ".join(f"{pk[l]:+.1f}" if l in pk else "small" for l in LIMBS)
               + f" | {dom} ({signs}) | {c.paper.get('note', '')} |")
         w("")
-        checks = [(c, res[c.name]["paper_delta_check"]) for c in trans
-                  if res[c.name] is not None and "paper_delta_check" in res[c.name]]
-        if checks:
-            w("Several optima? Each transition re-fitted with the paper's Δk_swing imposed (for the limbs the "
-              "paper gives, `k_swing_<leg>_0` tied to `k_pre_<leg> + Δ_paper`, `k_pre` free; everything else "
-              "re-fitted from the free optimum with the same stages and weights; "
-              "`python -m sledmj.fit --all --no-fit --check-paper-delta`):")
-            w("")
-            w("| case | free fit: R²_w / cost | paper's Δk imposed: R²_w / R²_T / R²_F / R²_D / cost | Δk then (LH, LF, RF, RH) |")
-            w("|---|---|---|---|")
-            for c, chk in checks:
-                fs, cs = chk["free_fit"]["scores"], chk["scores"]
-                w(f"| {c.name} | {_f(fs['R2_w'])} / {chk['free_fit']['cost']:.4g} | {_f(cs['R2_w'])} / {_f(cs['R2_T'])} / "
-                  f"{_f(cs['R2_F'])} / {_f(cs['R2_D'])} / {chk['cost']:.4g} | "
-                  + ", ".join(f"{chk['delta_k_swing'][l]:+.1f}" for l in LIMBS) + " |")
-            w("")
     # MuJoCo fits and cross-engine checks
     w("## Engines: MuJoCo fits and re-simulation on the other engine")
     w("")

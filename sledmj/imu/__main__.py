@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from sledmj.atomic import atomic_write_json, json_safe
 from sledmj.errors import SledmjError
 
 
@@ -83,17 +83,6 @@ def _options(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:
     return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
 
 
-def _finite(obj: Any) -> Any:
-    """JSON-safe copy: NaN and infinities become null."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
 def run_train(args: argparse.Namespace) -> int:
     from sledmj.imu.model import ModelConfig
     from sledmj.imu.train import TrainConfig, iter_info, train
@@ -145,7 +134,7 @@ def _evaluate(model, rec, block) -> dict[str, Any]:
                          stop=block.stop, epoch_ms=rec.epoch_ms)
     out = ev.to_json()
     out.update({"recording": rec.name, "file": rec.path.name, "block_kind": why, "predict_seconds": pred.seconds})
-    return _finite(out)
+    return json_safe(out)
 
 
 def _one_line(ev: dict[str, Any]) -> str:
@@ -175,9 +164,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 
 def _write_json(path: Path, obj: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_finite(obj), indent=2) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    atomic_write_json(path, json_safe(obj))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
