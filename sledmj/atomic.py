@@ -44,12 +44,12 @@ def json_safe(obj: Any) -> Any:
     """A copy of ``obj`` for strict JSON: NaN and infinities become None, numpy scalars Python numbers."""
     import math
 
+    if hasattr(obj, "item") and getattr(obj, "shape", None) == ():  # a numpy scalar (np.float64 is a float)
+        return json_safe(obj.item())
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
         return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
-    if hasattr(obj, "item") and getattr(obj, "shape", None) == ():  # a numpy scalar
-        return json_safe(obj.item())
     return obj
