@@ -21,8 +21,8 @@ from _timing import median_time  # benchmarks/_timing.py (the script folder is o
 from sledmj.anchor import read_anchor
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.analytic import dynamics as dyn
-from sledmj.model import Model
-from sledmj.periodic import solve_periodic
+from sledmj.model import Model, State
+from sledmj.periodic import initial_guess, solve_periodic
 from sledmj.templates import load_templates
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,6 +64,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reference", type=Path, default=ROOT.parent / "shared" / "reference")
     ap.add_argument("--repeat", type=int, default=50)
+    ap.add_argument("--jitter", type=int, default=6, metavar="N",
+                    help="periodic solves from N starts: the built guess with its state scaled by 1 + 1e-6 N(0, 1)")
     args = ap.parse_args()
     eng = AnalyticEngine(rtol=1e-10, atol=1e-10)
     eng_nodense = AnalyticEngine(rtol=1e-10, atol=1e-10, dense=False)
@@ -90,6 +92,21 @@ def main() -> None:
                                method=method)
             print(f"  {gait:6s} {method:8s} {r.seconds:6.2f} s  |R| = {r.residual_norm:.1e}  strides simulated "
                   f"{r.evaluations:5d}  {r.message}")
+    if args.jitter:
+        print(f"\nperiodic solve (default method) from {args.jitter} jittered starts per gallop (seeds 0..{args.jitter - 1}):")
+        for gait, g in tp.gaits.items():
+            fm = float(np.mean(g.force_mean))
+            model = Model.default()
+            state, sched = initial_guess(model, g.timing_mean, g.duration_mean, force_mean=fm)
+            times, ok = [], 0
+            for seed in range(args.jitter):
+                noise = 1.0 + 1e-6 * np.random.default_rng(seed).standard_normal(16)
+                r = solve_periodic(model, g.timing_mean, g.duration_mean, force_mean=fm,
+                                   guess=(State(np.asarray(state.vector) * noise), sched))
+                times.append(r.seconds)
+                ok += r.success
+            print(f"  {gait:6s} converged {ok}/{args.jitter}  median {statistics.median(times):.2f} s  "
+                  f"max {max(times):.2f} s  over 2 s: {sum(t > 2.0 for t in times)}")
 
 
 if __name__ == "__main__":

@@ -202,6 +202,7 @@ def solve_periodic(
     *,
     free_params: Sequence[str] | None = None,
     schedules: Sequence[Sequence[float]] = RETRY_SCHEDULES,
+    guess: tuple[State, Schedule] | None = None,
     **options,
 ) -> PeriodicResult:
     """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
@@ -214,7 +215,8 @@ def solve_periodic(
     succeeds. If the refinement fails, the steady orbit is returned (a periodic stride near the
     template, its swing stiffnesses those of ``model``; ``message`` says so); if the steady level
     fails, every parameter of ``free_params`` is freed from the start (``schedules`` again).
-    Returns the first success, or the attempt with the smallest residual. Options are those of
+    Returns the first success, or the attempt with the smallest residual. ``guess`` (an apex
+    state and schedule) replaces :func:`initial_guess` as the start. Options are those of
     :func:`solve_periodic_once`.
     """
     t0 = time.perf_counter()
@@ -240,14 +242,14 @@ def solve_periodic(
     base = tuple(n for n in free if not _is_swing_stiffness(n))
     done = None
     if base != free:
-        steady = attempt(model, base, schedules)
+        steady = attempt(model, base, schedules, guess)
         if steady.success:
             s = steady.solution
             refined = attempt(s.model, free, REFINE_SCHEDULES, guess=(s.state0, s.schedule))
             done = refined if refined.success else replace(
                 steady, message=f"converged (steady orbit: freeing the swing stiffnesses did not, {refined.message})")
     if done is None:
-        done = attempt(model, free, schedules)
+        done = attempt(model, free, schedules, guess)
     out = done if done.success else best
     assert out is not None
     return replace(out, evaluations=evaluations, seconds=time.perf_counter() - t0)
