@@ -239,6 +239,14 @@ def load_for_cli(path: Path, args: argparse.Namespace) -> Recording:
     return load_recording(path, metadata=meta)
 
 
+def cannot_write(path: str | Path, exc: OSError) -> str:
+    """The CLI's one-line message for an output file or folder that cannot be written."""
+    reason = exc.strerror or str(exc)
+    if exc.filename is not None and str(exc.filename) != str(path):
+        reason = f"{reason}: {exc.filename}"  # the folder or file the system refused, if not ``path`` itself
+    return f"error: {path}: cannot write ({reason})"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from sledmj.errors import SledmjError
 
@@ -252,7 +260,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.plot:
                 from sledmj.figures import write_recording_figures
 
-                written = write_recording_figures(rec, seg, stats, out_dir=args.plot)
+                try:
+                    written = write_recording_figures(rec, seg, stats, out_dir=args.plot)
+                except OSError as exc:
+                    print(cannot_write(args.plot, exc), file=sys.stderr)
+                    return 2
                 print(f"{rec.name}: wrote {len(written)} figure files to {args.plot}", file=sys.stderr)
             results.append(stats)
     except SledmjError as exc:

@@ -13,6 +13,10 @@ strides with gaits A then B: the 16-entry timing vector (the second stride's 8 e
 
 SD is the sample SD (``ddof = 1``); it is 0 for a single stride.
 
+Strides labelled ``other`` (ties, non-gallop touchdown orders) are in no template; a stride whose
+phase-lag signs disagree with its touchdown order stays in the template of its touchdown-order
+gait. The segmentation's notes on both are kept in ``issues`` (and printed on stderr by the CLI).
+
 Command line::
 
     python -m sledmj.templates RECORDING.csv [--out FILE] [--json] [--grid-points N]
@@ -40,7 +44,7 @@ import numpy as np
 
 from sledmj.data.recording import Recording
 from sledmj.errors import SolutionFileError
-from sledmj.strides import GAITS, EventConvention, Segmentation, Stride, segment
+from sledmj.strides import GAITS, OTHER, EventConvention, Segmentation, Stride, segment
 
 DEFAULT_GRID_POINTS = 101
 FORMAT = "sledmj-templates/1"
@@ -174,10 +178,12 @@ class TemplateSet:
     Attributes:
         recording, file: recording name and CSV file name.
         version: ``sledmj.__version__`` that computed them.
+        git_commit: the git commit of the sledmj checkout that computed them (None outside one).
         rate_hz, time_unit_s, force_unit_n: the recording's rate and model units.
         options: grid points, event convention, limb mapping, force zero (N and percentile), ...
         gaits: gait name -> template (gaits with at least one stride).
         transitions: ``"A->B"`` -> template.
+        issues: the segmentation's notes (ties, non-gallop orders, sign disagreements).
     """
 
     recording: str
@@ -189,6 +195,8 @@ class TemplateSet:
     options: dict[str, Any]
     gaits: dict[str, GaitTemplate]
     transitions: dict[str, TransitionTemplate] = field(default_factory=dict)
+    git_commit: str | None = None
+    issues: tuple[str, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict (the issue's key contract plus the extra detail)."""
@@ -218,8 +226,9 @@ class TemplateSet:
         }
         return _plain({
             "format": FORMAT, "recording": self.recording, "file": self.file, "version": self.version,
-            "rate_hz": self.rate_hz, "time_unit_s": self.time_unit_s, "force_unit_n": self.force_unit_n,
-            "options": self.options, "gaits": gaits, "transitions": transitions,
+            "git_commit": self.git_commit, "rate_hz": self.rate_hz, "time_unit_s": self.time_unit_s,
+            "force_unit_n": self.force_unit_n, "options": self.options, "gaits": gaits, "transitions": transitions,
+            "issues": list(self.issues),
         })
 
 
@@ -233,6 +242,13 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, np.integer):
         return int(obj)
     return obj
+
+
+def _git_commit() -> str | None:
+    """The commit of the git checkout sledmj runs from (short hash), or None outside one."""
+    from sledmj._version import git_commit
+
+    return git_commit() or None
 
 
 def build_templates(
@@ -299,11 +315,16 @@ def build_templates(
     return TemplateSet(
         recording=recording.name, file=recording.path.name, version=__version__, rate_hz=meta.rate_hz,
         time_unit_s=unit, force_unit_n=meta.force_unit_n, options=options, gaits=gaits, transitions=transitions,
+        git_commit=_git_commit(), issues=tuple(seg.issues()),
     )
 
 
 def save_templates(templates: TemplateSet, path: str | Path) -> Path:
-    """Write ``templates`` as JSON to ``path`` (parent folders created)."""
+    """Write ``templates`` as JSON to ``path`` (parent folders created).
+
+    Raises:
+        OSError: the folder cannot be created or the file cannot be written.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(templates.to_json(), indent=1)
@@ -368,7 +389,8 @@ def _from_json(doc: dict[str, Any]) -> TemplateSet:
     return TemplateSet(
         recording=doc["recording"], file=doc["file"], version=doc["version"], rate_hz=float(doc["rate_hz"]),
         time_unit_s=float(doc["time_unit_s"]), force_unit_n=float(doc["force_unit_n"]), options=dict(doc["options"]),
-        gaits=gaits, transitions=transitions,
+        gaits=gaits, transitions=transitions, git_commit=doc.get("git_commit"),
+        issues=tuple(str(line) for line in doc.get("issues", ())),
     )
 
 
@@ -383,6 +405,34 @@ def summary_text(templates: TemplateSet) -> str:
         lines.append("         timing " + " ".join(f"{x:.3f}" for x in t.timing_mean))
     for name, t in templates.transitions.items():
         lines.append(f"  {name:<13} n = {t.n}")
+    return "\n".join(lines)
+
+
+MAX_ISSUE_LINES = 10
+
+
+def issues_summary(name: str, segmentation: Segmentation, *, max_lines: int = MAX_ISSUE_LINES) -> str:
+    """A short note on the strides the templates leave out or keep despite a doubt ("" if none).
+
+    One line of counts (ties and non-gallop orders, left out; phase-lag sign disagreements, kept),
+    then the first ``max_lines`` of :meth:`Segmentation.issues`, indented.
+    """
+    issues = segmentation.issues()
+    if not issues:
+        return ""
+    left_out = sum(1 for s in segmentation.strides if s.gait == OTHER)
+    tied = len(segmentation.tied)
+    disagree = len(segmentation.disagreements)
+    parts = []
+    if left_out:
+        parts.append(f"{left_out} stride(s) labelled {OTHER} left out of the templates "
+                     f"({tied} with a tie, {left_out - tied} with a non-gallop order)")
+    if disagree:
+        parts.append(f"{disagree} stride(s) whose phase-lag signs disagree with the touchdown order kept in that order's gait")
+    lines = [f"{name}: {len(issues)} issue(s): {'; '.join(parts)}"]
+    lines.extend(f"  {line}" for line in issues[:max_lines])
+    if len(issues) > max_lines:
+        lines.append(f"  ... and {len(issues) - max_lines} more (all under \"issues\" in the templates JSON)")
     return "\n".join(lines)
 
 
@@ -407,7 +457,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     from sledmj.errors import SledmjError
-    from sledmj.stats import load_for_cli, recording_paths
+    from sledmj.stats import cannot_write, load_for_cli, recording_paths
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -416,14 +466,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         path = recording_paths([args.recording], all_published=False, data=args.data)[0]
         rec = load_for_cli(path, args)
+        seg = segment(rec, event_convention=args.event_convention)
         templates = build_templates(
-            rec, grid_points=args.grid_points, event_convention=args.event_convention, include_self=args.include_self
+            rec, seg, grid_points=args.grid_points, event_convention=args.event_convention, include_self=args.include_self
         )
     except SledmjError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.out:
-        save_templates(templates, args.out)
+        try:
+            save_templates(templates, args.out)
+        except OSError as exc:
+            print(cannot_write(args.out, exc), file=sys.stderr)
+            return 2
+    note = issues_summary(rec.name, seg)
+    if note:
+        print(note, file=sys.stderr)
+    if args.out:
         print(f"wrote {args.out}", file=sys.stderr)
     if args.json:
         print(json.dumps(templates.to_json()))

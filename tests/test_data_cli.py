@@ -42,6 +42,15 @@ def test_where(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert capsys.readouterr().out.count("found") == 2
 
 
+def test_fetch_help_says_where_it_downloads(capsys: pytest.CaptureFixture[str]) -> None:
+    for argv in (["-h"], ["fetch", "-h"]):
+        with pytest.raises(SystemExit) as info:
+            data_main(argv)
+        assert info.value.code == 0
+        text = " ".join(capsys.readouterr().out.split()).lower()  # argparse wraps long lines; the description is capitalised
+        assert "download both published csv files into $sledmj_data if set, else the user cache" in text
+
+
 def test_fetch_without_network_is_one_sentence(tmp_path: Path) -> None:
     run = subprocess.run(
         [sys.executable, "-m", "sledmj.data", "fetch", "--dest", str(tmp_path), "--base-url", UNREACHABLE],

@@ -13,7 +13,7 @@ from sledmj.data import load_recording
 from sledmj.figures import LIMB_COLORS, write_recording_figures
 from sledmj.figures.footfall import footfall_force_figure, pick_stretch, plot_footfall, plot_template_footfall
 from sledmj.figures.frequency import plot_stride_frequency
-from sledmj.figures.network import MAX_RADIUS, plot_network
+from sledmj.figures.network import MAX_RADIUS, POSITIONS, plot_network
 from sledmj.figures.style import limb_rgb, new_axes
 from sledmj.stats import compute_stats
 from sledmj.stats import main as stats_main
@@ -76,6 +76,18 @@ def test_network_areas_follow_usage(analysed) -> None:
     assert radii == pytest.approx([MAX_RADIUS * math.sqrt(s) for s in shares])
     labels = [t.get_text() for t in ax.texts]
     assert "RotL\n44.4 % (4)" in labels and "50.0 %" in labels and "25.0 %" in labels
+
+
+def test_network_layout_transverse_above_rotary_left_beside_right(analysed) -> None:
+    from matplotlib.patches import Circle
+
+    _, _, _, stats = analysed
+    ax = plot_network(stats)
+    centre = {p.get_gid(): p.center for p in ax.patches if isinstance(p, Circle)}
+    assert set(centre) == {"TranL", "TranR", "RotL", "RotR"}
+    assert centre == {g: pytest.approx(xy) for g, xy in POSITIONS.items()}  # the drawn nodes are the module's layout
+    assert min(centre["TranL"][1], centre["TranR"][1]) > max(centre["RotL"][1], centre["RotR"][1])
+    assert max(centre["TranL"][0], centre["RotL"][0]) < min(centre["TranR"][0], centre["RotR"][0])
 
 
 def test_readme_images_exist_and_are_small() -> None:

@@ -82,6 +82,8 @@ def _cell(lines: list[str], line: int, column: str, value: str) -> list[str]:
 BAD_INPUTS = {
     "missing stance column": (lambda ls: [",".join(c for c in l.split(",")[:15]) + "," for l in ls], "missing column 'RH'"),
     "misspelt stance column": (lambda ls: [ls[0].replace(",RH,", ",RHH,")] + ls[1:], "missing column 'RH' (did you mean 'RHH'?)"),
+    "wrong-case stance": (lambda ls: [ls[0].replace(",RF,", ",rf,")] + ls[1:], "missing column 'RF' (did you mean 'rf'?)"),
+    "wrong-case force": (lambda ls: [ls[0].replace(",force,", ",FORCE,")] + ls[1:], "missing column 'force' (did you mean 'FORCE'?)"),
     "stance value 2": (lambda ls: _cell(ls, 10, "LF", "2"), "column 'LF', line 10: stance must be 0 or 1, got 2"),
     "stance value 0.5": (lambda ls: _cell(ls, 7, "RH", "0.5"), "column 'RH', line 7: stance must be 0 or 1, got 0.5"),
     "duplicated epoch": (lambda ls: _cell(ls, 6, "epoch", ls[4].split(",")[0]), "column 'epoch', line 6: duplicated time"),

@@ -77,6 +77,17 @@ def test_cli_subprocess_clean_error(tmp_path: Path) -> None:
     assert run.stderr.strip().splitlines() == [f"error: {path}: missing column 'RH'; the header has epoch, force, LH, LF, RF"]
 
 
+def test_unwritable_plot_folder_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _, path = synthetic.write_standard(tmp_path)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder\n")
+    figs = blocker / "figs"
+    assert main([str(path), "--plot", str(figs)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1
+    assert captured.err.startswith(f"error: {figs}: cannot write (") and str(blocker) in captured.err
+
+
 def test_no_data_is_one_sentence(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setenv("SLEDMJ_DATA", str(tmp_path))
     assert main([]) == 2

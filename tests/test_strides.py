@@ -64,6 +64,48 @@ def test_non_gallop_order_is_other() -> None:
     assert seg.issues() == ["stride 1 (samples 33-60, t = 0.28 s): touchdown order LH, LF, RH, RF is not a gallop"]
 
 
+def _hind_pair_lag_cycle() -> np.ndarray:
+    """One 38-sample cycle in the TranL touchdown order RH, LH, RF, LF whose hind pair lands 20 samples apart.
+
+    Samples 0-5 are the aerial phase; RH stays down until LH has landed, so there is no second one.
+    Seen from the stride start (mid-flight, sample 3) the touchdowns are at 3, 23, 25, 27 of 38.
+    """
+    m = np.zeros((38, 4), dtype=np.int8)
+    for limb, (td, lo) in {"RH": (6, 28), "LH": (26, 34), "RF": (28, 36), "LF": (30, 38)}.items():
+        m[td:lo, synthetic.LIMBS.index(limb)] = 1
+    return m
+
+
+def disagreement_stance() -> np.ndarray:
+    """Three labelled strides, all TranL by touchdown order; the middle one is :func:`_hind_pair_lag_cycle`."""
+    tran_l = synthetic.Cycle("TranL").matrix()
+    return np.concatenate([
+        np.ones((2, 4), dtype=np.int8), tran_l, _hind_pair_lag_cycle(), tran_l, tran_l,
+        np.zeros((6, 4), dtype=np.int8), np.ones((2, 4), dtype=np.int8),
+    ])
+
+
+def test_phase_lag_sign_disagreement_is_reported() -> None:
+    """Touchdown order and phase-lag signs disagree when a pair lands more than half a stride apart.
+
+    The order only compares touchdown times inside the stride; ``d_h = wrap(t_LH - t_RH)`` wraps a
+    lag above 0.5 to a negative one. Here LH lands 20/38 = 0.526 of a stride after RH: the order
+    says TranL (d_h > 0 expected), the signs say d_h = -0.474, i.e. RotR.
+    """
+    seg = segment_stance(disagreement_stance(), rate_hz=120.0)
+    assert list(seg.gaits) == ["TranL", "TranL", "TranL"]
+    odd = seg.strides[1]
+    assert (odd.start, odd.end, odd.n_samples) == (33, 70, 38)
+    assert odd.touchdown_order == ("RH", "LH", "RF", "LF") and not odd.ties
+    assert odd.d_h == pytest.approx(20 / 38 - 1) and odd.d_f == pytest.approx(2 / 38)
+    assert odd.sign_gait == "RotR" and not odd.signs_agree
+    assert seg.disagreements == (odd,) and seg.tied == ()
+    assert seg.issues() == [
+        "stride 1 (samples 33-70, t = 0.28 s): touchdown order says TranL but phase-lag signs "
+        "(d_f = +0.053, d_h = -0.474) say RotR"
+    ]
+
+
 def test_authors_convention_moves_touchdowns_one_sample() -> None:
     syn = synthetic.standard()
     model = segment_stance(syn.stance, rate_hz=120.0)

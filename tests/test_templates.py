@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +16,8 @@ import synthetic
 from sledmj import __version__
 from sledmj.data import load_recording
 from sledmj.errors import SolutionFileError
-from sledmj.strides import segment
-from sledmj.templates import build_templates, load_templates, main, save_templates
+from sledmj.strides import segment, segment_stance
+from sledmj.templates import build_templates, issues_summary, load_templates, main, save_templates
 
 ROOT = Path(__file__).resolve().parents[1]
 IND1 = "Individual_1_GX010290_120_Hz.csv"
@@ -83,6 +86,7 @@ def test_save_load_round_trip(synthetic_recording, tmp_path: Path) -> None:
     path = save_templates(tpl, tmp_path / "out" / "t.json")
     back = load_templates(path)
     assert back.version == __version__ and back.recording == "Synthetic dog" and back.options["grid_points"] == 101
+    assert back.git_commit == tpl.git_commit and back.issues == tpl.issues == ()
     for g, a in tpl.gaits.items():
         b = back.gaits[g]
         assert b.n == a.n and b.strides == a.strides
@@ -117,6 +121,74 @@ def test_cli_json_contract(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
         assert "->" in name and {"n", "timing_mean", "force_mean", "duration_mean"} <= set(t)
         assert len(t["timing_mean"]) == 16 and len(t["force_mean"]) == 2 and len(t["duration_mean"]) == 2
     assert doc["version"] == __version__ and doc["options"]["event_convention"] == "model"
+    assert "git_commit" in doc and doc["issues"] == []
+
+
+def _git_head() -> str | None:
+    if shutil.which("git") is None:
+        return None
+    run = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10)
+    return run.stdout.strip() if run.returncode == 0 else None
+
+
+def test_git_commit_is_recorded(synthetic_recording, monkeypatch: pytest.MonkeyPatch) -> None:
+    _, rec = synthetic_recording
+    head = _git_head()
+    tpl = build_templates(rec)
+    assert tpl.git_commit == head and tpl.to_json()["git_commit"] == head
+    if head is not None:
+        assert len(head) >= 7 and int(head, 16) >= 0
+    monkeypatch.setattr("sledmj._version.git_commit", lambda: "")  # not a git checkout, or no git
+    tpl = build_templates(rec)
+    assert tpl.git_commit is None and tpl.to_json()["git_commit"] is None
+
+
+def test_cli_reports_and_stores_issues(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cycles = [synthetic.Cycle("RotL"), synthetic.Cycle("RotL"), synthetic.Cycle("RotL", lag=0), synthetic.Cycle("other"),
+              synthetic.Cycle("TranR")]
+    syn = synthetic.Synthetic(cycles)
+    path = syn.write(tmp_path / "odd.csv", sidecar=synthetic.SIDECAR)
+    seg = segment(load_recording(path))
+    assert list(seg.gaits) == ["RotL", "RotL", "other", "other", "TranR"] and len(seg.issues()) == 3
+    out = tmp_path / "tpl.json"
+    assert main([str(path), "--json", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["issues"] == seg.issues()
+    assert load_templates(out).issues == tuple(seg.issues())
+    assert doc["gaits"]["RotL"]["strides"] == [0, 1] and set(doc["gaits"]) == {"RotL", "TranR"}
+    err = captured.err.splitlines()
+    assert err[0] == ("Synthetic dog: 3 issue(s): 2 stride(s) labelled other left out of the templates "
+                      "(1 with a tie, 1 with a non-gallop order)")
+    assert err[1:4] == [f"  {line}" for line in seg.issues()] and err[4] == f"wrote {out}"
+    assert "tie, LH and RH touch down on the same sample" in err[1] and "is not a gallop" in err[3]
+
+
+def test_issues_summary_counts_disagreements_and_is_short() -> None:
+    from test_strides import disagreement_stance
+
+    seg = segment_stance(disagreement_stance(), rate_hz=120.0)
+    text = issues_summary("Odd dog", seg).splitlines()
+    assert text[0] == ("Odd dog: 1 issue(s): 1 stride(s) whose phase-lag signs disagree with the touchdown order "
+                       "kept in that order's gait")
+    assert text[1] == f"  {seg.issues()[0]}" and "say RotR" in text[1]
+    many = segment_stance(synthetic.Synthetic([synthetic.Cycle("other") for _ in range(12)]).stance, rate_hz=120.0)
+    text = issues_summary("Odd dog", many, max_lines=4).splitlines()
+    assert len(text) == 6 and text[-1] == '  ... and 8 more (all under "issues" in the templates JSON)'
+    assert issues_summary("Plain dog", segment_stance(synthetic.standard().stance, rate_hz=120.0)) == ""
+
+
+def test_cli_unwritable_out_is_one_line(tmp_path: Path) -> None:
+    _, path = synthetic.write_standard(tmp_path)
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder\n")
+    out = blocker / "t.json"
+    run = subprocess.run([sys.executable, "-m", "sledmj.templates", str(path), "--out", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "Traceback" not in run.stderr and run.stdout == ""
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {out}: cannot write (")
+    assert str(blocker) in lines[0]
 
 
 @pytest.mark.parametrize("name, key", [(IND1, "individual_1"), (IND2, "individual_2")])

@@ -12,7 +12,8 @@ from sledmj.errors import SledmjError
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m sledmj.data", description="The published sled-dog recordings.")
     sub = parser.add_subparsers(dest="command", required=True)
-    p_fetch = sub.add_parser("fetch", help="download both published CSV files (checksums verified)")
+    fetch_help = "download both published CSV files into $SLEDMJ_DATA if set, else the user cache (checksums verified)"
+    p_fetch = sub.add_parser("fetch", help=fetch_help, description=fetch_help[0].upper() + fetch_help[1:] + ".")
     p_fetch.add_argument("--dest", help="folder to download into (default: --data rules: $SLEDMJ_DATA, else the user cache)")
     p_fetch.add_argument("--base-url", default=None, help="a mirror of the authors' Section1_Gait_Statics folder")
     p_fetch.set_defaults(runner=_run_fetch)

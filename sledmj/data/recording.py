@@ -193,11 +193,20 @@ def _require_columns(path: Path, header: list[str], needed: list[str]) -> None:
     for name in needed:
         if name not in present:
             spare = [h for h in present if h not in needed]  # never suggest a column that is needed itself
-            close = difflib.get_close_matches(name, spare, n=1, cutoff=0.5)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            close = _close_match(name, spare)
+            hint = f" (did you mean {close!r}?)" if close else ""
             raise RecordingError(
                 f"{path}: missing column {name!r}{hint}; the header has {', '.join(present)}"
             )
+
+
+def _close_match(name: str, candidates: list[str]) -> str | None:
+    """The candidate most like ``name``, ignoring case (``rf`` for ``RF``), or None if none is close."""
+    by_lower: dict[str, str] = {}
+    for c in candidates:
+        by_lower.setdefault(c.lower(), c)
+    close = difflib.get_close_matches(name.lower(), list(by_lower), n=1, cutoff=0.5)
+    return by_lower[close[0]] if close else None
 
 
 def _column(path: Path, header: list[str], rows: list[list[str]], columns: dict[str, int], name: str) -> np.ndarray:

@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 POSITIONS: dict[str, tuple[float, float]] = {
     "TranL": (-1.0, 1.0), "TranR": (1.0, 1.0), "RotL": (-1.0, -1.0), "RotR": (1.0, -1.0),
 }
+"""Node centre of each gallop (data units); each node's circle carries its gait as ``gid``."""
 MAX_RADIUS = 0.42  # node radius (data units) of a gait used in 100 % of strides
 MIN_RADIUS = 0.05
 MAX_WIDTH = 14.0   # arrow line width (points) of a transition making 100 % of the pairs
@@ -47,7 +48,7 @@ def plot_network(stats: RecordingStats, *, ax: Axes | None = None, title: str | 
         share = 100.0 * stats.gaits[g] / total_strides
         used = stats.gaits[g] > 0
         ax.add_patch(Circle((x, y), radius[g], facecolor=GAIT_COLORS[g] if used else "none",
-                            edgecolor=GAIT_COLORS[g] if used else "0.6", lw=1.2, alpha=0.9, zorder=3))
+                            edgecolor=GAIT_COLORS[g] if used else "0.6", lw=1.2, alpha=0.9, zorder=3, gid=g))
         ty = y + (radius[g] + 0.2) * (1 if y > 0 else -1)
         ax.text(x, ty, f"{g}\n{share:.1f} % ({stats.gaits[g]})", ha="center", va="bottom" if y > 0 else "top",
                 fontsize=10, fontweight="bold", color=GAIT_COLORS[g] if used else "0.5", zorder=5)

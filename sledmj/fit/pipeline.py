@@ -20,7 +20,6 @@
 
 from __future__ import annotations
 
-import subprocess
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -28,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from sledmj._version import __version__
+from sledmj._version import __version__, git_commit
 from sledmj.atomic import json_safe
 from sledmj.engines import get_engine
 from sledmj.engines.analytic import AnalyticEngine
@@ -120,14 +119,6 @@ def mujoco_settings(case: FitCase, doc_overrides: dict[str, Any] | None = None) 
     over = dict(MUJOCO_OPTIMIZER)
     over.update(doc_overrides or {})
     return replace(case.optimizer, **over)
-
-
-def git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10)
-        return out.stdout.strip() if out.returncode == 0 else ""
-    except (OSError, subprocess.TimeoutExpired):
-        return ""
 
 
 def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: float | None = None,
