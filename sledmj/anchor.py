@@ -20,7 +20,6 @@ solution (``gait_data`` or ``TransitionTemplate_Normalized``) is returned too.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any

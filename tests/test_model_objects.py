@@ -1,7 +1,5 @@
 """The shared model objects: named parameters, state, schedule, decision spaces."""
 
-import math
-
 import numpy as np
 import pytest
 

@@ -392,7 +392,6 @@ class FitProblem:
         full = float(np.linalg.norm(sim.traj.residuals[: self.n_strides]))
         extras = {} if self.kind == "gait" else {"residual_norm_all": full}
         sc = Scores(rt, rf, rd, weighted(rt, rf, rd), residual_norm=cons_norm, extras=extras)  # R2_w: equal weights, as the paper's
-        w = self.weights
         k = 8 * self.n_strides
         kf = k + self._force_exp.size
         terms = {"timing": float(r[:k] @ r[:k]), "force": float(r[k:kf] @ r[k:kf]),

@@ -21,7 +21,7 @@ the swing before it; from the authors' transition files this reproduces the publ
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Iterable, Iterator, Mapping
 
 import numpy as np
