@@ -9,8 +9,12 @@ slope angle so that the true horizontal is level and the ground shows its slope.
 the drawn tendon; feet carry the limb colours of the footfall figures
 (:data:`sledmj.figures.style.LIMB_COLORS`), left legs are drawn nearer the camera.
 
-OpenGL: ``MUJOCO_GL`` as set by the user, otherwise EGL, then OSMesa, probed in a subprocess
-before MuJoCo is imported; if neither works, :class:`RenderError` says what to install.
+OpenGL (:func:`select_gl_backend`): each back-end is probed in a subprocess before MuJoCo is
+imported here (MuJoCo reads ``MUJOCO_GL`` once, at import): first ``MUJOCO_GL`` if the user set
+it, then EGL, then OSMesa. A set ``MUJOCO_GL`` that does not work (an invalid value, a broken
+driver) is not fatal: a one-line note on stderr says why, and the first working fallback is used.
+If none works, :class:`RenderError` says in one sentence what failed and what to install; the
+command line prints it as ``error: ...`` and exits with status 2.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from sledmj.model import Model, Trajectory
     from sledmj.solution import Solution
 
-#: Back-ends tried in order when ``MUJOCO_GL`` is not set.
+#: Back-ends tried in order (after ``MUJOCO_GL``, when the user set it).
 GL_BACKENDS = ("egl", "osmesa")
 #: What a Debian/Ubuntu machine needs for each back-end.
 GL_PACKAGES = {"egl": "libegl1 libopengl0 libgl1 libegl-mesa0 libgl1-mesa-dri", "osmesa": "libosmesa6"}
@@ -47,50 +51,89 @@ class RenderError(SledmjError, RuntimeError):
     """Offscreen rendering is not possible here; the message says how to fix it."""
 
 
-def _probe(backend: str) -> bool:
+#: ``PYOPENGL_PLATFORM`` that goes with a ``MUJOCO_GL`` value (others leave it as it is).
+_PYOPENGL = {"egl": "egl", "osmesa": "osmesa"}
+
+
+def _probe(backend: str) -> str | None:
+    """``None`` if MuJoCo opens an offscreen GL context with ``MUJOCO_GL=backend`` (tried in a
+    subprocess: MuJoCo reads the variable at import), else the last line of its error."""
     code = "import mujoco; c = mujoco.GLContext(16, 16); c.make_current(); c.free()"
-    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+    env = dict(os.environ, MUJOCO_GL=backend)
+    if backend.lower() in _PYOPENGL:
+        env["PYOPENGL_PLATFORM"] = _PYOPENGL[backend.lower()]
     try:
-        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, timeout=60).returncode == 0
-    except (OSError, subprocess.TimeoutExpired):
-        return False
+        res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        return "no GL context within 60 s"
+    except OSError as exc:
+        return str(exc)
+    if res.returncode == 0:
+        return None
+    lines = [ln.strip() for ln in res.stderr.splitlines() if ln.strip()]
+    return lines[-1] if lines else f"exit status {res.returncode}"
 
 
-_CHOSEN: list[str] = []
+#: Back-end chosen for each requested ``MUJOCO_GL`` value ("" = not set), once probed.
+_CHOSEN: dict[str, str] = {}
 
 
 def _install(backend: str) -> None:
     """Point an already-imported MuJoCo at ``backend`` for the renderers made from now on."""
     import importlib
 
-    module = importlib.import_module(f"mujoco.{backend}")
-    from mujoco.rendering.classic import gl_context
-
+    name = backend.lower()
+    if name not in ("egl", "osmesa", "glfw", "cgl"):
+        return  # the values MuJoCo maps to its default (GLFW) context
+    module = importlib.import_module(f"mujoco.{name}")
+    try:
+        gl_context = importlib.import_module("mujoco.rendering.classic.gl_context")
+    except ImportError:  # MuJoCo before the rendering package
+        gl_context = importlib.import_module("mujoco.gl_context")
     gl_context.GLContext = module.GLContext
+    import mujoco
+
+    mujoco.GLContext = module.GLContext
+
+
+def _use(backend: str) -> None:
+    os.environ["MUJOCO_GL"] = backend
+    if backend.lower() in _PYOPENGL:
+        os.environ["PYOPENGL_PLATFORM"] = _PYOPENGL[backend.lower()]
+    if "mujoco" in sys.modules:
+        try:
+            _install(backend)
+        except Exception as exc:  # import errors of the GL bindings come in several types
+            raise RenderError(f"MuJoCo is already imported and could not switch to MUJOCO_GL={backend} ({exc})") from None
 
 
 def select_gl_backend() -> str:
-    """Choose the OpenGL back-end: ``MUJOCO_GL`` if set, else EGL, then OSMesa (probed in a subprocess).
+    """Choose a working OpenGL back-end and set ``MUJOCO_GL`` to it; returns its name.
 
-    Best called before MuJoCo is imported (``python -m sledmj.render`` does); if MuJoCo is
-    already in the process, the working back-end is installed into it.
+    Probed in turn, each in a subprocess: ``MUJOCO_GL`` if set, then EGL, then OSMesa. A set
+    value that fails gives a one-line note on stderr and the first working fallback; if none
+    works, :class:`RenderError` (one sentence: what failed, what to install). Best called before
+    MuJoCo is imported (``python -m sledmj.render`` does); if MuJoCo is already in the process,
+    the working back-end is installed into it.
     """
-    chosen = os.environ.get("MUJOCO_GL")
-    if chosen:
-        return chosen
-    if _CHOSEN:
-        return _CHOSEN[0]
-    for backend in GL_BACKENDS:
-        if _probe(backend):
-            os.environ["MUJOCO_GL"] = backend
-            os.environ.setdefault("PYOPENGL_PLATFORM", backend)
-            if "mujoco" in sys.modules:
-                _install(backend)
-            _CHOSEN.append(backend)
+    requested = os.environ.get("MUJOCO_GL", "").strip()
+    if requested in _CHOSEN:
+        return _CHOSEN[requested]
+    order = ([requested] if requested else []) + [b for b in GL_BACKENDS if b != requested.lower()]
+    failures: list[tuple[str, str]] = []
+    for backend in order:
+        why = _probe(backend)
+        if why is None:
+            if failures:
+                print(f"note: MUJOCO_GL={failures[0][0]} does not work here ({failures[0][1]}); "
+                      f"rendering with MUJOCO_GL={backend} instead", file=sys.stderr)
+            _use(backend)
+            _CHOSEN[requested] = backend
             return backend
+        failures.append((backend, why))
     raise RenderError(
-        "no offscreen OpenGL: MUJOCO_GL=egl and MUJOCO_GL=osmesa both failed. Install the EGL (Mesa) libraries, "
-        f"e.g. `apt-get install {GL_PACKAGES['egl']}`, or OSMesa: `apt-get install {GL_PACKAGES['osmesa']}`"
+        "no offscreen OpenGL (" + "; ".join(f"MUJOCO_GL={b}: {w}" for b, w in failures) + "): install the EGL (Mesa) "
+        f"libraries, e.g. `apt-get install {GL_PACKAGES['egl']}`, or OSMesa: `apt-get install {GL_PACKAGES['osmesa']}`"
     )
 
 
@@ -132,10 +175,13 @@ class Painter:
     """Draws model states into RGB frames (``width`` x ``height``) with the ``side`` camera."""
 
     def __init__(self, model: "Model", width: int = 640, height: int = 360):
-        select_gl_backend()
-        import mujoco
+        backend = select_gl_backend()
+        try:
+            import mujoco
 
-        from sledmj.engines.mujoco import ModelIndex
+            from sledmj.engines.mujoco import ModelIndex
+        except (ImportError, RuntimeError) as exc:  # MuJoCo's rendering reads MUJOCO_GL at import
+            raise RenderError(f"could not import MuJoCo with MUJOCO_GL={backend} ({exc})") from None
 
         self.model = model
         self.m = render_model(model)
@@ -185,9 +231,14 @@ class Painter:
 
 
 def simulate_for_render(solution: "Solution", strides: int | None = None, *, sample_interval: float = 0.01) -> "Trajectory":
-    """The MuJoCo forward run of a solution (its own number of strides unless ``strides``)."""
-    from sledmj.engines.mujoco import MujocoEngine
+    """The MuJoCo forward run of a solution (its own number of strides unless ``strides``).
 
+    Every leg starts in swing: a solution whose schedule has a stance spanning the start apex
+    raises :class:`~sledmj.engines.mujoco.StanceAtStartError` naming the leg.
+    """
+    from sledmj.engines.mujoco import MujocoEngine, check_start
+
+    check_start(solution.schedule, solution.name)
     n = strides or solution.n_strides
     model = solution.model
     if model.n_strides < n:
@@ -270,6 +321,7 @@ def load(anchor_solution: str | None, solution: str | None) -> "Solution":
 def render(solution: "Solution", out: str | Path, *, strides: int | None = None, frames: int = 6, video: bool = False,
            width: int = 640, height: int = 360, fps: int = 30, time_per_frame: float = 0.02) -> Path:
     """Render ``solution`` to a PNG strip of ``frames`` frames, or (``video``) to an MP4/GIF."""
+    select_gl_backend()  # before the engine imports MuJoCo, which reads MUJOCO_GL
     traj = simulate_for_render(solution, strides)
     if not traj.success:
         print(f"warning: {traj.message}; rendering what was simulated", file=sys.stderr)
@@ -312,7 +364,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         path = render(sol, args.out, strides=args.strides, frames=args.frames, video=args.video,
                       width=args.width, height=args.height, fps=args.fps)
     except SledmjError as exc:
-        print(f"sledmj.render: {exc}", file=sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {path}")
     return 0

@@ -5,10 +5,14 @@
 Cases (both engines start from the same apex state, forward mode, the analytic engine with the
 ``"consistent"`` swing option, which is what a real small foot feels):
 
-* every periodic gallop the analytic periodic-orbit solver (:func:`sledmj.periodic.solve_periodic`)
-  finds for a single-stride template in ``fitting/templates/*.json``, kept when the analytic
-  forward run reproduces its schedule; each is run for one stride and for two strides (the
-  second stride tests how close the stride-end state is: gallops are not stable orbits);
+* the periodic gallop of every single-stride template in ``fitting/templates/*.json``: the
+  analytic periodic-orbit solver (:func:`sledmj.periodic.solve_periodic`) is started from its
+  physics-built guess, then (if that orbit is not admissible) from the authors' P3 anchor
+  solution of the same individual and gallop, then from the committed fit
+  (``fitting/results``); the first orbit that the analytic forward run reproduces is used
+  (:func:`solved_gallops`). Each is run for one stride and for two strides (the second stride
+  tests how close the stride-end state is: gallops are not stable orbits). A template for which
+  no start gives an admissible orbit is a failing case of the report, never left out;
 * the authors' two-stride transition solutions (``P4_*.mat``, when the reference files are
   present), which have stride-wise swing stiffnesses.
 
@@ -38,10 +42,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from sledmj.errors import SledmjError
 from sledmj.model import LEGS, Model, ModelOptions, State, Trajectory, default_parameters
 
 ROOT = Path(__file__).resolve().parents[1]
 TEMPLATES_DIR = ROOT / "fitting" / "templates"
+RESULTS_DIR = ROOT / "fitting" / "results"
 REFERENCE_DIR = ROOT.parent / "shared" / "reference"
 CONSISTENT = ModelOptions(swing="consistent")
 
@@ -53,8 +59,11 @@ EVENT_TARGET = 5e-3
 FORCE_R2_TARGET = 0.99
 
 #: Periodic gallops found by ``sledmj.periodic.solve_periodic`` (consistent swing, the solver's
-#: default free parameters) for the recorded templates; pinned here so that tests and quick runs
-#: need no solver. Residual norm < 1e-9 when solved; values rounded to 10 digits.
+#: default free parameters) for the recorded templates (:func:`solved_gallops`); pinned here so
+#: that tests and quick runs need no solver. Residual norm < 1e-9 when solved; values rounded to
+#: 10 digits. ``individual_2_TranR`` is solved from the committed fit (its parameters, ``J`` at
+#: its bound 40): from the built guess the orbit is not admissible, and from the authors' anchor
+#: its feet would need a friction coefficient of 4.
 PINNED_GALLOPS: dict[str, dict[str, dict[str, float]]] = {
     "individual_2_RotL": {
         "params": {
@@ -88,6 +97,22 @@ PINNED_GALLOPS: dict[str, dict[str, dict[str, float]]] = {
             "x_load": -1.9748171626, "dx_load": 2.8498939742,
         },
     },
+    "individual_2_TranR": {
+        "params": {
+            "k": 3.2667159347, "k_r": 0.8847253864, "J": 39.9999999998, "l": 1.1195677053, "l_b": 0.5,
+            "M_L": 0.1816578567, "k_t": 2.4613771922, "l_t": 1.8343375438, "mu": 0.1345893437,
+            "theta_s": 0.1337854, "H_L": 0.7326895706, "k_pre_BL": 15.1939806471, "k_pre_FL": 14.9475371873,
+            "k_pre_BR": 15.4199220551, "k_pre_FR": 15.6908117522, "k_swing_BL_0": 15.1939806471,
+            "k_swing_FL_0": 14.9475371873, "k_swing_BR_0": 15.4199220551, "k_swing_FR_0": 15.6908117522,
+        },
+        "state0": {
+            "x": 0.0, "dx": 4.699965416, "z": 0.5931257723, "dz": 0.0, "pitch": 0.0744753836,
+            "dpitch": 0.0044510965, "alpha_BL": 1.2073426437, "dalpha_BL": -1.4858649856,
+            "alpha_FL": -0.8029301116, "dalpha_FL": 3.2762042284, "alpha_BR": 1.1189734325,
+            "dalpha_BR": 2.5352546727, "alpha_FR": -1.2129765054, "dalpha_FR": -0.7636021351,
+            "x_load": -1.8666337744, "dx_load": 4.8587460506,
+        },
+    },
 }
 
 
@@ -103,6 +128,8 @@ class Case:
     model: Model
     state0: State
     strides: int = 1
+    #: where the case came from (for a solved gallop: the start the solver converged from)
+    source: str = ""
 
     def model_for(self, strides: int) -> Model:
         have = self.model.n_strides
@@ -113,7 +140,20 @@ class Case:
         return Model(_widen(default_parameters(strides), values), self.model.options)
 
     def with_strides(self, strides: int) -> "Case":
-        return Case(f"{self.name.split(' x')[0]} x{strides}", self.model_for(strides), self.state0, strides)
+        return Case(f"{self.name.split(' x')[0]} x{strides}", self.model_for(strides), self.state0, strides, self.source)
+
+
+@dataclass(frozen=True)
+class Unsolved:
+    """A single-stride template for which no admissible periodic gallop was found (a failing case)."""
+
+    name: str
+    message: str
+
+    def comparison(self, strides: int) -> "Comparison":
+        nan = math.nan
+        return Comparison(f"{self.name} x{strides}", strides, nan, nan, nan, nan, nan, nan, False,
+                          f"no admissible periodic gallop: {self.message}")
 
 
 def pinned_gallop(name: str) -> Case:
@@ -138,40 +178,143 @@ def _widen(params, values):
 
 # -- where the cases come from ------------------------------------------------------------------
 
-def solved_gallops(templates_dir: Path = TEMPLATES_DIR, *, log=None) -> list[Case]:
-    """Periodic gallops for every single-stride template, kept if the forward analytic run reproduces them."""
+def _anchor_starts(reference_dir: Path, individual: str, gait: str) -> list[tuple[str, Any]]:
+    """The authors' single-stride anchors (P3_*.mat) of ``individual`` whose timing is ``gait``.
+
+    Matched by the gallop of the stored schedule, not by the file name (two Individual-1 files
+    are named the other way round, MODEL.md section 2)."""
+    from sledmj.anchor import load_anchor
+    from sledmj.periodic import gait_of_timing
+
+    out = []
+    for path in sorted((Path(reference_dir) / "anchor-solutions").glob("P3_*.mat")):
+        if path.stem[3:].rsplit("_", 1)[0].lower() != individual.lower():
+            continue
+        sol = load_anchor(path)
+        if gait_of_timing(sol.schedule.normalised_timing()[0]) == gait:
+            out.append((f"the authors' {path.stem}", sol))
+    return out
+
+
+def _fit_starts(results_dir: Path, templates_path: Path, gait: str) -> list[tuple[str, Any]]:
+    """Committed single-stride analytic fits (``fitting/results/*.json``) of this template's ``gait``."""
+    import tomllib
+
+    from sledmj.solution import load_solution
+
+    out = []
+    for path in sorted(Path(results_dir).glob("*.json")):
+        try:
+            d = json.loads(path.read_text())
+            if d.get("n_strides") != 1 or d.get("engine") != "analytic" or d.get("gaits") != [gait]:
+                continue
+            case_file = ROOT / d["case_file"]
+            templates = tomllib.loads(case_file.read_text())["case"]["templates"]
+        except (OSError, KeyError, TypeError, ValueError):
+            continue
+        if Path(templates).stem == Path(templates_path).stem:
+            out.append((f"the fit {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}", load_solution(path)))
+    return out
+
+
+def foot_friction_needed(model: Model, state0: State, strides: int = 2) -> float:
+    """The largest ``|tan psi|`` of a stance leg in the analytic forward run: the foot-ground
+    friction coefficient that holds every foot (the model's leg force is along the leg)."""
     from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.model import STATE_INDEX
+
+    case = Case("", model, state0, 1)
+    tr = AnalyticEngine().simulate(case.model_for(strides), state0, strides)
+    psi = tr.states[:, [STATE_INDEX["pitch"]]] + tr.states[:, [STATE_INDEX[f"alpha_{leg}"] for leg in LEGS]]
+    ratio = np.where(tr.stance, np.abs(np.tan(psi)), 0.0)
+    return float(ratio.max()) if ratio.size else 0.0
+
+
+def inadmissible(sol, friction: float | None = None) -> str:
+    """Why a solved periodic orbit cannot serve as a forward-mode case ("" if it can).
+
+    * the analytic forward (event-driven) run must take the events of the solved schedule (no
+      foot crosses the ground before its touchdown, no stance degenerates);
+    * over two strides, every stance leg's ``|tan psi|`` must stay within the MuJoCo feet's
+      friction coefficient (``friction``, default :class:`PhysicsSettings`'s): the analytic foot
+      is pinned, a real one slips beyond it.
+    """
+    from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.engines.mujoco import PhysicsSettings
+
+    fwd = AnalyticEngine().simulate(sol.model, sol.state0, 1)
+    if not (fwd.success and np.allclose(fwd.events, sol.schedule.as_array(), atol=1e-6 * sol.schedule.durations[0])):
+        return "the forward run takes other events"
+    mu = PhysicsSettings.friction if friction is None else float(friction)
+    need = foot_friction_needed(sol.model, sol.state0)
+    if need > mu:
+        return f"its stance legs need a foot friction coefficient of {need:.2f} (|tan psi|), above the MuJoCo feet's {mu:g}"
+    return ""
+
+
+def solved_gallops(templates_dir: Path = TEMPLATES_DIR, *, reference_dir: Path = REFERENCE_DIR,
+                   results_dir: Path = RESULTS_DIR, friction: float | None = None, log=None) -> list[Case | Unsolved]:
+    """An admissible periodic gallop (consistent swing) for every single-stride template.
+
+    For each template, :func:`sledmj.periodic.solve_periodic` is started in turn from
+
+    1. its physics-built guess (Table-I parameters), continued from the authors' swing option
+       if the consistent one does not converge from there;
+    2. the authors' P3 anchor solution of that individual and gallop (its parameters and
+       state; ``reference_dir``, when present);
+    3. the committed analytic fit of that template (``results_dir``);
+
+    and the first converged orbit that is admissible (:func:`inadmissible`: the analytic
+    forward run reproduces its schedule, and its feet hold with the MuJoCo feet's friction) is
+    kept. A template with none is returned as :class:`Unsolved` (a failing case).
+    """
     from sledmj.periodic import solve_periodic
     from sledmj.templates import load_templates
 
-    cases = []
+    out: list[Case | Unsolved] = []
     for path in sorted(Path(templates_dir).glob("*.json")):
         templates = load_templates(path)
         for gait, tpl in templates.gaits.items():
             name = f"{path.stem}_{gait}"
             force = float(np.mean(tpl.force_mean))
-            res = solve_periodic(Model(default_parameters(1), CONSISTENT), tpl.timing_mean, tpl.duration_mean,
-                                 force_mean=force, name=name)
-            if not res.success:  # continuation in the swing option: from the authors' orbit
-                base = solve_periodic(Model(default_parameters(1)), tpl.timing_mean, tpl.duration_mean,
-                                      force_mean=force, name=name)
-                if base.success:
-                    b = base.solution
-                    res = solve_periodic(Model(b.model.params, CONSISTENT), tpl.timing_mean, tpl.duration_mean,
-                                         guess=(b.state0, b.schedule), name=name)
-            sol = res.solution
-            ok = res.success
-            if ok:
-                fwd = AnalyticEngine().simulate(sol.model, sol.state0, 1)
-                ok = fwd.success and np.allclose(fwd.events, sol.schedule.as_array(), atol=1e-6 * sol.schedule.durations[0])
-                why = "" if ok else "the forward run takes other events (degenerate stance)"
+            timing, duration = tpl.timing_mean, tpl.duration_mean
+
+            def built():
+                res = solve_periodic(Model(default_parameters(1), CONSISTENT), timing, duration, force_mean=force, name=name)
+                if not res.success:  # continuation in the swing option: from the authors' orbit
+                    base = solve_periodic(Model(default_parameters(1)), timing, duration, force_mean=force, name=name)
+                    if base.success:
+                        b = base.solution
+                        res = solve_periodic(Model(b.model.params, CONSISTENT), timing, duration,
+                                             guess=(b.state0, b.schedule), name=name)
+                return res
+
+            def from_solution(sol):
+                return lambda: solve_periodic(Model(sol.model.params, CONSISTENT), timing, duration,
+                                              guess=(sol.state0, sol.schedule), name=name)
+
+            starts = [("the built guess", built)]
+            starts += [(who, from_solution(sol)) for who, sol in _anchor_starts(reference_dir, path.stem, gait)]
+            starts += [(who, from_solution(sol)) for who, sol in _fit_starts(results_dir, path, gait)]
+            tried = []
+            found = None
+            for who, solve in starts:
+                res = solve()
+                why = res.message if not res.success else inadmissible(res.solution, friction)
+                if why:
+                    tried.append(f"from {who}: {why}")
+                else:
+                    found = Case(name, Model(res.solution.model.params, CONSISTENT), res.solution.state0, 1, who)
+                    break
+            if found is not None:
+                out.append(found)
             else:
-                why = res.message
+                out.append(Unsolved(name, "; ".join(tried)))
             if log:
-                log(f"  {name}: {'periodic gallop' if ok else 'skipped: ' + why}")
-            if ok:
-                cases.append(Case(name, Model(sol.model.params, CONSISTENT), sol.state0, 1))
-    return cases
+                for line in tried:
+                    log(f"  {name}: no admissible orbit {line}")
+                log(f"  {name}: " + (f"periodic gallop from {found.source}" if found else "FAILED: no admissible periodic gallop"))
+    return out
 
 
 def transition_cases(reference_dir: Path = REFERENCE_DIR) -> list[Case]:
@@ -317,6 +460,8 @@ def plot_convergence(rows: list[dict[str, float]], path: Path, *, title: str = "
     axes[0].text(1.1e-4, EVENT_TARGET * 1.1, "target 0.5 %", color="0.3", fontsize=8)
     axes[1].axhline(1.0 - FORCE_R2_TARGET, color="0.4", ls="--", lw=1)
     axes[1].text(1.1e-4, (1.0 - FORCE_R2_TARGET) * 1.1, "target R$^2$ = 0.99", color="0.3", fontsize=8)
+    for ax, target in zip(axes, (EVENT_TARGET, 1.0 - FORCE_R2_TARGET)):  # room for the target labels
+        ax.set_ylim(top=max(ax.get_ylim()[1], 2.5 * target))
     axes[0].set_ylabel("max touchdown/liftoff error [stride]")
     axes[1].set_ylabel("1 - R$^2$ of tugline tension")
     for ax in axes:
@@ -357,10 +502,33 @@ class Report:
             "convergence": self.convergence,
             "swing_option_gap": self.swing_option_gap,
             "settings": self.settings,
+            "summary": self.summary(),
         })
 
     def ok(self) -> bool:
         return bool(self.cases) and all(c.meets_targets() for c in self.cases)
+
+    def summary(self) -> dict[str, Any]:
+        """Counts and extremes: the numbers the README quotes."""
+        def worst(key, sel, fn=max):
+            vals = [getattr(c, key) for c in sel if math.isfinite(getattr(c, key))]
+            return fn(vals) if vals else math.nan
+
+        one = [c for c in self.cases if c.name.endswith(" x1")]
+        two = [c for c in self.cases if not c.name.endswith(" x1")]
+        gap1 = [g["event_gap_max"] for g in self.swing_option_gap if g["strides"] == 1]
+        gap2 = [g["event_gap_max"] for g in self.swing_option_gap if g["strides"] == 2]
+        return {
+            "cases": len(self.cases),
+            "gallop_cases": sum(1 for c in self.cases if c.name.endswith((" x1", " x2"))),
+            "meeting_targets": sum(1 for c in self.cases if c.meets_targets()),
+            "failing": [c.name for c in self.cases if not c.meets_targets()],
+            "event_error_max_one_stride": worst("event_error_max", one),
+            "event_error_max_two_strides": worst("event_error_max", two),
+            "force_r2_min": worst("force_r2", self.cases, min),
+            "swing_gap_one_stride": [min(gap1), max(gap1)] if gap1 else [],
+            "swing_gap_two_strides": [min(gap2), max(gap2)] if gap2 else [],
+        }
 
 
 def validate(*, pinned: bool = False, templates_dir: Path = TEMPLATES_DIR, reference_dir: Path = REFERENCE_DIR,
@@ -371,29 +539,41 @@ def validate(*, pinned: bool = False, templates_dir: Path = TEMPLATES_DIR, refer
     from sledmj.engines.mujoco import MujocoEngine
 
     log = log or (lambda s: None)
-    gallops: list[Case] = []
-    if not pinned and Path(templates_dir).is_dir():
+    found: list[Case | Unsolved] = []
+    if not pinned and any(Path(templates_dir).glob("*.json")):
         log("periodic gallops (analytic solver, consistent swing):")
-        gallops = solved_gallops(templates_dir, log=log)
-    if not gallops:
+        found = solved_gallops(templates_dir, reference_dir=reference_dir,
+                               friction=(mujoco_settings or {}).get("friction"), log=log)
+    else:
         log("using the pinned gallops")
-        gallops = [pinned_gallop(n) for n in PINNED_GALLOPS]
-    cases = [g.with_strides(1) for g in gallops] + [g.with_strides(2) for g in gallops]
+        found = [pinned_gallop(n) for n in PINNED_GALLOPS]
+    gallops = [g for g in found if isinstance(g, Case)]
+    unsolved = [g for g in found if isinstance(g, Unsolved)]
+    chosen = None
+    if with_convergence and gallops:
+        want = (convergence_case or gallops[0].name).split(" x")[0]
+        chosen = next((g for g in gallops if g.name == want), None)
+        if chosen is None:
+            raise ValueError(f"no gallop {convergence_case!r} for the convergence study (have: {', '.join(g.name for g in gallops)})")
+    cases: list[Case | Comparison] = []
+    for strides in (1, 2):  # every template once per stride count, in template order
+        cases += [g.with_strides(strides) if isinstance(g, Case) else g.comparison(strides) for g in found]
     if (Path(reference_dir) / "anchor-solutions").is_dir():
         cases += transition_cases(reference_dir)
     settings = dict(mujoco_settings or {})
     eng = MujocoEngine(**settings)
-    report = Report(settings={"mujoco": repr(eng)})
+    report = Report(settings={"mujoco": repr(eng), "gallop_starts": {g.name: g.source for g in gallops if g.source},
+                              "unsolved_templates": [u.name for u in unsolved]})
     log(f"cross-validation ({eng!r} vs analytic, consistent swing):")
     for case in cases:
-        c = run_case(case, mujoco_settings=settings)
+        c = case if isinstance(case, Comparison) else run_case(case, mujoco_settings=settings)
         report.cases.append(c)
         log(f"  {c.name:34s} strides {c.strides}  events {c.event_error_max:8.2e}  duration {c.duration_error_max:8.2e}"
             f"  force R2 {c.force_r2:.5f}  state rms {c.state_rms:8.2e}  {c.ms_per_stride:5.0f} ms/stride"
             f"  {('ok' if c.meets_targets() else 'MISSES TARGET') + (' - ' + c.message if c.message else '')}")
-        report.swing_option_gap.append(swing_option_gap(case))
-    if with_convergence:
-        chosen = next((g for g in gallops if g.name == convergence_case), gallops[0])
+        if isinstance(case, Case):
+            report.swing_option_gap.append(swing_option_gap(case))
+    if chosen is not None:
         log(f"convergence ({chosen.name}, one stride):")
         report.convergence = convergence(chosen.with_strides(1), log=log)
         report.settings["convergence_case"] = chosen.with_strides(1).name
@@ -423,6 +603,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-convergence", action="store_true", help="skip the convergence study")
     p.add_argument("--convergence-case", default=None, help="gallop of the convergence study (default: the first)")
     p.add_argument("--plot", type=Path, default=None, help="write the convergence plot (PNG) here")
+    p.add_argument("--table", type=Path, default=None, help="write the convergence table (Markdown) here")
     p.add_argument("--foot-mass", type=float, default=None, help="MuJoCo foot mass (default: the engine's)")
     p.add_argument("--timestep", type=float, default=None, help="MuJoCo timestep (default: the engine's)")
     p.add_argument("--templates", type=Path, default=TEMPLATES_DIR, help="directory of template JSON files")
@@ -434,22 +615,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     log = (lambda s: print(s, file=sys.stderr)) if args.json else print
     settings = {k: v for k, v in (("foot_mass", args.foot_mass), ("timestep", args.timestep)) if v is not None}
-    report = validate(pinned=args.pinned, templates_dir=args.templates, reference_dir=args.reference,
-                      with_convergence=not args.no_convergence, convergence_case=args.convergence_case,
-                      mujoco_settings=settings, log=log)
-    if args.plot and report.convergence:
-        plot_convergence(report.convergence, args.plot, title=f"MuJoCo vs analytic engine: {report.settings['convergence_case']}")
-        log(f"wrote {args.plot}")
+    try:
+        report = validate(pinned=args.pinned, templates_dir=args.templates, reference_dir=args.reference,
+                          with_convergence=not args.no_convergence, convergence_case=args.convergence_case,
+                          mujoco_settings=settings, log=log)
+    except (ValueError, SledmjError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if report.convergence:
+        case = report.settings["convergence_case"]
+        table = convergence_markdown(report.convergence)
+        log(f"\nconvergence ({case}; max event error, % of stride / tugline R2):\n{table}")
+        if args.plot:
+            plot_convergence(report.convergence, args.plot,
+                             title=f"MuJoCo vs analytic engine (consistent swing): {case.split(' x')[0]}, one stride")
+            log(f"wrote {args.plot}")
+        if args.table:
+            args.table.parent.mkdir(parents=True, exist_ok=True)
+            args.table.write_text(f"<!-- python -m sledmj.validate: convergence, {case} -->\n{table}\n")
+            log(f"wrote {args.table}")
     if args.json:
         print(json.dumps(report.to_json(), indent=1, allow_nan=False))
     else:
-        if report.convergence:
-            print("\nconvergence (max event error, % of stride / tugline R2):")
-            print(convergence_markdown(report.convergence))
         print("\nswing-option gap (analytic authors vs consistent):")
         for g in report.swing_option_gap:
             print(f"  {g['name']:34s} events {g['event_gap_max']:8.2e}  duration {g['duration_gap_max']:8.2e}  force R2 {g['force_r2']:.5f}")
-        print("\nall cases meet the targets" if report.ok() else "\nSOME CASES MISS THE TARGETS")
+        sm = report.summary()
+        print(f"\n{sm['meeting_targets']} of {sm['cases']} cases meet the targets"
+              + ("" if report.ok() else f"; FAILING: {', '.join(sm['failing'])}"))
     return 0 if report.ok() else 1
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -213,3 +214,71 @@ class TestStateMapping:
         np.testing.assert_allclose(idx.to_state(qpos, qvel), v)
         np.testing.assert_allclose(qpos[idx.q_spring], 0.0)  # legs at rest length
         np.testing.assert_allclose(qvel[idx.v_spring], 0.0)
+
+
+class TestFindingTheMJCF:
+    """``models/quad_load.xml`` is found from the source tree, and from a non-editable install."""
+
+    def test_source_tree_copy_is_the_canonical_file(self, monkeypatch):
+        from sledmj.engines.mujoco import spec
+
+        monkeypatch.delenv(spec.MJCF_ENV, raising=False)
+        root = Path(spec.__file__).resolve().parents[3]
+        assert mjcf_path() == root / "models" / "quad_load.xml"
+
+    def _installed_layout(self, tmp_path: Path, with_xml: bool = True) -> Path:
+        """A ``--prefix`` install: <prefix>/lib/python3.X/site-packages/sledmj/... and <prefix>/share/..."""
+        from sledmj.engines.mujoco import spec
+
+        module = tmp_path / "lib" / "python3.11" / "site-packages" / "sledmj" / "engines" / "mujoco" / "spec.py"
+        module.parent.mkdir(parents=True)
+        module.write_text("")
+        if with_xml:
+            xml = tmp_path / spec.INSTALLED_MJCF
+            xml.parent.mkdir(parents=True)
+            xml.write_text(Path(mjcf_path()).read_text())
+        return module
+
+    def test_an_installed_copy_is_found(self, tmp_path, monkeypatch):
+        from sledmj.engines.mujoco import spec
+
+        monkeypatch.delenv(spec.MJCF_ENV, raising=False)
+        module = self._installed_layout(tmp_path)
+        monkeypatch.setattr(spec, "mjcf_candidates", lambda f=module, _c=spec.mjcf_candidates: _c(f))
+        found = spec.mjcf_path()
+        assert found == tmp_path / "share" / "sledmj" / "models" / "quad_load.xml"
+        assert mujoco.MjModel.from_xml_path(str(found)).nq == compile_model(Model.default()).nq
+
+    def test_environment_variable_comes_first(self, tmp_path, monkeypatch):
+        from sledmj.engines.mujoco import spec
+
+        other = tmp_path / "mine.xml"
+        other.write_text(Path(mjcf_path()).read_text())
+        monkeypatch.setenv(spec.MJCF_ENV, str(other))
+        assert spec.mjcf_path() == other
+
+    def test_missing_file_names_every_place_looked(self, tmp_path, monkeypatch):
+        from sledmj.engines.mujoco import spec
+        from sledmj.errors import SledmjError
+
+        monkeypatch.delenv(spec.MJCF_ENV, raising=False)
+        module = self._installed_layout(tmp_path, with_xml=False)
+        monkeypatch.setattr(spec, "mjcf_candidates", lambda f=module, _c=spec.mjcf_candidates: _c(f))
+        monkeypatch.setattr("sysconfig.get_path", lambda *a, **k: str(tmp_path / "nowhere"))
+        with pytest.raises(spec.MjcfNotFoundError) as err:
+            spec.mjcf_path()
+        assert isinstance(err.value, SledmjError) and isinstance(err.value, FileNotFoundError)
+        msg = str(err.value)
+        assert str(tmp_path / "share" / "sledmj" / "models" / "quad_load.xml") in msg and spec.MJCF_ENV in msg
+
+    def test_pyproject_installs_the_file_where_it_is_looked_for(self):
+        """The wheel's data-files put models/quad_load.xml at <prefix>/share/sledmj/models/."""
+        import tomllib
+
+        from sledmj.engines.mujoco import spec
+
+        root = Path(spec.__file__).resolve().parents[3]
+        cfg = tomllib.loads((root / "pyproject.toml").read_text())
+        data_files = cfg["tool"]["setuptools"]["data-files"]
+        assert data_files[str(spec.INSTALLED_MJCF.parent)] == ["models/quad_load.xml"]
+        assert (root / "models" / "quad_load.xml").is_file()

@@ -125,11 +125,100 @@ def test_parser_needs_exactly_one_source():
     assert a.frames == 6 and not a.video and a.width == 640
 
 
-def test_clear_error_without_offscreen_gl(monkeypatch):
+@pytest.fixture
+def fake_gl(monkeypatch):
+    """select_gl_backend with fake probes: ``works`` lists the back-ends that open a context."""
+    monkeypatch.setattr(render, "_CHOSEN", {})
+    monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
+    installed = []
+    monkeypatch.setattr(render, "_install", installed.append)
+    tried: list[str] = []
+    works: set[str] = set()
+
+    def probe(backend):
+        tried.append(backend)
+        return None if backend in works else f"no {backend} here"
+
+    monkeypatch.setattr(render, "_probe", probe)
+    return tried, works
+
+
+def test_clear_error_without_offscreen_gl(monkeypatch, fake_gl):
+    tried, _ = fake_gl
     monkeypatch.delenv("MUJOCO_GL", raising=False)
-    monkeypatch.setattr(render, "_CHOSEN", [])
-    tried = []
-    monkeypatch.setattr(render, "_probe", lambda backend: tried.append(backend) or False)
-    with pytest.raises(render.RenderError, match="apt-get install"):
+    with pytest.raises(render.RenderError, match="apt-get install") as err:
         render.select_gl_backend()
     assert tried == ["egl", "osmesa"]
+    assert "\n" not in str(err.value) and "MUJOCO_GL=egl: no egl here" in str(err.value)
+
+
+def test_a_set_mujoco_gl_is_probed_first_and_kept_when_it_works(monkeypatch, fake_gl, capsys):
+    tried, works = fake_gl
+    works.update({"osmesa", "egl"})
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert render.select_gl_backend() == "osmesa"
+    assert tried == ["osmesa"] and os.environ["PYOPENGL_PLATFORM"] == "osmesa"
+    assert capsys.readouterr().err == ""
+
+
+def test_a_set_mujoco_gl_that_fails_falls_back_with_a_note(monkeypatch, fake_gl, capsys):
+    """A broken egl falls back to osmesa; the note names what failed (one line)."""
+    tried, works = fake_gl
+    works.add("osmesa")
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    assert render.select_gl_backend() == "osmesa"
+    assert tried == ["egl", "osmesa"]  # egl is not probed twice
+    assert os.environ["MUJOCO_GL"] == "osmesa"
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("note: MUJOCO_GL=egl does not work here (no egl here)")
+
+
+def test_bogus_mujoco_gl_on_the_command_line(tmp_path):
+    """MUJOCO_GL=bogus (which MuJoCo itself rejects at import with a RuntimeError): a working
+    back-end is used with a one-line note; where none works, one ``error:`` line and status 2."""
+    from sledmj.solution import Solution
+
+    case = pinned_gallop("individual_1_RotR")
+    sol = tmp_path / "gallop.json"
+    Solution(case.model, case.state0, 1, name=case.name).save(sol)
+    out = tmp_path / "strip.png"
+    env = dict(os.environ, MUJOCO_GL="bogus")
+    res = subprocess.run([sys.executable, "-m", "sledmj.render", "--solution", str(sol), "--frames", "2",
+                          "--out", str(out), "--width", "96", "--height", "64"],
+                         capture_output=True, text=True, env=env, timeout=180)
+    assert "Traceback" not in res.stderr
+    if any(render._probe(b) is None for b in render.GL_BACKENDS):
+        assert res.returncode == 0, res.stderr
+        notes = [ln for ln in res.stderr.splitlines() if ln.startswith("note:")]
+        assert len(notes) == 1 and "MUJOCO_GL=bogus does not work here" in notes[0]
+        assert out.is_file() and out.stat().st_size > 1000
+    else:
+        assert res.returncode == 2
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: no offscreen OpenGL (MUJOCO_GL=bogus:")
+
+
+def test_no_gl_at_all_is_one_error_line(tmp_path):
+    """Every back-end broken (EGL without a vendor library, OSMesa missing or made to fail)."""
+    env = dict(os.environ, MUJOCO_GL="bogus", __EGL_VENDOR_LIBRARY_FILENAMES=str(tmp_path / "none.json"))
+    code = ("import sys; from sledmj import render; render._probe = (lambda b, p=render._probe: "
+            "p(b) if b != 'osmesa' else 'disabled for the test'); sys.exit(render.main(sys.argv[1:]))")
+    res = subprocess.run([sys.executable, "-c", code, "--solution", str(tmp_path / "x.json"), "--out", str(tmp_path / "x.png")],
+                         capture_output=True, text=True, env=env, timeout=180)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: no offscreen OpenGL (MUJOCO_GL=bogus:"), res.stderr
+    assert "MUJOCO_GL=egl:" in lines[0] and "apt-get install" in lines[0]
+
+
+def test_a_stance_at_the_start_is_refused_naming_the_leg():
+    from sledmj.engines.mujoco import StanceAtStartError
+    from sledmj.model import Schedule
+    from sledmj.solution import Solution
+
+    case = pinned_gallop("individual_1_RotR")
+    T = 1.6
+    # FR: liftoff (0.2) before touchdown (1.2) in the stride: in stance at the start apex
+    sch = Schedule.from_array(np.array([[0.3, 0.7, 0.9, 1.3, 0.5, 0.9, 1.2, 0.2, T]]))
+    with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
+        render.simulate_for_render(Solution(case.model, case.state0, 1, sch, name="gallop"))

@@ -10,7 +10,7 @@ import pytest
 from sledmj import validate
 from sledmj.validate import EVENT_TARGET, FORCE_R2_TARGET, pinned_gallop, run_case
 
-GALLOPS = ["individual_2_RotL", "individual_1_RotR"]
+GALLOPS = ["individual_2_RotL", "individual_1_RotR", "individual_2_TranR"]
 
 
 @pytest.mark.parametrize("name", GALLOPS)
@@ -61,6 +61,7 @@ def test_json_contract(capsys, tmp_path, monkeypatch):
     assert code == 0
     assert set(out) >= {"cases", "convergence"}
     assert len(out["cases"]) == 2 * len(validate.PINNED_GALLOPS)
+    assert out["summary"]["gallop_cases"] == 2 * len(validate.PINNED_GALLOPS) and out["summary"]["failing"] == []
     for c in out["cases"]:
         assert isinstance(c["name"], str) and c["strides"] in (1, 2)
         for key in ("event_error_max", "force_r2", "state_rms"):
@@ -79,9 +80,75 @@ def test_transition_anchors(reference_dir):
     assert c.event_error_max <= EVENT_TARGET and c.force_r2 >= FORCE_R2_TARGET
 
 
+def test_an_unsolved_template_is_a_failing_case(tmp_path, monkeypatch):
+    """A template without an admissible gallop is reported (one and two strides), never skipped."""
+    monkeypatch.setattr(validate, "solved_gallops", lambda *a, **k: [
+        pinned_gallop("individual_1_RotR"), validate.Unsolved("individual_9_TranL", "from the built guess: nothing")])
+    (tmp_path / "t.json").write_text("{}")  # a templates directory that is not empty
+    report = validate.validate(templates_dir=tmp_path, reference_dir=tmp_path, with_convergence=False)
+    names = [c.name for c in report.cases]
+    assert names == ["individual_1_RotR x1", "individual_9_TranL x1", "individual_1_RotR x2", "individual_9_TranL x2"]
+    bad = [c for c in report.cases if not c.meets_targets()]
+    assert [c.name for c in bad] == ["individual_9_TranL x1", "individual_9_TranL x2"]
+    assert all(not c.success and "no admissible periodic gallop" in c.message for c in bad)
+    assert not report.ok()
+    assert report.summary()["failing"] == ["individual_9_TranL x1", "individual_9_TranL x2"]
+    json.dumps(report.to_json(), allow_nan=False)
+
+
+def test_unknown_convergence_case_is_an_error(capsys, tmp_path):
+    assert validate.main(["--pinned", "--reference", str(tmp_path), "--convergence-case", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: no gallop 'nope'") and "individual_1_RotR" in err
+
+
+def test_slipping_feet_make_an_orbit_inadmissible():
+    """individual_2_TranR's stance legs lean to |tan psi| = 1.96: held by the MuJoCo feet's friction 2, not by 1.5."""
+    from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.model import Schedule
+    from sledmj.solution import Solution
+
+    case = pinned_gallop("individual_2_TranR")
+    need = validate.foot_friction_needed(case.model, case.state0)
+    assert 1.9 < need < 2.0
+    fwd = AnalyticEngine().simulate(case.model, case.state0, 1)
+    sol = Solution(case.model, case.state0, 1, Schedule.from_array(fwd.events))
+    assert validate.inadmissible(sol) == ""
+    assert "foot friction coefficient of 1.96" in validate.inadmissible(sol, friction=1.5)
+    moved = Solution(case.model, case.state0, 1, Schedule.from_array(fwd.events + np.r_[np.zeros(6), 0.05, 0, 0]))
+    assert validate.inadmissible(moved) == "the forward run takes other events"
+
+
+def test_starts_are_matched_by_gallop_not_file_name(reference_dir):
+    """The authors' Individual-1 'TR' file holds a TranL stride (MODEL.md section 2)."""
+    starts = validate._anchor_starts(reference_dir, "individual_1", "TranL")
+    assert [who for who, _ in starts] == ["the authors' P3_Individual_1_TR"]
+    assert [who for who, _ in validate._anchor_starts(reference_dir, "individual_2", "TranR")] == [
+        "the authors' P3_Individual_2_TR"]
+    fits = validate._fit_starts(validate.RESULTS_DIR, validate.TEMPLATES_DIR / "individual_2.json", "TranR")
+    assert [who for who, _ in fits] == ["the fit fitting/results/ind2-tranr.json"]
+
+
+def _single_stride_templates() -> list[str]:
+    from sledmj.templates import load_templates
+
+    return [f"{p.stem}_{g}" for p in sorted(validate.TEMPLATES_DIR.glob("*.json")) for g in load_templates(p).gaits]
+
+
 @pytest.mark.slow
 def test_full_validation_meets_every_target():
+    """Every single-stride template's gallop, over one and two strides, and the transitions: all on target."""
     report = validate.validate(with_convergence=False)
-    assert report.cases
+    templates = _single_stride_templates()
+    assert len(templates) == 6
+    gallops = [c for c in report.cases if c.name.endswith((" x1", " x2"))]
+    assert sorted(c.name for c in gallops) == sorted(f"{t} x{n}" for t in templates for n in (1, 2))
+    for c in gallops:
+        assert c.success, (c.name, c.message)
+        assert c.strides == int(c.name[-1])  # both strides compared
+        assert c.event_error_max <= EVENT_TARGET, c  # every event, the second stride's included
+        assert c.force_r2 >= FORCE_R2_TARGET, c
     bad = [c for c in report.cases if not c.meets_targets()]
     assert not bad, bad
+    assert report.ok()
+    assert report.settings["unsolved_templates"] == []

@@ -6,7 +6,7 @@
 * :mod:`~sledmj.engines.mujoco.engine`   -- :class:`MujocoEngine`
 """
 
-from sledmj.engines.mujoco.engine import MujocoEngine
+from sledmj.engines.mujoco.engine import MujocoEngine, StanceAtStartError, check_start, legs_in_stance_at_start
 from sledmj.engines.mujoco.spec import ModelIndex, PhysicsSettings, build_spec, compile_model, mjcf_path
 
-__all__ = ["MujocoEngine", "ModelIndex", "PhysicsSettings", "build_spec", "compile_model", "mjcf_path"]
+__all__ = ["MujocoEngine", "StanceAtStartError", "check_start", "legs_in_stance_at_start", "ModelIndex", "PhysicsSettings", "build_spec", "compile_model", "mjcf_path"]

@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from sledmj.errors import SledmjError
 from sledmj.model import LEGS, STATE_INDEX, Model, Schedule, State, Trajectory
 from sledmj.engines.mujoco.events import STANCE, Event, GaitTracker, Signals
 from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
@@ -39,6 +40,35 @@ from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings, 
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _I = STATE_INDEX
 _ALPHA = np.array([STATE_INDEX[f"alpha_{leg}"] for leg in LEGS])
+
+
+class StanceAtStartError(SledmjError, ValueError):
+    """A leg is in stance at the start; the MuJoCo engine (forward mode) starts every leg in swing."""
+
+
+def legs_in_stance_at_start(schedule: Schedule | None) -> list[str]:
+    """Legs that ``schedule`` has in stance at the start of its first stride (the liftoff, wrapped
+    into the stride, comes before the touchdown): a stance that spans the start apex."""
+    if schedule is None:
+        return []
+    w = schedule.wrapped()[0]
+    return [leg for i, leg in enumerate(LEGS) if w[2 * i + 1] < w[2 * i]]
+
+
+def check_start(schedule: Schedule | None, name: str = "") -> None:
+    """Raise :class:`StanceAtStartError` naming the legs if ``schedule`` starts with a leg in stance.
+
+    The forward mode (here and in the analytic engine) starts every leg in swing at rest length,
+    from an apex; a stance that spans the start apex would need its leg's compression and ground
+    contact set up at the start, which this engine does not do.
+    """
+    legs = legs_in_stance_at_start(schedule)
+    if legs:
+        which = ("leg " if len(legs) == 1 else "legs ") + ", ".join(legs)
+        raise StanceAtStartError(
+            f"{name + ': ' if name else ''}{which} in stance at the start (its liftoff comes before its touchdown in the "
+            "first stride); the MuJoCo engine starts every leg in swing: start the solution at an apex with every foot "
+            "in the air, or simulate it with the analytic engine (prescribed mode)")
 
 
 class MujocoEngine:
@@ -91,6 +121,9 @@ class MujocoEngine:
         Legs start at rest length with the given angles and rates, all swinging. Returns a
         :class:`Trajectory` with ``engine="mujoco"``, ``mode="forward"``; a stride that cannot be
         completed gives ``success=False`` and a message, with that stride's missing events NaN.
+
+        Every leg starts in swing: for a solution whose schedule has a stance spanning the start
+        apex, :func:`check_start` raises :class:`StanceAtStartError` naming the leg.
         """
         if schedule is not None:
             raise NotImplementedError(

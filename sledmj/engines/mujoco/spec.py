@@ -19,12 +19,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from sledmj.errors import ParameterError
+from sledmj.errors import ParameterError, SledmjError
 from sledmj.model import LEGS, STATE_INDEX, Model, State
 from sledmj.model.legs import IS_HIND
 
 #: Environment variable that points at another copy of ``quad_load.xml``.
 MJCF_ENV = "SLEDMJ_MJCF"
+#: Where a non-editable install puts its copy, under the install prefix (``data-files`` of
+#: ``pyproject.toml``).
+INSTALLED_MJCF = Path("share") / "sledmj" / "models" / "quad_load.xml"
 #: Lowest allowed leg length fraction of the leg spring's travel (the stop is at rest length).
 LEG_TRAVEL = 0.8
 
@@ -38,17 +41,41 @@ _CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCo
 _SOLVERS = {"pgs": mujoco.mjtSolver.mjSOL_PGS, "cg": mujoco.mjtSolver.mjSOL_CG, "newton": mujoco.mjtSolver.mjSOL_NEWTON}
 
 
-def mjcf_path() -> Path:
-    """Where ``quad_load.xml`` is: ``$SLEDMJ_MJCF``, else ``models/`` of the source tree."""
+class MjcfNotFoundError(SledmjError, FileNotFoundError):
+    """``quad_load.xml`` is in none of the places :func:`mjcf_path` looks; the message lists them."""
+
+
+def mjcf_candidates(module_file: Path | str = __file__) -> list[Path]:
+    """Where :func:`mjcf_path` looks, in order: ``$SLEDMJ_MJCF``; ``models/`` of the source tree;
+    ``share/sledmj/models/`` under each directory above the installed package (the install
+    prefix of a venv, ``--prefix`` or ``--user`` install); under ``sysconfig``'s data paths."""
+    import sysconfig
+
     env = os.environ.get(MJCF_ENV)
-    candidates = [Path(env)] if env else []
-    candidates.append(Path(__file__).resolve().parents[3] / "models" / "quad_load.xml")
+    out = [Path(env)] if env else []
+    module_file = Path(module_file).resolve()
+    out.append(module_file.parents[3] / "models" / "quad_load.xml")
+    package = module_file.parents[2]  # .../site-packages/sledmj
+    out += [up / INSTALLED_MJCF for up in list(package.parents)[:5]]
+    for scheme in (None, f"{os.name}_user"):
+        try:
+            data = sysconfig.get_path("data", scheme) if scheme else sysconfig.get_path("data")
+        except KeyError:
+            continue
+        out.append(Path(data) / INSTALLED_MJCF)
+    seen: set[Path] = set()
+    return [p for p in out if not (p in seen or seen.add(p))]
+
+
+def mjcf_path() -> Path:
+    """Where ``quad_load.xml`` is: the first of :func:`mjcf_candidates` that exists."""
+    candidates = mjcf_candidates()
     for path in candidates:
         if path.is_file():
             return path
-    raise FileNotFoundError(
+    raise MjcfNotFoundError(
         "models/quad_load.xml not found (looked in: " + ", ".join(map(str, candidates)) + "); "
-        f"install sledmj from its source tree (pip install -e .) or set {MJCF_ENV}=/path/to/quad_load.xml"
+        f"reinstall sledmj (pip install . or pip install -e . from its source tree) or set {MJCF_ENV}=/path/to/quad_load.xml"
     )
 
 
