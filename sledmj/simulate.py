@@ -52,6 +52,10 @@ def run(solution: Solution, *, engine: str = "analytic", mode: str = "prescribed
             raise SledmjError(f"solution {solution.name!r} has no schedule: use --mode forward")
         return eng.simulate(solution.model, solution.state0, n, solution.schedule)
     if mode == "forward":
+        if engine == "mujoco":  # every MuJoCo leg starts in swing: refuse a stance spanning the start, by name
+            from sledmj.engines.mujoco import check_start
+
+            check_start(solution.schedule, solution.name)
         return eng.simulate(solution.model, solution.state0, n)
     raise SledmjError(f"unknown mode {mode!r}: choose 'prescribed' or 'forward'")
 

@@ -222,3 +222,7 @@ def test_a_stance_at_the_start_is_refused_naming_the_leg():
     sch = Schedule.from_array(np.array([[0.3, 0.7, 0.9, 1.3, 0.5, 0.9, 1.2, 0.2, T]]))
     with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
         render.simulate_for_render(Solution(case.model, case.state0, 1, sch, name="gallop"))
+    from sledmj.simulate import run
+
+    with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
+        run(Solution(case.model, case.state0, 1, sch, name="gallop"), engine="mujoco", mode="forward")
