@@ -3,8 +3,9 @@
     python benchmarks/bench_imu.py [--data DIR] [--model MODEL] [--train-steps N] [--threads T] [--json]
 
 * training: the committed model's own recipe (``TrainConfig()`` defaults on Individual 1's
-  training block); ``--train-steps N`` times only the first N steps and extrapolates to the
-  full run (``--train-steps 0`` skips training);
+  training block: an ensemble of members trained at once in worker processes);
+  ``--train-steps N`` times only the first N steps and extrapolates to the full run (process
+  start-up once, plus the slowest member's time per step; ``--train-steps 0`` skips training);
 * prediction: load the model file, then infer all samples of each published recording (features,
   network, labels): the first (cold) call and the median of five warm calls.
 
@@ -32,7 +33,8 @@ def main() -> int:
     parser.add_argument("--data", help="data folder (else $SLEDMJ_DATA, else ../shared/data/sled-dogs)")
     parser.add_argument("--model", default=str(ROOT / "models" / "imu" / "stance_individual_1.pt"))
     parser.add_argument("--train-steps", type=int, default=None, help="time only this many training steps (0: skip)")
-    parser.add_argument("--threads", type=int, default=None, help="torch threads for training (default: the recipe's)")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads per member (default: the recipe's)")
+    parser.add_argument("--members", type=int, default=None, help="ensemble members (default: the recipe's)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
@@ -48,15 +50,18 @@ def main() -> int:
     out: dict[str, object] = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
                               "torch": torch.__version__, "load_average_start": os.getloadavg()}
 
-    full = TrainConfig() if args.threads is None else TrainConfig(threads=args.threads)
+    full = TrainConfig(**{k: v for k, v in (("threads", args.threads), ("members", args.members)) if v is not None})
     steps = full.steps if args.train_steps is None else args.train_steps
     if steps:
         cfg = dataclasses.replace(full, steps=steps)
         res = train([recs[0]], cfg)
-        per_step = res.seconds / res.steps_done
+        slowest = max(res.model.settings["member_seconds"])
+        per_step = slowest / res.steps_done
+        startup = res.seconds - slowest  # worker start-up and collection (0 for one member in-process)
         out["train"] = {"recording": recs[0].name, "steps_timed": res.steps_done, "threads": cfg.threads,
-                        "seconds": res.seconds, "seconds_per_step": per_step,
-                        "full_run_seconds": per_step * full.steps if steps != full.steps else res.seconds,
+                        "members": cfg.members, "seconds": res.seconds, "startup_seconds": startup,
+                        "seconds_per_step": per_step,
+                        "full_run_seconds": startup + per_step * full.steps if steps != full.steps else res.seconds,
                         "full_run_steps": full.steps}
 
     t0 = time.perf_counter()
@@ -78,9 +83,9 @@ def main() -> int:
     else:
         if "train" in out:
             t = out["train"]
-            print(f"training ({t['recording']}, {t['threads']} thread(s)): {t['steps_timed']} steps in {t['seconds']:.1f} s "
-                  f"({t['seconds_per_step']:.3f} s/step) -> full {t['full_run_steps']}-step run "
-                  f"{t['full_run_seconds'] / 60:.1f} min")
+            print(f"training ({t['recording']}, {t['members']} member(s) at once, {t['threads']} thread(s) each): "
+                  f"{t['steps_timed']} steps in {t['seconds']:.1f} s ({t['startup_seconds']:.1f} s start-up, "
+                  f"{t['seconds_per_step']:.3f} s/step) -> full {t['full_run_steps']}-step run {t['full_run_seconds'] / 60:.1f} min")
         print(f"model file {out['model']['bytes'] / 1024:.0f} kB, loaded in {load_s:.2f} s")
         for p in pred:
             print(f"predict {p['recording']} ({p['samples']} samples): cold {p['cold_seconds']:.2f} s, "

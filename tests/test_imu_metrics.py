@@ -163,3 +163,14 @@ def test_binarise_thresholds_and_removes_impossible_short_runs() -> None:
     assert binarise(p, threshold=0.7)[:, 3].sum() == 0
     with pytest.raises(ValueError):
         binarise(p[:, :3])
+
+
+def test_binarise_takes_one_threshold_per_limb() -> None:
+    p = np.full((20, 4), 0.1)
+    p[5:15] = 0.65  # the same stance in every limb
+    out = binarise(p, threshold=[0.5, 0.6, 0.7, 0.8])
+    assert out.sum(axis=0).tolist() == [10, 10, 0, 0]
+    np.testing.assert_array_equal(binarise(p, threshold=[0.5] * 4), binarise(p, threshold=0.5))
+    for bad in ([0.5, 0.5], [0.5, 0.5, 0.5, 1.0], 0.0, [[0.5] * 4]):
+        with pytest.raises(ValueError, match="threshold"):
+            binarise(p, threshold=bad)

@@ -45,7 +45,8 @@ def ind1(data_dir: Path):
 @pytest.fixture(scope="module")
 def tiny(ind1):
     rec = _head(ind1, 3000)  # train on samples 0-1960, hold out 2000-3000
-    config = TrainConfig(test_fraction=1 / 3, guard_s=0.3, window_s=1.0, batch=16, steps=120, lr=1e-2, threads=1, seed=0)
+    config = TrainConfig(test_fraction=1 / 3, guard_s=0.3, window_s=1.0, batch=16, steps=120, lr=1e-2, threads=1, seed=0,
+                         members=1)
     return rec, train([rec], config, TINY)
 
 
@@ -70,10 +71,63 @@ def test_tiny_training_beats_always_swing_on_the_held_out_block(tiny) -> None:
 
 def test_training_is_reproducible_with_a_fixed_seed(ind1) -> None:
     rec = _head(ind1, 1200)
-    config = TrainConfig(test_fraction=0.5, window_s=0.5, batch=4, steps=3, threads=1, seed=7)
-    a = train([rec], config, TINY).model.net.state_dict()
-    b = train([rec], config, TINY).model.net.state_dict()
+    config = TrainConfig(test_fraction=0.5, window_s=0.5, batch=4, steps=3, threads=1, seed=7, members=1)
+    a = train([rec], config, TINY).model.nets[0].state_dict()
+    b = train([rec], config, TINY).model.nets[0].state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_ensemble_members_are_the_single_seed_runs_and_their_mean(ind1, tmp_path: Path) -> None:
+    """Member k of an ensemble (trained in a worker process) is exactly the one-member run from seed + k,
+    and the ensemble's probability is the members' mean; it survives a save/load round trip."""
+    rec = _head(ind1, 1200)
+    config = TrainConfig(test_fraction=0.5, window_s=0.5, batch=4, steps=3, threads=1, seed=7, members=1)
+    ens = train([rec], dataclasses.replace(config, members=2), TINY)
+    assert ens.model.n_members == 2 and ens.model.settings["member_seeds"] == [7, 8]
+    singles = [train([rec], dataclasses.replace(config, seed=s), TINY).model for s in (7, 8)]
+    for net, single in zip(ens.model.nets, singles):
+        ref = single.nets[0].state_dict()
+        assert all(torch.equal(ref[k], v) for k, v in net.state_dict().items())
+    block = Block(650, 1200)
+    probs = [predict(m, rec, block=block).probability for m in singles]
+    assert not np.allclose(probs[0], probs[1])
+    np.testing.assert_allclose(predict(ens.model, rec, block=block).probability, np.mean(probs, axis=0), atol=1e-6)
+    path = tmp_path / "ens.pt"
+    ens.model.save(path)
+    back = StanceModel.load(path)
+    assert back.n_members == 2
+    np.testing.assert_allclose(predict(back, rec, block=block).probability, predict(ens.model, rec, block=block).probability)
+
+
+def test_an_orphaned_worker_stops_at_once(ind1) -> None:
+    """A member whose parent process has gone stops at the next step instead of training on."""
+    from sledmj.imu.train import _fit_member, _sources
+
+    rec = _head(ind1, 1200)
+    config = TrainConfig(test_fraction=0.5, window_s=0.5, batch=4, steps=50, threads=1, seed=7, members=1)
+    sources = _sources([rec], config, lambda r: 60)
+    calls = []
+    with pytest.raises(SystemExit, match="has exited"):
+        _fit_member(sources, 60, torch.ones(4), np.ones(1), config, TINY, 7, None, lambda: calls.append(1) or len(calls) > 2)
+    assert len(calls) == 3  # two steps trained, stopped before the third
+
+
+def test_single_network_files_of_the_first_format_still_load(tiny, tmp_path: Path) -> None:
+    rec, result = tiny
+    net = result.model.nets[0]
+    path = tmp_path / "v1.pt"
+    torch.save({"format": "sledmj-imu-stance/1", "model_config": net.config.to_json(),
+                "trained_on": [r.to_json() for r in result.model.trained_on], "settings": result.model.settings,
+                "state_dict": net.state_dict()}, path)
+    back = StanceModel.load(path)
+    assert back.n_members == 1
+    block = Block(2000, 3000)
+    np.testing.assert_allclose(predict(back, rec, block=block).probability, predict(result.model, rec, block=block).probability)
+    (tmp_path / "bad.pt").write_bytes(b"not a model")
+    from sledmj.errors import SledmjError
+
+    with pytest.raises(SledmjError, match="bad.pt: not a sledmj IMU stance model"):
+        StanceModel.load(tmp_path / "bad.pt")
 
 
 def test_model_file_round_trip_and_leak_refusal(tiny, tmp_path: Path, ind1) -> None:
@@ -89,6 +143,25 @@ def test_model_file_round_trip_and_leak_refusal(tiny, tmp_path: Path, ind1) -> N
     assert evaluation_block(back, rec, Block(2500, 3000))[0] == Block(2500, 3000)
     # the full recording is a different recording (other length): scored whole
     assert evaluation_block(back, ind1)[0] == Block(0, ind1.n_samples)
+
+
+def test_calibrated_threshold_is_the_weighted_cross_entropy_boundary() -> None:
+    """Weighted BCE (pos_weight w) is minimised by p / (1 - p) = w q / (1 - q): the "calibrated"
+    threshold w / (1 + w) is where the true stance probability q is 1/2."""
+    from sledmj.imu.train import decision_threshold
+
+    w = torch.tensor([1.0, 3.0, 4.0, 9.0])
+    thr = decision_threshold("calibrated", w)
+    np.testing.assert_allclose(thr, [0.5, 0.75, 0.8, 0.9])
+    # numerically: minimise w q log(1/p) + (1 - q) log(1/(1 - p)) over p at q = 1/2
+    p = np.linspace(1e-4, 1 - 1e-4, 200001)
+    for wk, t in zip(w.tolist(), thr):
+        loss = 0.5 * wk * -np.log(p) + 0.5 * -np.log(1 - p)
+        assert abs(p[np.argmin(loss)] - t) < 1e-4
+    assert decision_threshold(0.6, w) == 0.6
+    for bad in ("auto", 1.5, 0.0):
+        with pytest.raises(ValueError, match="threshold"):
+            TrainConfig(threshold=bad)
 
 
 def test_model_size_and_shapes() -> None:
@@ -107,7 +180,7 @@ def test_cli_train_predict_evaluate_and_stats_on_inferred_labels(data_dir: Path,
     model = tmp_path / "cli.pt"
     args = ["--data", str(data_dir)]
     assert main(["train", IND1, "--out", str(model), "--steps", "2", "--hidden", "8", "--layers", "1",
-                 "--window-s", "0.5", "--batch", "4", "--threads", "1", "--quiet", *args]) == 0
+                 "--window-s", "0.5", "--batch", "4", "--threads", "1", "--members", "1", "--quiet", *args]) == 0
     record = json.loads(model.with_suffix(".json").read_text())
     assert CONTRACT <= set(record["held_out"]["Individual 1"])
     labels = tmp_path / "labels.csv"

@@ -6,7 +6,7 @@ writing (:mod:`~sledmj.imu.labels`) are numpy-only and import without it.
 
 * :mod:`sledmj.imu.windows` -- per-recording standardisation of ``ax, ay, az, gx, gy, gz``,
   contiguous time blocks, windows and stitching;
-* :mod:`sledmj.imu.model` -- :class:`StanceNet` (conv front end + bidirectional GRU) and model files;
+* :mod:`sledmj.imu.model` -- :class:`StanceNet` (conv front end + bidirectional GRU), ensembles, model files;
 * :mod:`sledmj.imu.train` -- imbalance-aware training on a training block, prediction, leak checks;
 * :mod:`sledmj.imu.metrics` -- footfall IoU, touchdown order, TD/LO timing, gait comparison;
 * :mod:`sledmj.imu.labels` -- probabilities to labels, labels to a recording CSV.
@@ -18,9 +18,10 @@ Command line::
     python -m sledmj.imu evaluate RECORDING.csv [...] --model MODEL [--block START:STOP] [--json]
     python -m sledmj.stats LABELS.csv          # the whole gait pipeline on inferred labels
 
-Committed models (``models/imu/``, 452 kB each: 113,636 float32 weights; each with a ``.json``
-record of its settings, training time and held-out metrics), reproduced -- bit for bit on the
-same torch build and thread count -- by (``--data`` pointing at the published recordings)::
+Committed models (``models/imu/``, 452 kB each: one GRU network of 113,636 float32 weights;
+each with a ``.json`` record of its settings, training time and held-out metrics), reproduced --
+bit for bit on the same torch build and thread count -- by (``--data`` pointing at the published
+recordings)::
 
     # trained on the first 55 % of Individual 1; its last 45 % is the held-out block
     python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv --out models/imu/stance_individual_1.pt

@@ -46,7 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--batch", type=int, default=None, help="windows per step")
     tr.add_argument("--lr", type=float, default=None, help="peak learning rate")
     tr.add_argument("--seed", type=int, default=None, help="random seed")
-    tr.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    tr.add_argument("--members", type=int, default=None, help="ensemble members, trained in parallel (seeds SEED, SEED+1, ...)")
+    tr.add_argument("--threads", type=int, default=None, help="torch CPU threads per member")
+    tr.add_argument("--threshold", type=_threshold, default=None,
+                    help="stance threshold: a number in (0, 1), or 'calibrated' (per limb w/(1+w), w the class weight)")
     tr.add_argument("--max-minutes", type=float, default=None, help="stop training after this long")
     tr.add_argument("--hidden", type=int, default=None, help="recurrent units per direction")
     tr.add_argument("--layers", type=int, default=None, help="recurrent layers")
@@ -73,6 +76,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _threshold(text: str) -> float | str:
+    if text == "calibrated":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1) or 'calibrated', got {text!r}") from None
+
+
 def _load(path: str, args: argparse.Namespace):
     from sledmj.stats import load_for_cli, recording_paths
 
@@ -89,7 +101,7 @@ def run_train(args: argparse.Namespace) -> int:
 
     recs = [_load(p, args) for p in args.recordings]
     config = TrainConfig(test_fraction=args.test_fraction, test_at=args.test_at, guard_s=args.guard_s,
-                         **_options(args, ("steps", "window_s", "batch", "lr", "seed", "threads", "max_minutes")))
+                         **_options(args, ("steps", "window_s", "batch", "lr", "seed", "members", "threads", "threshold", "max_minutes")))
     model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind")))
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = train(recs, config, model_config, progress=progress)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -33,17 +34,20 @@ def _runs(col: np.ndarray, value: int) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def binarise(prob: np.ndarray, *, threshold: float = 0.5, min_stance: int = 3, min_swing: int = 3) -> np.ndarray:
+def binarise(prob: np.ndarray, *, threshold: float | Sequence[float] = 0.5, min_stance: int = 3,
+             min_swing: int = 3) -> np.ndarray:
     """``(n, 4)`` int8 stance from ``(n, 4)`` probabilities (module docstring).
 
-    Short gaps and runs touching either end of the array are kept (they may continue outside it).
+    ``threshold`` is one value for all limbs or four, ``LH, LF, RF, RH``. Short gaps and runs
+    touching either end of the array are kept (they may continue outside it).
     """
     prob = np.asarray(prob, dtype=float)
     if prob.ndim != 2 or prob.shape[1] != 4:
         raise ValueError(f"stance probabilities must have shape (n, 4), got {prob.shape}")
-    if not 0.0 < threshold < 1.0:
-        raise ValueError(f"threshold must be in (0, 1), got {threshold!r}")
-    out = (prob >= threshold).astype(np.int8)
+    thr = np.broadcast_to(np.asarray(threshold, dtype=float), (4,)) if np.ndim(threshold) in (0, 1) and np.size(threshold) in (1, 4) else None
+    if thr is None or not np.all((0.0 < thr) & (thr < 1.0)):
+        raise ValueError(f"threshold must be one value or four (LH, LF, RF, RH), each in (0, 1), got {threshold!r}")
+    out = (prob >= thr).astype(np.int8)
     n = out.shape[0]
     for k in range(4):
         col = out[:, k]

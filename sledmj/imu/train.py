@@ -18,8 +18,12 @@ Optimisation: AdamW with a one-cycle learning rate, random windows of ``window_s
 (batches of ``batch``), random per-channel gain and noise as augmentation, a fixed seed
 (``torch.manual_seed`` and one numpy Generator; the same torch build and thread count give the
 same weights) and a fixed number of steps -- no early stopping, so training needs no
-validation data and never looks at the test block. (The defaults were chosen on a validation
-block cut from inside Individual 1's training block; see :mod:`sledmj.imu.model`.)
+validation data and never looks at the test block. ``members = m`` trains an ensemble of ``m``
+such networks (seeds ``seed`` .. ``seed + m - 1``) at once in worker processes, their
+probabilities averaged; ``threshold="calibrated"`` cuts labels at ``w / (1 + w)`` per limb,
+which undoes the class weight's shift of the decision boundary (:class:`TrainConfig`). (The
+defaults -- one network, threshold 0.5 -- were chosen on validation blocks cut from inside
+Individual 1's training block; see :mod:`sledmj.imu.model` for what else was measured.)
 """
 
 from __future__ import annotations
@@ -63,9 +67,17 @@ class TrainConfig:
             :func:`_stretched`).
         ema_decay: if > 0, the final weights are an exponential moving average of the
             iterates with this decay per step.
-        seed: seed of every random choice (weights, windows, augmentation, dropout).
-        threads: torch CPU threads.
-        threshold, min_stance, min_swing: turning probabilities into labels (:func:`binarise`).
+        seed: seed of every random choice (weights, windows, augmentation, dropout); ensemble
+            member ``k`` uses ``seed + k``.
+        members: networks in the ensemble (each trained from its own seed, probabilities
+            averaged; trained in parallel processes when > 1).
+        threads: torch CPU threads (per member).
+        threshold: stance when the probability is at least this (:func:`binarise`), or
+            ``"calibrated"``: per limb ``w / (1 + w)`` with ``w`` that limb's ``pos_weight``.
+            Weighted cross-entropy is minimised by ``p / (1 - p) = w q / (1 - q)`` (``q`` the
+            true stance probability), so ``p = 0.5`` is the boundary ``q = 1 / (1 + w)`` (~0.23:
+            stance too long), and ``p = w / (1 + w)`` is ``q = 0.5``.
+        min_stance, min_swing: shortest stance and swing runs kept (:func:`binarise`).
         predict_window_factor: prediction windows are this many training windows long.
         predict_crop_s: window ends dropped when stitching predictions, s.
         max_minutes: stop early (and say so) if training runs longer than this.
@@ -86,8 +98,9 @@ class TrainConfig:
     stretch: float = 0.0
     ema_decay: float = 0.0
     seed: int = 0
+    members: int = 1
     threads: int = 1
-    threshold: float = 0.5
+    threshold: float | str = 0.5
     min_stance: int = 3
     min_swing: int = 3
     predict_window_factor: float = 2.0
@@ -104,7 +117,12 @@ class TrainConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not (0.0 <= self.stretch < 1.0 and 0.0 <= self.ema_decay < 1.0):
             raise ValueError(f"stretch and ema_decay must be in [0, 1), got {self.stretch!r}, {self.ema_decay!r}")
-        for name in ("batch", "steps", "threads"):
+        if isinstance(self.threshold, str):
+            if self.threshold != "calibrated":
+                raise ValueError(f"threshold must be a number in (0, 1) or 'calibrated', got {self.threshold!r}")
+        elif not 0.0 < self.threshold < 1.0:
+            raise ValueError(f"threshold must be a number in (0, 1) or 'calibrated', got {self.threshold!r}")
+        for name in ("batch", "steps", "threads", "members"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
 
@@ -117,15 +135,15 @@ class TrainResult:
         model: the trained model (eval mode).
         seconds: wall-clock training time, s.
         steps_done: optimiser steps taken (< ``steps`` only if ``max_minutes`` stopped it).
-        loss_history: mean loss of each block of 50 steps.
-        n_parameters: trainable parameters.
+        loss_history: per member, the mean loss of each block of 50 steps.
+        n_parameters: trainable parameters (all members).
         message: one line on how it ended.
     """
 
     model: StanceModel
     seconds: float
     steps_done: int
-    loss_history: tuple[float, ...]
+    loss_history: tuple[tuple[float, ...], ...]
     n_parameters: int
     message: str
 
@@ -136,6 +154,14 @@ class _Source:
     y: np.ndarray  # (n, 4) float32 stance
     block: Block
     record: TrainedRecording
+
+
+def decision_threshold(rule: float | str, pos_weight: torch.Tensor) -> float | list[float]:
+    """The stance threshold a model uses: ``rule`` itself, or per limb ``w / (1 + w)`` for ``"calibrated"``."""
+    if rule == "calibrated":
+        w = pos_weight.double()
+        return [float(v) for v in w / (1.0 + w)]
+    return float(rule)
 
 
 def plan_split(recording: Recording, config: TrainConfig) -> tuple[Block, Block | None]:
@@ -191,38 +217,28 @@ def _stretched(s: _Source, length: int, stretch: float, rng: np.random.Generator
     return x, y
 
 
-def train(
-    recordings: Sequence[Recording],
-    config: TrainConfig | None = None,
-    model_config: ModelConfig | None = None,
-    *,
-    progress: Callable[[str], None] | None = None,
-) -> TrainResult:
-    """Train a stance model on the training blocks of ``recordings`` (module docstring).
+@dataclass(frozen=True, eq=False)
+class _Member:
+    """What one member's training returns (picklable: it crosses process boundaries)."""
 
-    Windows are ``window_s`` long in each recording's own measured rate, so recordings at 120 and
-    125 Hz mix; each step draws windows from the recordings in proportion to their training blocks.
+    state: dict[str, torch.Tensor]
+    seconds: float
+    steps_done: int
+    loss_history: tuple[float, ...]
+    message: str
+
+
+def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, weights: np.ndarray, config: TrainConfig,
+                model_config: ModelConfig, seed: int, progress: Callable[[str], None] | None,
+                orphaned: Callable[[], bool] | None = None) -> _Member:
+    """Train one network from ``seed`` (its weights, windows, augmentation and dropout).
+
+    ``orphaned`` (worker processes): checked every step; when it turns true the process that
+    asked for this member is gone and training stops at once.
     """
-    config = config or TrainConfig()
-    model_config = model_config or ModelConfig()
-    if not recordings:
-        raise ValueError("train needs at least one recording")
     torch.set_num_threads(config.threads)
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
-
-    def window(rec: Recording) -> int:
-        return samples_for(config.window_s, rec.measured_rate_hz)
-
-    sources = _sources(recordings, config, window)
-    lengths = [window(rec) for rec in recordings]
-    length = min(lengths)  # one batch shape; the rates differ by a few per cent at most
-    stance = np.concatenate([s.y[s.block.slice] for s in sources])
-    frac = stance.mean(axis=0).clip(1e-3, 1 - 1e-3)
-    pos_weight = torch.tensor(((1 - frac) / frac) ** config.balance_power, dtype=torch.float32)
-    weights = np.array([len(s.block) - length + 1 for s in sources], dtype=float)
-    weights /= weights.sum()
-
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
     net = StanceNet(model_config)
     opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=config.lr, total_steps=config.steps, pct_start=0.15)
@@ -232,6 +248,8 @@ def train(
     ema = [p.detach().clone() for p in net.parameters()] if config.ema_decay else None
     net.train()
     for step in range(1, config.steps + 1):
+        if orphaned is not None and orphaned():
+            raise SystemExit("sledmj.imu: the training process that started this worker has exited")
         which = rng.choice(len(sources), size=config.batch, p=weights)
         xb = np.empty((config.batch, length, model_config.n_inputs), dtype=np.float32)
         yb = np.empty((config.batch, length, 4), dtype=np.float32)
@@ -269,19 +287,106 @@ def train(
         with torch.no_grad():
             for e, p in zip(ema, net.parameters()):
                 p.copy_(e)
-    net.eval()
+    state = {k: v.detach().clone() for k, v in net.state_dict().items()}
+    return _Member(state=state, seconds=time.perf_counter() - t0, steps_done=step, loss_history=tuple(history), message=message)
+
+
+def _stderr_progress(prefix: str) -> Callable[[str], None]:
+    import sys
+
+    return lambda line: print(f"{prefix}{line}", file=sys.stderr, flush=True)
+
+
+def _fit_member_in_worker(args: tuple) -> _Member:
+    """Process-pool entry point: ``_fit_member`` with progress lines on the worker's stderr.
+
+    A worker whose parent has died (killed, not interrupted) stops instead of training on as an orphan.
+    """
+    import os
+
+    *head, verbose, k, parent = args
+    return _fit_member(*head, _stderr_progress(f"member {k}: ") if verbose else None, lambda: os.getppid() != parent)
+
+
+def train(
+    recordings: Sequence[Recording],
+    config: TrainConfig | None = None,
+    model_config: ModelConfig | None = None,
+    *,
+    progress: Callable[[str], None] | None = None,
+) -> TrainResult:
+    """Train a stance model on the training blocks of ``recordings`` (module docstring).
+
+    Windows are ``window_s`` long in each recording's own measured rate, so recordings at 120 and
+    125 Hz mix; each step draws windows from the recordings in proportion to their training blocks.
+
+    With ``config.members = m > 1`` the model is an ensemble: member ``k`` is the same recipe
+    trained from seed ``config.seed + k`` (identical to a one-member run with that seed), the
+    members train at once in worker processes (one each, ``config.threads`` threads each),
+    and their probabilities are averaged. Worker progress lines go to stderr when ``progress``
+    is given. The workers are started with ``spawn`` (safe with torch's thread pools), so a
+    script that trains an ensemble must call this under ``if __name__ == "__main__":``.
+    """
+    import os
+
+    config = config or TrainConfig()
+    model_config = model_config or ModelConfig()
+    if not recordings:
+        raise ValueError("train needs at least one recording")
+
+    def window(rec: Recording) -> int:
+        return samples_for(config.window_s, rec.measured_rate_hz)
+
+    sources = _sources(recordings, config, window)
+    lengths = [window(rec) for rec in recordings]
+    length = min(lengths)  # one batch shape; the rates differ by a few per cent at most
+    stance = np.concatenate([s.y[s.block.slice] for s in sources])
+    frac = stance.mean(axis=0).clip(1e-3, 1 - 1e-3)
+    pos_weight = torch.tensor(((1 - frac) / frac) ** config.balance_power, dtype=torch.float32)
+    weights = np.array([len(s.block) - length + 1 for s in sources], dtype=float)
+    weights /= weights.sum()
+
+    t0 = time.perf_counter()
+    common = (sources, length, pos_weight, weights, config, model_config)
+    seeds = [config.seed + k for k in range(config.members)]
+    if config.members == 1:
+        members = [_fit_member(*common, seeds[0], progress)]
+    else:
+        import multiprocessing
+
+        # all members at once: on c cores, m members take ~m/c member-times, not ceil(m/c) rounds
+        workers = config.members
+        if progress:
+            progress(f"training {config.members} members in {workers} worker processes on {os.cpu_count()} CPUs")
+        jobs = [(*common, seed, progress is not None, k, os.getpid()) for k, seed in enumerate(seeds)]
+        # Pool's context exit terminates the workers, so an interrupt or a failed member leaves none running
+        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+            members = pool.map(_fit_member_in_worker, jobs, chunksize=1)
     seconds = time.perf_counter() - t0
+    torch.set_num_threads(config.threads)
+    nets = []
+    for m in members:
+        net = StanceNet(model_config)
+        net.load_state_dict(m.state)
+        net.eval()
+        nets.append(net)
+    steps_done = min(m.steps_done for m in members)
+    stopped = [f"member {k}: {m.message}" for k, m in enumerate(members) if m.steps_done < config.steps]
+    message = "; ".join(stopped) if stopped else (
+        f"finished {config.steps} steps" + (f" x {config.members} members" if config.members > 1 else ""))
     settings = {
         "train": asdict(config), "window_samples": length,
         "predict_window": int(round(config.predict_window_factor * length)),
         "predict_crop": samples_for(config.predict_crop_s, min(r.measured_rate_hz for r in recordings)),
-        "threshold": config.threshold, "min_stance": config.min_stance, "min_swing": config.min_swing,
-        "pos_weight": [float(v) for v in pos_weight], "seconds": seconds, "steps_done": step, "message": message,
-        "torch": str(torch.__version__),
+        "threshold": decision_threshold(config.threshold, pos_weight), "min_stance": config.min_stance,
+        "min_swing": config.min_swing,
+        "pos_weight": [float(v) for v in pos_weight], "seconds": seconds, "steps_done": steps_done, "message": message,
+        "member_seeds": seeds, "member_seconds": [m.seconds for m in members], "torch": str(torch.__version__),
     }
-    model = StanceModel(net=net, trained_on=tuple(s.record for s in sources), settings=settings)
-    return TrainResult(model=model, seconds=seconds, steps_done=step, loss_history=tuple(history),
-                       n_parameters=n_parameters(net), message=message)
+    model = StanceModel(nets=tuple(nets), trained_on=tuple(s.record for s in sources), settings=settings)
+    return TrainResult(model=model, seconds=seconds, steps_done=steps_done,
+                       loss_history=tuple(m.loss_history for m in members),
+                       n_parameters=sum(n_parameters(n) for n in nets), message=message)
 
 
 # ------------------------------------------------------------------------- using
@@ -353,7 +458,7 @@ def evaluation_block(model: StanceModel, recording: Recording, requested: Block 
 def iter_info(result: TrainResult) -> dict[str, Any]:
     """A JSON-ready summary of a training run."""
     return {"seconds": result.seconds, "steps_done": result.steps_done, "n_parameters": result.n_parameters,
-            "message": result.message, "loss_history": list(result.loss_history)}
+            "message": result.message, "loss_history": [list(h) for h in result.loss_history]}
 
 
 __all__ = ["Prediction", "TrainConfig", "TrainResult", "evaluation_block", "iter_info", "plan_split", "predict", "train"]
