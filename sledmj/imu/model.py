@@ -181,8 +181,6 @@ class StanceModel:
     settings: dict[str, Any]
 
     def __post_init__(self) -> None:
-        if isinstance(self.nets, StanceNet):
-            self.nets = (self.nets,)
         self.nets = tuple(self.nets)
         if not self.nets:
             raise ValueError("a StanceModel needs at least one network")
@@ -258,9 +256,7 @@ class StanceModel:
         hop = max(1, length - 2 * crop)
         starts = window_starts(block, length, hop)
         x = torch.from_numpy(cut_windows(features, starts, length))
-        prob = None
         for net in self.nets:
             net.eval()
-            p = torch.sigmoid(net(x))
-            prob = p if prob is None else prob + p
-        return stitch((prob / len(self.nets)).numpy(), starts, block, crop=crop)
+        prob = sum(torch.sigmoid(net(x)) for net in self.nets) / len(self.nets)
+        return stitch(prob.numpy(), starts, block, crop=crop)

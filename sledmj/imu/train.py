@@ -28,6 +28,7 @@ Individual 1's training block; see :mod:`sledmj.imu.model` for what else was mea
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -117,10 +118,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not (0.0 <= self.stretch < 1.0 and 0.0 <= self.ema_decay < 1.0):
             raise ValueError(f"stretch and ema_decay must be in [0, 1), got {self.stretch!r}, {self.ema_decay!r}")
-        if isinstance(self.threshold, str):
-            if self.threshold != "calibrated":
-                raise ValueError(f"threshold must be a number in (0, 1) or 'calibrated', got {self.threshold!r}")
-        elif not 0.0 < self.threshold < 1.0:
+        ok = self.threshold == "calibrated" if isinstance(self.threshold, str) else 0.0 < self.threshold < 1.0
+        if not ok:
             raise ValueError(f"threshold must be a number in (0, 1) or 'calibrated', got {self.threshold!r}")
         for name in ("batch", "steps", "threads", "members"):
             if getattr(self, name) < 1:
@@ -302,8 +301,6 @@ def _fit_member_in_worker(args: tuple) -> _Member:
 
     A worker whose parent has died (killed, not interrupted) stops instead of training on as an orphan.
     """
-    import os
-
     *head, verbose, k, parent = args
     return _fit_member(*head, _stderr_progress(f"member {k}: ") if verbose else None, lambda: os.getppid() != parent)
 
@@ -327,8 +324,6 @@ def train(
     is given. The workers are started with ``spawn`` (safe with torch's thread pools), so a
     script that trains an ensemble must call this under ``if __name__ == "__main__":``.
     """
-    import os
-
     config = config or TrainConfig()
     model_config = model_config or ModelConfig()
     if not recordings:
