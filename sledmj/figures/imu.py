@@ -149,3 +149,40 @@ def write_imu_figure(
         title=f"{rec.name}, {why} (never seen in training): stance from video vs from the harness IMU",
     )
     return save(fig, out_dir, "imu_stance", ("png",), dpi=dpi)
+
+
+def label_delay_figure(
+    profiles: dict[str, dict[str, object]], *, held_out: dict[str, tuple[float, float]] | None = None, title: str | None = None
+) -> Figure:
+    """One panel per recording: label delay against the IMU per time segment (:mod:`sledmj.imu.alignment`).
+
+    Args:
+        profiles: ``{recording name: {series name: DelayProfile}}`` -- e.g. the video labels and
+            a model's inferred labels of each recording. Touchdowns are circles, liftoffs squares,
+            with bootstrap standard errors as bars.
+        held_out: ``{recording name: (start_s, stop_s)}`` a model's held-out block, shaded (only
+            there are a model's inferred labels independent of the video labels).
+    """
+    fig, axes = new_figure(8.0, 2.6 * len(profiles), len(profiles), 1, squeeze=False)
+    axes = axes[:, 0]
+    styles = ("#0072B2", "#D55E00", "#009E73", "#555555")
+    for ax, (name, series) in zip(axes, profiles.items()):
+        for k, (label, prof) in enumerate(series.items()):
+            colour = styles[k % len(styles)]
+            t = np.array([s.centre_s for s in prof.segments])
+            for kind, marker, dx in (("touchdown", "o", -0.4), ("liftoff", "s", 0.4)):
+                d = np.array([s.delay[kind] for s in prof.segments])
+                se = np.array([s.delay_se[kind] for s in prof.segments])
+                ax.errorbar(t + dx + 0.3 * k, d, yerr=np.where(np.isfinite(se), se, 0.0), fmt=marker, ms=4, color=colour,
+                            mfc=colour if kind == "touchdown" else "white", lw=1, capsize=2,
+                            label=f"{label}, {kind} ({prof.drift_ppm:+.0f} ppm)")
+        ax.axhline(0.0, color="#999999", lw=0.8)
+        if held_out and name in held_out:
+            ax.axvspan(*held_out[name], color="#EEEEEE", zorder=0, label="model's held-out block")
+        ax.set_ylabel("label delay (samples)")
+        ax.set_title(name, fontsize=9, loc="left")
+        ax.legend(fontsize=7, loc="best", frameon=False)
+    axes[-1].set_xlabel("time in recording (s)")
+    if title:
+        fig.suptitle(title, fontsize=9)
+    return fig

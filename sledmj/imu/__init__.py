@@ -1,21 +1,25 @@
 """Stance from the harness IMU alone: a bidirectional recurrent model of the four stance channels.
 
 Needs the optional extra ``pip install sledmj[imu]`` (PyTorch, CPU) for training and prediction;
-the windowing (:mod:`~sledmj.imu.windows`), metrics (:mod:`~sledmj.imu.metrics`) and label
-writing (:mod:`~sledmj.imu.labels`) are numpy-only and import without it.
+the windowing (:mod:`~sledmj.imu.windows`), metrics (:mod:`~sledmj.imu.metrics`), label
+writing (:mod:`~sledmj.imu.labels`) and the label-delay check (:mod:`~sledmj.imu.alignment`)
+are numpy-only and import without it.
 
 * :mod:`sledmj.imu.windows` -- per-recording standardisation of ``ax, ay, az, gx, gy, gz``,
   contiguous time blocks, windows and stitching;
 * :mod:`sledmj.imu.model` -- :class:`StanceNet` (conv front end + bidirectional GRU), ensembles, model files;
 * :mod:`sledmj.imu.train` -- imbalance-aware training on a training block, prediction, leak checks;
 * :mod:`sledmj.imu.metrics` -- footfall IoU, touchdown order, TD/LO timing, gait comparison;
-* :mod:`sledmj.imu.labels` -- probabilities to labels, labels to a recording CSV.
+* :mod:`sledmj.imu.labels` -- probabilities to labels, labels to a recording CSV;
+* :mod:`sledmj.imu.alignment` -- does the labelling drift against the IMU along a recording
+  (label delay per time segment, clock drift; numpy only).
 
 Command line::
 
     python -m sledmj.imu train RECORDING.csv [...] --out MODEL [--test-fraction 0.45] [...]
     python -m sledmj.imu predict RECORDING.csv --model MODEL --out LABELS.csv
     python -m sledmj.imu evaluate RECORDING.csv [...] --model MODEL [--block START:STOP] [--json]
+    python -m sledmj.imu delay RECORDING.csv [...] [--segments 6] [--model MODEL] [--json]
     python -m sledmj.stats LABELS.csv          # the whole gait pipeline on inferred labels
 
 Committed models (``models/imu/``, 452 kB each: one GRU network of 113,636 float32 weights;

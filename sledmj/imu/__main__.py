@@ -1,4 +1,4 @@
-"""``python -m sledmj.imu {train,predict,evaluate}``: stance from the harness IMU (see :mod:`sledmj.imu`).
+"""``python -m sledmj.imu {train,predict,evaluate,delay}``: stance from the harness IMU (see :mod:`sledmj.imu`).
 
 * ``train RECORDING.csv [...] --out MODEL`` -- train on each recording's training block; writes
   MODEL and ``MODEL.json`` (settings, training time, held-out metrics of each recording).
@@ -8,6 +8,9 @@
   the video labels on the recording's held-out block (a recording the model never saw: all of
   it); ``--json`` prints ``iou_mean, iou_per_limb, order_accuracy, td_error_ms, lo_error_ms,
   footfalls_tested`` and details (an object, or a list for several recordings).
+* ``delay RECORDING.csv [...] [--segments 6] [--model MODEL] [--json]`` -- how far the video labels
+  sit from the IMU along the recording, per time segment, and their drift
+  (:mod:`sledmj.imu.alignment`; numpy only, unless ``--model`` also profiles inferred labels).
 
 A bare published file name is looked up in the data folder (``--data DIR``, else ``$SLEDMJ_DATA``).
 """
@@ -21,7 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sledmj.atomic import atomic_write_json, json_safe
+from sledmj.atomic import atomic_write, atomic_write_json, json_safe
 from sledmj.errors import SledmjError
 
 
@@ -73,6 +76,15 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print JSON")
     common(ev)
     ev.set_defaults(runner=run_evaluate)
+
+    de = sub.add_parser("delay", help="does the labelling drift against the IMU along a recording? (no torch needed)")
+    de.add_argument("recordings", nargs="+", help="recording CSV files")
+    de.add_argument("--segments", type=int, default=6, help="equal time segments (default 6)")
+    de.add_argument("--model", default=None, help="also profile this model's inferred labels (needs torch)")
+    de.add_argument("--json", action="store_true", help="print JSON")
+    de.add_argument("--plot", default=None, metavar="FILE.png", help="also draw the delays per segment")
+    common(de)
+    de.set_defaults(runner=run_delay)
     return parser
 
 
@@ -172,6 +184,53 @@ def run_evaluate(args: argparse.Namespace) -> int:
             g = ev["gait_comparison"]
             print(f"  gaits video {g['gaits']['video']}\n  gaits IMU   {g['gaits']['inferred']}\n"
                   f"  transition matrix |difference| {g['transition_abs_diff']} of {max(g['strides']['video'] - 1, 0)} pairs")
+    return 0
+
+
+def run_delay(args: argparse.Namespace) -> int:
+    from sledmj.imu.alignment import format_profile, recording_delay
+
+    model = None
+    if args.model:
+        from sledmj.imu.model import StanceModel
+
+        model = StanceModel.load(args.model)
+    results, profiles, held_out = [], {}, {}
+    for path in args.recordings:
+        rec = _load(path, args)
+        video = recording_delay(rec, segments=args.segments)
+        entry = {"recording": rec.name, "file": rec.path.name, "video_labels": video.to_json()}
+        text = [format_profile(video, f"{rec.name}, video labels")]
+        if model is not None:
+            from sledmj.imu.train import predict
+
+            inferred = recording_delay(rec, stance=predict(model, rec).stance, segments=args.segments)
+            entry["inferred_labels"] = inferred.to_json()
+            text.append(format_profile(inferred, f"{rec.name}, labels inferred by {Path(args.model).name}"))
+            seen = model.training_record(rec.path.name, rec.n_samples)
+            if seen is None or seen.test_block is not None:
+                a, b = seen.test_block if seen else (0, rec.n_samples)
+                held_out[rec.name] = (float(rec.time_s[a]), float(rec.time_s[b - 1]))
+        results.append((json_safe(entry), "\n".join(text)))
+        profiles[rec.name] = {"video labels": video} | ({f"inferred ({Path(args.model).name})": inferred} if model else {})
+    if args.plot:
+        from sledmj.figures.imu import label_delay_figure
+        from sledmj.stats import cannot_write
+
+        fig = label_delay_figure(profiles, held_out=held_out, title="Delay of the stance labels against the IMU, per time segment "
+                                                 "(relative to each recording's average; + = labelled later)")
+        try:
+            Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
+            fmt = Path(args.plot).suffix.lstrip(".") or "png"
+            atomic_write(args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110, metadata={"Creator": "sledmj"}))
+        except OSError as exc:
+            print(cannot_write(args.plot, exc), file=sys.stderr)
+            return 2
+        print(f"wrote {args.plot}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(results[0][0] if len(results) == 1 else [r for r, _ in results], indent=2))
+    else:
+        print("\n".join(t for _, t in results))
     return 0
 
 
