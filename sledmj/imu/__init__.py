@@ -22,9 +22,9 @@ Command line::
     python -m sledmj.imu delay RECORDING.csv [...] [--segments 6] [--model MODEL] [--json]
     python -m sledmj.stats LABELS.csv          # the whole gait pipeline on inferred labels
 
-Committed models (``models/imu/``, 452 kB each: one GRU network of 113,636 float32 weights;
-each with a ``.json`` record of its settings, training time and held-out metrics), reproduced --
-bit for bit on the same torch build and thread count -- by (``--data`` pointing at the published
+Committed models (``models/imu/``, 1.35 MB each: an ensemble of three GRU networks, 340,908
+float32 weights in all; each with a ``.json`` record of its settings, training time and held-out
+metrics), reproduced -- bit for bit on the same torch build and thread count -- by (``--data`` pointing at the published
 recordings)::
 
     # trained on the first 55 % of Individual 1; its last 45 % is the held-out block

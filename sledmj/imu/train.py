@@ -22,8 +22,8 @@ validation data and never looks at the test block. ``members = m`` trains an ens
 such networks (seeds ``seed`` .. ``seed + m - 1``) at once in worker processes, their
 probabilities averaged; ``threshold="calibrated"`` cuts labels at ``w / (1 + w)`` per limb,
 which undoes the class weight's shift of the decision boundary (:class:`TrainConfig`). (The
-defaults -- one network, threshold 0.5 -- were chosen on validation blocks cut from inside
-Individual 1's training block; see :mod:`sledmj.imu.model` for what else was measured.)
+defaults -- three members on 1 s windows, threshold 0.5 -- were chosen on validation blocks cut
+from inside Individual 1's training block; see :mod:`sledmj.imu.model` for what else was measured.)
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ class TrainConfig:
     test_fraction: float = 0.45
     test_at: str = "end"
     guard_s: float = 0.5
-    window_s: float = 2.0
+    window_s: float = 1.0
     batch: int = 32
     steps: int = 1200
     lr: float = 3e-3
@@ -99,7 +99,7 @@ class TrainConfig:
     stretch: float = 0.0
     ema_decay: float = 0.0
     seed: int = 0
-    members: int = 1
+    members: int = 3
     threads: int = 1
     threshold: float | str = 0.5
     min_stance: int = 3
