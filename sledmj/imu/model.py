@@ -37,7 +37,8 @@ Model selection, on validation blocks cut from inside Individual 1's training bl
   ensemble); single members on 1 s windows 0.876 / 0.868 / 0.876 (fold A) and 0.896 / 0.907 /
   0.896 (fold B). The rule, written before these runs, was to adopt it if it was no worse on both
   folds; the test block was then scored once: 0.875 on 343 footfalls (the single 2 s network
-  before it: 0.868), trained in 277 s.
+  before it: 0.868), trained in 277 s. Afterwards, as a check of the spread and not a choice,
+  the same recipe from seeds 3, 4, 5 scored 0.871 (299 s).
 * Earlier, one GRU on 2 s windows, fold A unless said: at 600 steps 0.866, 1200 steps 0.877; at
   1200 steps, hidden 32 (33 k parameters) 0.870, batch 64 0.879 (but ~1.4x the time), weight
   EMA 0.874, +-10 % time stretch 0.870; at 600 steps, 3 s windows 0.868, square-root class
