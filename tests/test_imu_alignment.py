@@ -129,3 +129,17 @@ def test_delay_command_on_a_published_recording_needs_no_torch(data_dir) -> None
     # measured, not asserted from the paper: the published labels of Individual 1 drift later against
     # the IMU by ~0.9 samples over the recording (README); a drift of under 40 ppm would mean in step
     assert prof["drift_ppm"] > 40
+
+
+def test_delay_plot_is_written_and_an_unwritable_one_is_one_line(data_dir, tmp_path, capsys) -> None:
+    from sledmj.imu.__main__ import main
+
+    out = tmp_path / "new" / "delay.png"
+    args = ["delay", "Individual_1_GX010290_120_Hz.csv", "--data", str(data_dir), "--segments", "3"]
+    assert main([*args, "--plot", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.parent.glob(".*.tmp"))  # written atomically, no temporary left
+    capsys.readouterr()
+    assert main([*args, "--plot", "/proc/nope/delay.png"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: /proc/nope/delay.png: cannot write (No such file or directory: /proc/nope)"]

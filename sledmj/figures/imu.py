@@ -163,7 +163,7 @@ def label_delay_figure(
         held_out: ``{recording name: (start_s, stop_s)}`` a model's held-out block, shaded (only
             there are a model's inferred labels independent of the video labels).
     """
-    fig, axes = new_figure(8.0, 2.6 * len(profiles), len(profiles), 1, squeeze=False)
+    fig, axes = new_figure(10.0, 2.6 * len(profiles), len(profiles), 1, squeeze=False)
     axes = axes[:, 0]
     styles = ("#0072B2", "#D55E00", "#009E73", "#555555")
     for ax, (name, series) in zip(axes, profiles.items()):
@@ -181,7 +181,8 @@ def label_delay_figure(
             ax.axvspan(*held_out[name], color="#EEEEEE", zorder=0, label="model's held-out block")
         ax.set_ylabel("label delay (samples)")
         ax.set_title(name, fontsize=9, loc="left")
-        ax.legend(fontsize=7, loc="best", frameon=False)
+        # beside the panel, never over the points (each panel's drift rates differ, so one legend each)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
     axes[-1].set_xlabel("time in recording (s)")
     if title:
         fig.suptitle(title, fontsize=9)

@@ -220,7 +220,6 @@ def run_delay(args: argparse.Namespace) -> int:
         fig = label_delay_figure(profiles, held_out=held_out, title="Delay of the stance labels against the IMU, per time segment "
                                                  "(relative to each recording's average; + = labelled later)")
         try:
-            Path(args.plot).parent.mkdir(parents=True, exist_ok=True)
             fmt = Path(args.plot).suffix.lstrip(".") or "png"
             atomic_write(args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110, metadata={"Creator": "sledmj"}))
         except OSError as exc:

@@ -204,15 +204,23 @@ def label_delay(
                 se[kind] = float("nan")
         out.append(SegmentDelay(start=int(a), stop=int(b), centre_s=(a + b) / 2 / rate_hz, events=counts, delay=delay,
                                 delay_se=se, delay_ms={k: v * period_ms for k, v in delay.items()}, correlation=corr))
-    t = np.array([s.centre_s for s in out for _ in EVENTS])
-    d = np.array([s.delay[k] for s in out for k in EVENTS])
-    wts = np.array([s.events[k] for s in out for k in EVENTS], dtype=float)
+    slope, _, span = _delay_line(out)
+    return DelayProfile(segments=tuple(out), rate_hz=float(rate_hz), drift_ms_per_min=slope * period_ms * 60.0,
+                        drift_ppm=slope / rate_hz * 1e6, span_samples=span)
+
+
+def _delay_line(segments: list[SegmentDelay] | tuple[SegmentDelay, ...]) -> tuple[float, float, float]:
+    """``(slope, intercept, span)``: least-squares line through the segment delays (touchdown and
+    liftoff pooled, weighted by event counts) against segment time -- samples per s and samples --
+    and the largest minus smallest delay."""
+    t = np.array([s.centre_s for s in segments for _ in EVENTS])
+    d = np.array([s.delay[k] for s in segments for k in EVENTS])
+    wts = np.array([s.events[k] for s in segments for k in EVENTS], dtype=float)
     ok = np.isfinite(d)
     if ok.sum() < 2 or np.ptp(t[ok]) == 0:
         raise ValueError("fewer than two segments have enough events to measure a drift")
-    slope = float(np.polyfit(t[ok], d[ok], 1, w=np.sqrt(wts[ok]))[0])  # samples per second
-    return DelayProfile(segments=tuple(out), rate_hz=float(rate_hz), drift_ms_per_min=slope * period_ms * 60.0,
-                        drift_ppm=slope / rate_hz * 1e6, span_samples=float(np.ptp(d[ok])))
+    slope, intercept = np.polyfit(t[ok], d[ok], 1, w=np.sqrt(wts[ok]))
+    return float(slope), float(intercept), float(np.ptp(d[ok]))
 
 
 @dataclass(frozen=True)
@@ -251,13 +259,9 @@ def fit_label_clock(imu: np.ndarray, stance: np.ndarray, *, rate_hz: float, star
     segments = max(3, round((stop - start) / rate_hz / segment_s))
     profile = label_delay(imu[start:stop], stance[start:stop], rate_hz=rate_hz, segments=segments,
                           **({"bootstrap": 0} | kwargs))
-    t = np.array([s.centre_s for s in profile.segments for _ in EVENTS])
-    d = np.array([s.delay[k] for s in profile.segments for k in EVENTS])
-    wts = np.array([s.events[k] for s in profile.segments for k in EVENTS], dtype=float)
-    ok = np.isfinite(d)
-    slope, intercept = np.polyfit(t[ok], d[ok], 1, w=np.sqrt(wts[ok]))
+    slope, intercept, _ = _delay_line(profile.segments)
     t0 = start / rate_hz  # the profile's times start at the block's start
-    return LabelClock(intercept=float(intercept - slope * t0), slope=float(slope), fitted_on=(int(start), int(stop)),
+    return LabelClock(intercept=intercept - slope * t0, slope=slope, fitted_on=(int(start), int(stop)),
                       rate_hz=float(rate_hz))
 
 
