@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from _timing import median_time  # benchmarks/_timing.py (the script folder is on sys.path)
-from sledmj.anchor import read_anchor
+from sledmj.io.anchor import read_anchor
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.analytic import dynamics as dyn
 from sledmj.model import Model, State
-from sledmj.periodic import initial_guess, solve_periodic
-from sledmj.templates import load_templates
+from sledmj.solvers.periodic import initial_guess, solve_periodic
+from sledmj.data.templates import load_templates
 
 ROOT = Path(__file__).resolve().parents[1]
 

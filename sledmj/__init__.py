@@ -3,9 +3,9 @@
 The package follows the study's flow, one subpackage or module per stage:
 
 * :mod:`sledmj.data`      -- field recordings (stance labels, tugline force, IMU)
-* :mod:`sledmj.strides`   -- stride segmentation, timing vectors, gallop classification
-* :mod:`sledmj.stats`     -- gait usage, transitions, stance/swing and stride-frequency statistics
-* :mod:`sledmj.templates` -- per-gait and per-transition templates
+* :mod:`sledmj.data.strides`   -- stride segmentation, timing vectors, gallop classification
+* :mod:`sledmj.data.stats`     -- gait usage, transitions, stance/swing and stride-frequency statistics
+* :mod:`sledmj.data.templates` -- per-gait and per-transition templates
 * :mod:`sledmj.model`     -- named parameters, state, event schedule, trajectory
 * :mod:`sledmj.engines`   -- one engine interface, two engines (analytic, MuJoCo)
 * :mod:`sledmj.fit`       -- NLopt fitting of templates

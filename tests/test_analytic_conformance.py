@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sledmj.anchor import read_anchor
+from sledmj.io.anchor import read_anchor
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.scores import Target, r2_force_authors, score
+from sledmj.fit.scores import Target, r2_force_authors, score
 
 NAMES = [
     "P3_Individual_1_RL", "P3_Individual_1_RR", "P3_Individual_1_TL", "P3_Individual_1_TR",
@@ -92,7 +92,7 @@ def test_uniform_grid_force_score_of_authors_rotl(reference_dir):
     t = anchor.template.t[0]
     T = traj.events[0, 8]
     f_exp = anchor.template.force[0]
-    from sledmj.scores import r2
+    from sledmj.fit.scores import r2
 
     # grid k/(n-1) (the template's last sample at the stride end) is MODEL.md's "about 0.80" ...
     assert r2(f_exp, traj.tension_at(t / t[-1] * T)) == pytest.approx(0.80, abs=0.01)

@@ -9,8 +9,8 @@ from scipy.integrate import solve_ivp
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.analytic import dynamics as dyn
 from sledmj.model import Model, ModelOptions, Schedule, State
-from sledmj.periodic import solve_periodic
-from sledmj.templates import load_templates
+from sledmj.solvers.periodic import solve_periodic
+from sledmj.data.templates import load_templates
 
 from conftest import ROOT
 
@@ -175,7 +175,7 @@ def test_integrator_matches_scipy_dop853_on_a_stance_segment(rotl_orbit):
 
 
 def test_convergence_with_tolerance(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
 
     sol = read_anchor(reference_dir / "anchor-solutions" / "P3_Individual_1_RL.mat").solution
     ends = {tol: AnalyticEngine(rtol=tol, atol=tol).simulate(sol.model, sol.state0, 1, sol.schedule).states[-1]
@@ -186,7 +186,7 @@ def test_convergence_with_tolerance(reference_dir):
 
 def test_multi_stride_chaining_is_continuous_and_uses_stride_wise_stiffness(reference_dir):
     """A two-stride run equals stride 0, then stride 1 started from stride 0's end with k_pre = k_post(0)."""
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
 
     sol = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat").solution
     both = ENGINE.simulate(sol.model, sol.state0, 2, sol.schedule)

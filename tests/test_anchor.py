@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.io import savemat
 
-from sledmj.anchor import read_anchor, solution_from_x_accum
+from sledmj.io.anchor import read_anchor, solution_from_x_accum
 from sledmj.errors import SolutionFileError
 
 
@@ -45,7 +45,7 @@ def test_bad_files_name_the_file(tmp_path):
 def test_reference_files_carry_their_templates(reference_dir):
     a = read_anchor(reference_dir / "anchor-solutions" / "P3_Individual_1_TR.mat")
     # MODEL.md section 2: the authors' "TR" file holds a TranL template by sledmj's naming
-    from sledmj.periodic import gait_of_timing
+    from sledmj.solvers.periodic import gait_of_timing
 
     assert gait_of_timing(a.template.timing[0]) == "TranL"
     t = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")

@@ -15,10 +15,10 @@ from sledmj.figures.footfall import footfall_force_figure, pick_stretch, plot_fo
 from sledmj.figures.frequency import plot_stride_frequency
 from sledmj.figures.network import MAX_RADIUS, POSITIONS, plot_network
 from sledmj.figures.style import limb_rgb, new_axes
-from sledmj.stats import compute_stats
-from sledmj.stats import main as stats_main
-from sledmj.strides import segment
-from sledmj.templates import build_templates
+from sledmj.data.stats import compute_stats
+from sledmj.data.stats import main as stats_main
+from sledmj.data.strides import segment
+from sledmj.data.templates import build_templates
 
 ROOT = Path(__file__).resolve().parents[1]
 

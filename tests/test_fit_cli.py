@@ -73,7 +73,7 @@ def test_tiny_fit_json_and_report(tmp_path):
     assert row["case"] == "tiny-rotl" and row["engine"] == "analytic"
     path = results / "tiny-rotl.json"
     assert path.is_file() and not (results / "tiny-rotl.ckpt.json").exists()
-    from sledmj.solution import load_solution
+    from sledmj.io.solution import load_solution
 
     sol = load_solution(path)
     for key in ("scores", "engine", "mode", "algorithm", "evaluations", "seconds", "seed", "git_commit", "cross_engine"):

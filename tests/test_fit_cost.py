@@ -10,14 +10,14 @@ import pytest
 from sledmj.engines import get_engine
 from sledmj.fit.cost import FAILED_ENTRY, CostWeights, FitProblem
 from sledmj.fit.pipeline import transition_delta
-from sledmj.scores import Target, score
+from sledmj.fit.scores import Target, score
 
 from test_fit_helpers import quick_problem
 
 
 @pytest.fixture(scope="module")
 def rotl(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
 
     return read_anchor(reference_dir / "anchor-solutions" / "P3_Individual_1_RL.mat")
 
@@ -47,7 +47,7 @@ def test_scores_of_the_authors_rotl_solution(rotl):
 
 
 def test_transition_anchor_gives_the_papers_delta_k(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
 
     a = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")
     dk = transition_delta(a.solution.model.params.valuesdict())
@@ -81,7 +81,7 @@ def test_a_failed_simulation_costs_a_fixed_penalty():
 
 
 def test_admissibility_flags_a_foot_that_dips_before_its_touchdown(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
     from sledmj.engines.analytic.dynamics import pack_constants
     from sledmj.fit.cost import ADMISSIBILITY_SAMPLES, admissibility_violations
 
@@ -107,7 +107,7 @@ def test_a_fitted_single_stride_is_admissible():
     from sledmj.engines.analytic.dynamics import pack_constants
     from sledmj.fit.cases import RESULTS_DIR
     from sledmj.fit.cost import admissibility_violations
-    from sledmj.solution import load_solution
+    from sledmj.io.solution import load_solution
 
     path = RESULTS_DIR / "ind1-rotl.json"
     if not path.is_file():
@@ -118,7 +118,7 @@ def test_a_fitted_single_stride_is_admissible():
 
 
 def test_order_term_penalises_a_swapped_touchdown_pair(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
 
     a = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")
     target = Target.from_anchor(a)

@@ -11,8 +11,8 @@ from sledmj.fit.cost import CostWeights, FitProblem
 from sledmj.fit.pipeline import build_target
 from sledmj.model import Model
 from sledmj.model.decision import DEFAULT_FREE_STATE
-from sledmj.periodic import initial_guess
-from sledmj.solution import Solution
+from sledmj.solvers.periodic import initial_guess
+from sledmj.io.solution import Solution
 
 #: A handful of variables: enough to fit something, few enough for sub-second local runs.
 QUICK_FREE = ("k_t", "l_t", "M_L", "H_L", "mu", "k")

@@ -11,7 +11,7 @@ from sledmj.fit.cases import load_case
 from sledmj.fit.cost import FitProblem
 from sledmj.fit.fitter import Fitter, OptimizerSettings
 from sledmj.fit.pipeline import build_target, case_ties, hop, result_path
-from sledmj.solution import load_solution
+from sledmj.io.solution import load_solution
 
 TINY = OptimizerSettings(penalties=(1e6,), restarts=0, max_evaluations=150, max_run_evaluations=150,
                          min_improvement=0.0, project=False, seed=1)

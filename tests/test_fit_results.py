@@ -7,8 +7,8 @@ import pytest
 from sledmj.engines import get_engine
 from sledmj.fit.cases import RESULTS_DIR, list_cases, load_case
 from sledmj.fit.pipeline import build_target, result_path
-from sledmj.scores import score
-from sledmj.solution import load_solution
+from sledmj.fit.scores import score
+from sledmj.io.solution import load_solution
 
 CASES = list_cases()
 

@@ -7,11 +7,11 @@ import pytest
 
 from sledmj.fit.cost import CostWeights, FitProblem
 from sledmj.fit.sensitivity import DEFAULT_PERCENT, sensitivity
-from sledmj.scores import Target
+from sledmj.fit.scores import Target
 
 
 def test_scan_of_the_authors_transition(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
 
     a = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")
     problem = FitProblem.from_solution(a.solution, Target.from_anchor(a), CostWeights(residual=1e2), kind="transition")
@@ -35,7 +35,7 @@ def test_scan_of_the_authors_transition(reference_dir):
 
 
 def test_scan_needs_the_unperturbed_point(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
 
     a = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")
     problem = FitProblem.from_solution(a.solution, Target.from_anchor(a), CostWeights(), kind="transition")
@@ -44,7 +44,7 @@ def test_scan_needs_the_unperturbed_point(reference_dir):
 
 
 def test_consistent_scan_re_solves_the_events(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
     from sledmj.fit.sensitivity import consistent_sensitivity
 
     a = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")

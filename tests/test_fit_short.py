@@ -60,9 +60,9 @@ def test_settings_are_validated():
 
 
 def test_projection_makes_the_authors_stride_periodic(reference_dir):
-    from sledmj.anchor import read_anchor
+    from sledmj.io.anchor import read_anchor
     from sledmj.fit.cost import CostWeights, FitProblem
-    from sledmj.scores import Target
+    from sledmj.fit.scores import Target
 
     a = read_anchor(reference_dir / "anchor-solutions" / "P3_Individual_1_RL.mat")
     problem = FitProblem.from_solution(a.solution, Target.from_anchor(a), CostWeights(), kind="gait")
@@ -79,7 +79,7 @@ def test_a_short_forward_mode_fit_on_mujoco():
     from sledmj.engines import get_engine
     from sledmj.fit.cases import RESULTS_DIR
     from sledmj.fit.cost import FitProblem
-    from sledmj.solution import load_solution
+    from sledmj.io.solution import load_solution
     from test_fit_helpers import _start
 
     _, target, _ = _start()

@@ -10,7 +10,7 @@ from sledmj.engines.mujoco import MujocoEngine
 from sledmj.engines.mujoco.events import ARMED, GATED, STANCE, GaitTracker, Signals, crossing
 from sledmj.engines.mujoco.measures import foot_heights, tug_tension
 from sledmj.model import RESIDUAL_NAMES, STATE_INDEX, Model, Schedule, State
-from sledmj.validate import PINNED_GALLOPS, pinned_gallop
+from sledmj.validation.validate import PINNED_GALLOPS, pinned_gallop
 
 
 # -- the event logic, on synthetic signals -----------------------------------------------------

@@ -5,8 +5,8 @@ import pytest
 
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.model import Model
-from sledmj.periodic import gait_of_timing, initial_guess, solve_periodic
-from sledmj.templates import load_templates
+from sledmj.solvers.periodic import gait_of_timing, initial_guess, solve_periodic
+from sledmj.data.templates import load_templates
 
 from conftest import ROOT
 
@@ -52,7 +52,7 @@ def test_gait_of_timing_follows_model_md_table():
 
 
 def test_trust_region_method_finds_the_same_kind_of_orbit():
-    from sledmj.periodic import solve_periodic_once
+    from sledmj.solvers.periodic import solve_periodic_once
 
     g = TEMPLATES.gaits["RotR"]
     free = ("mu", "k", "k_r", "J", "l")

@@ -12,7 +12,7 @@ import synthetic
 from sledmj.data import load_recording, resolve_metadata
 from sledmj.data.registry import MIRRORED_MAPPING, RecordingMetadata, parse_limbs_option
 from sledmj.errors import RecordingError
-from sledmj.stats import main as stats_main
+from sledmj.data.stats import main as stats_main
 
 IND1 = "Individual_1_GX010290_120_Hz.csv"
 IND2 = "Individual_2_GX010293_125_Hz.csv"
@@ -101,7 +101,7 @@ BAD_INPUTS = {
 
 @pytest.mark.parametrize("case", sorted(BAD_INPUTS))
 def test_bad_input_is_one_clear_error(tmp_path: Path, case: str, capsys: pytest.CaptureFixture[str]) -> None:
-    from sledmj.strides import segment
+    from sledmj.data.strides import segment
 
     edit, expected = BAD_INPUTS[case]
     _, path = synthetic.write_standard(tmp_path)

@@ -10,8 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from sledmj import render
-from sledmj.validate import pinned_gallop
+from sledmj.render import core as render
+from sledmj.validation.validate import pinned_gallop
 
 W, H = 160, 96
 
@@ -23,7 +23,7 @@ def painter_and_traj():
     except render.RenderError as exc:
         pytest.skip(str(exc))
     case = pinned_gallop("individual_2_RotL")
-    from sledmj.solution import Solution
+    from sledmj.io.solution import Solution
 
     traj = render.simulate_for_render(Solution(case.model, case.state0, 1, name=case.name))
     painter = render.Painter(case.model, W, H)
@@ -102,7 +102,7 @@ def test_command_line(tmp_path):
         render.select_gl_backend()
     except render.RenderError as exc:
         pytest.skip(str(exc))
-    from sledmj.solution import Solution
+    from sledmj.io.solution import Solution
 
     case = pinned_gallop("individual_1_RotR")
     sol = tmp_path / "gallop.json"
@@ -176,7 +176,7 @@ def test_a_set_mujoco_gl_that_fails_falls_back_with_a_note(monkeypatch, fake_gl,
 def test_bogus_mujoco_gl_on_the_command_line(tmp_path):
     """MUJOCO_GL=bogus (which MuJoCo itself rejects at import with a RuntimeError): a working
     back-end is used with a one-line note; where none works, one ``error:`` line and status 2."""
-    from sledmj.solution import Solution
+    from sledmj.io.solution import Solution
 
     case = pinned_gallop("individual_1_RotR")
     sol = tmp_path / "gallop.json"
@@ -201,7 +201,7 @@ def test_bogus_mujoco_gl_on_the_command_line(tmp_path):
 def test_no_gl_at_all_is_one_error_line(tmp_path):
     """Every back-end broken (EGL without a vendor library, OSMesa missing or made to fail)."""
     env = dict(os.environ, MUJOCO_GL="bogus", __EGL_VENDOR_LIBRARY_FILENAMES=str(tmp_path / "none.json"))
-    code = ("import sys; from sledmj import render; render._probe = (lambda b, p=render._probe: "
+    code = ("import sys; from sledmj.render import core as render; render._probe = (lambda b, p=render._probe: "
             "p(b) if b != 'osmesa' else 'disabled for the test'); sys.exit(render.main(sys.argv[1:]))")
     res = subprocess.run([sys.executable, "-c", code, "--solution", str(tmp_path / "x.json"), "--out", str(tmp_path / "x.png")],
                          capture_output=True, text=True, env=env, timeout=180)
@@ -214,7 +214,7 @@ def test_no_gl_at_all_is_one_error_line(tmp_path):
 def test_a_stance_at_the_start_is_refused_naming_the_leg():
     from sledmj.engines.mujoco import StanceAtStartError
     from sledmj.model import Schedule
-    from sledmj.solution import Solution
+    from sledmj.io.solution import Solution
 
     case = pinned_gallop("individual_1_RotR")
     T = 1.6
@@ -222,7 +222,7 @@ def test_a_stance_at_the_start_is_refused_naming_the_leg():
     sch = Schedule.from_array(np.array([[0.3, 0.7, 0.9, 1.3, 0.5, 0.9, 1.2, 0.2, T]]))
     with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
         render.simulate_for_render(Solution(case.model, case.state0, 1, sch, name="gallop"))
-    from sledmj.simulate import run
+    from sledmj.cli.simulate import run
 
     with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
         run(Solution(case.model, case.state0, 1, sch, name="gallop"), engine="mujoco", mode="forward")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sledmj.model import STATE_NAMES
-from sledmj.simulate import build_parser, main
+from sledmj.cli.simulate import build_parser, main
 
 
 def test_parser_defaults():
@@ -38,8 +38,8 @@ def test_anchor_solution_to_npz(reference_dir, tmp_path, capsys):
 
 def test_solution_json_roundtrip_forward_mode(tmp_path):
     from sledmj.model import Model
-    from sledmj.periodic import solve_periodic
-    from sledmj.templates import load_templates
+    from sledmj.solvers.periodic import solve_periodic
+    from sledmj.data.templates import load_templates
     from conftest import ROOT
 
     g = load_templates(ROOT / "fitting/templates/individual_1.json").gaits["RotR"]

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sledmj.solvers import _broyden, fd_jacobian, levenberg_marquardt, newton_min_norm
+from sledmj.solvers.steps import _broyden, fd_jacobian, levenberg_marquardt, newton_min_norm
 
 INF = np.full(2, np.inf)
 

@@ -12,7 +12,7 @@ import pytest
 import synthetic
 
 from sledmj.data import load_recording
-from sledmj.stats import compute_stats, main, summary_text
+from sledmj.data.stats import compute_stats, main, summary_text
 
 IND1 = "Individual_1_GX010290_120_Hz.csv"
 IND2 = "Individual_2_GX010293_125_Hz.csv"

@@ -7,8 +7,8 @@ from sledmj.engines.analytic import AnalyticEngine
 from sledmj.figures.stride import dense_leg_forces, stride_figure
 from sledmj.figures.style import LIMB_COLORS, save
 from sledmj.model import Model
-from sledmj.periodic import solve_periodic
-from sledmj.templates import load_templates
+from sledmj.solvers.periodic import solve_periodic
+from sledmj.data.templates import load_templates
 
 from conftest import ROOT
 

@@ -10,7 +10,7 @@ import synthetic
 
 from sledmj.data import load_recording
 from sledmj.errors import RecordingError
-from sledmj.strides import GAITS, TOUCHDOWN_ORDERS, gait_from_signs, segment, segment_stance, wrap
+from sledmj.data.strides import GAITS, TOUCHDOWN_ORDERS, gait_from_signs, segment, segment_stance, wrap
 
 IND1 = "Individual_1_GX010290_120_Hz.csv"
 IND2 = "Individual_2_GX010293_125_Hz.csv"

@@ -16,8 +16,8 @@ import synthetic
 from sledmj import __version__
 from sledmj.data import load_recording
 from sledmj.errors import SolutionFileError
-from sledmj.strides import segment, segment_stance
-from sledmj.templates import build_templates, issues_summary, load_templates, main, save_templates
+from sledmj.data.strides import segment, segment_stance
+from sledmj.data.templates import build_templates, issues_summary, load_templates, main, save_templates
 
 ROOT = Path(__file__).resolve().parents[1]
 IND1 = "Individual_1_GX010290_120_Hz.csv"

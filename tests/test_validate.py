@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from sledmj import validate
-from sledmj.validate import EVENT_TARGET, FORCE_R2_TARGET, pinned_gallop, run_case
+from sledmj.validation import validate
+from sledmj.validation.validate import EVENT_TARGET, FORCE_R2_TARGET, pinned_gallop, run_case
 
 GALLOPS = ["individual_2_RotL", "individual_1_RotR", "individual_2_TranR"]
 
@@ -106,7 +106,7 @@ def test_slipping_feet_make_an_orbit_inadmissible():
     """individual_2_TranR's stance legs lean to |tan psi| = 1.96: held by the MuJoCo feet's friction 2, not by 1.5."""
     from sledmj.engines.analytic import AnalyticEngine
     from sledmj.model import Schedule
-    from sledmj.solution import Solution
+    from sledmj.io.solution import Solution
 
     case = pinned_gallop("individual_2_TranR")
     need = validate.foot_friction_needed(case.model, case.state0)
@@ -130,7 +130,7 @@ def test_starts_are_matched_by_gallop_not_file_name(reference_dir):
 
 
 def _single_stride_templates() -> list[str]:
-    from sledmj.templates import load_templates
+    from sledmj.data.templates import load_templates
 
     return [f"{p.stem}_{g}" for p in sorted(validate.TEMPLATES_DIR.glob("*.json")) for g in load_templates(p).gaits]
 

@@ -23,9 +23,9 @@ from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, save
 
 if TYPE_CHECKING:
     from sledmj.data.recording import Recording
-    from sledmj.stats import RecordingStats
-    from sledmj.strides import Segmentation
-    from sledmj.templates import TemplateSet
+    from sledmj.data.stats import RecordingStats
+    from sledmj.data.strides import Segmentation
+    from sledmj.data.templates import TemplateSet
 
 __all__ = ["GAIT_COLORS", "LIMB_COLORS", "write_readme_figures", "write_recording_figures"]
 
@@ -43,7 +43,7 @@ def write_recording_figures(
     from sledmj.figures.footfall import footfall_force_figure, template_footfall_figure
     from sledmj.figures.frequency import plot_stride_frequency
     from sledmj.figures.network import plot_network
-    from sledmj.templates import build_templates
+    from sledmj.data.templates import build_templates
 
     key = recording.metadata.key
     if templates is None:
@@ -62,8 +62,8 @@ def write_readme_figures(*, data: str | Path | None = None, out_dir: str | Path 
     from sledmj.data.recording import load_recording
     from sledmj.figures.footfall import footfall_force_figure
     from sledmj.figures.network import plot_network
-    from sledmj.stats import compute_stats
-    from sledmj.strides import segment
+    from sledmj.data.stats import compute_stats
+    from sledmj.data.strides import segment
 
     paths: list[Path] = []
     for k, path in enumerate(published_paths(data)):

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from sledmj.scores import Target
+    from sledmj.fit.scores import Target
 
 
 

@@ -13,8 +13,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from sledmj.data.recording import Recording
-    from sledmj.strides import Segmentation
-    from sledmj.templates import GaitTemplate, TemplateSet
+    from sledmj.data.strides import Segmentation
+    from sledmj.data.templates import GaitTemplate, TemplateSet
 
 
 def pick_stretch(segmentation: Segmentation, n_strides: int = 8) -> int:

@@ -11,8 +11,8 @@ from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, new_axes
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from sledmj.stats import RecordingStats
-    from sledmj.strides import Segmentation
+    from sledmj.data.stats import RecordingStats
+    from sledmj.data.strides import Segmentation
 
 
 def plot_stride_frequency(stats: RecordingStats, segmentation: Segmentation, *, ax: Axes | None = None) -> Axes:

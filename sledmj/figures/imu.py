@@ -93,7 +93,7 @@ def imu_stance_figure(
             the most distinct gaits).
         within: ``(start, stop)`` samples the strides must lie in (e.g. the held-out block).
     """
-    from sledmj.strides import segment
+    from sledmj.data.strides import segment
 
     seg = segment(recording)
     lo, hi = within if within is not None else (0, recording.n_samples)

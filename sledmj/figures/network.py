@@ -13,12 +13,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sledmj.figures.style import GAIT_COLORS, new_axes
-from sledmj.strides import GAITS
+from sledmj.data.strides import GAITS
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from sledmj.stats import RecordingStats
+    from sledmj.data.stats import RecordingStats
 
 POSITIONS: dict[str, tuple[float, float]] = {
     "TranL": (-1.0, 1.0), "TranR": (1.0, 1.0), "RotL": (-1.0, -1.0), "RotR": (1.0, -1.0),

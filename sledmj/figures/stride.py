@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from sledmj.scores import Target
+    from sledmj.fit.scores import Target
 
 _HIND = {"BL": True, "FL": False, "BR": True, "FR": False}
 

@@ -213,7 +213,7 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
     gait, transition = c.get("gait"), c.get("transition")
     if (gait is None) == (transition is None):
         raise _err(path, "[case] gait/transition", "give exactly one of gait (e.g. 'RotL') or transition (e.g. 'TranR->RotL')")
-    from sledmj.strides import GAITS
+    from sledmj.data.strides import GAITS
 
     if gait is not None and gait not in GAITS:
         raise _err(path, "[case] gait", f"unknown gait {gait!r} (known: {', '.join(GAITS)})")

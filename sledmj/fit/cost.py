@@ -2,7 +2,7 @@
 
 The cost of MODEL.md section 7, ``w_t |t_sim - t_exp|^2 + w_f |F_sim - F_exp|^2 + w_d |T_sim -
 T_exp|^2 + w_r |R|^2``, with each template term divided by its target's total sum of squares,
-so that it *is* ``1 - R2`` of the matching score (sledmj's scorer, :mod:`sledmj.scores`):
+so that it *is* ``1 - R2`` of the matching score (sledmj's scorer, :mod:`sledmj.fit.scores`):
 
 * timing: the concatenated, offset timing vectors (``1 - R2_T``);
 * force: the tugline tension on the template's uniform normalised grid (``1 - R2_F``);
@@ -56,9 +56,9 @@ from sledmj.model.legs import ANAT_FROM_MODEL, LEG_TO_LIMB
 from sledmj.model.parameters import k_swing_name, swing_stiffness_table
 from sledmj.model.schedule import Schedule
 from sledmj.model.state import STATE_NAMES
-from sledmj.periodic import ACTIVE_RESIDUALS, gait_of_timing
-from sledmj.scores import Scores, Target, r2, r2_duration, r2_timing, weighted
-from sledmj.solution import Solution
+from sledmj.solvers.periodic import ACTIVE_RESIDUALS, gait_of_timing
+from sledmj.fit.scores import Scores, Target, r2, r2_duration, r2_timing, weighted
+from sledmj.io.solution import Solution
 
 Mode = Literal["prescribed", "forward"]
 Kind = Literal["gait", "transition"]

@@ -2,7 +2,7 @@
 
 :func:`fit_case` is what ``python -m sledmj.fit`` runs for each case:
 
-1. the target (:class:`sledmj.scores.Target`) from the committed templates;
+1. the target (:class:`sledmj.fit.scores.Target`) from the committed templates;
 2. **cold start** from Table-I defaults (with the case's bounds) through the periodic-orbit
    solver on the template's timing and duration. For a transition the solver finds a steady
    orbit of the first stride's gait (every swing stiffness at its Table-I value, so that the
@@ -13,7 +13,7 @@
    starts from the case's analytic result, fitting it first if there is none; a transition then
    hops between Delta k_swing basins (:func:`hop`) and keeps the best optimum;
 4. the result, written atomically to ``<results>/<case>.json`` (``<case>-mujoco.json`` for the
-   MuJoCo engine) as a :class:`sledmj.solution.Solution` whose extra keys carry the scores, the
+   MuJoCo engine) as a :class:`sledmj.io.solution.Solution` whose extra keys carry the scores, the
    engine and mode, the algorithm, evaluations, wall time, seed, code version and the
    re-simulation on the other engine.
 """
@@ -37,10 +37,10 @@ from sledmj.fit.cost import FitProblem, delta_k_swing
 from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
 from sledmj.model import LEGS, Model, Parameters, Schedule
 from sledmj.model.parameters import k_pre_name, k_swing_name
-from sledmj.periodic import DEFAULT_FREE, solve_periodic
-from sledmj.scores import Target, score
-from sledmj.solution import Solution, load_solution
-from sledmj.templates import load_templates
+from sledmj.solvers.periodic import DEFAULT_FREE, solve_periodic
+from sledmj.fit.scores import Target, score
+from sledmj.io.solution import Solution, load_solution
+from sledmj.data.templates import load_templates
 
 #: Parameters the steady first-gait orbit of a transition's cold start frees (no swing stiffness:
 #: all stay at the Table-I value, so the stride repeats exactly).
@@ -442,6 +442,6 @@ def cross_engine(sol: Solution, target: Target, case: FitCase) -> dict[str, Any]
 
 def _cons_index(case: FitCase) -> np.ndarray:
     from sledmj.fit.cost import EVENT_RESIDUALS
-    from sledmj.periodic import ACTIVE_RESIDUALS
+    from sledmj.solvers.periodic import ACTIVE_RESIDUALS
 
     return ACTIVE_RESIDUALS if case.kind == "gait" else EVENT_RESIDUALS

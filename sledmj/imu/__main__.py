@@ -98,7 +98,7 @@ def _threshold(text: str) -> float | str:
 
 
 def _load(path: str, args: argparse.Namespace):
-    from sledmj.stats import load_for_cli, recording_paths
+    from sledmj.data.stats import load_for_cli, recording_paths
 
     return load_for_cli(recording_paths([path], all_published=False, data=args.data)[0], args)
 
@@ -215,7 +215,7 @@ def run_delay(args: argparse.Namespace) -> int:
         profiles[rec.name] = {"video labels": video} | ({f"inferred ({Path(args.model).name})": inferred} if model else {})
     if args.plot:
         from sledmj.figures.imu import label_delay_figure
-        from sledmj.stats import cannot_write
+        from sledmj.data.stats import cannot_write
 
         fig = label_delay_figure(profiles, held_out=held_out, title="Delay of the stance labels against the IMU, per time segment "
                                                  "(relative to each recording's average; + = labelled later)")

@@ -14,7 +14,7 @@ samples; nothing here needs torch.
 * **Timing** (:func:`timing_errors`): for matched pairs, inferred minus video touchdown and
   liftoff sample times, in ms from the ``epoch`` clock (and in samples).
 * **Order** (:func:`order_accuracy`): for each labelled video stride inside the block
-  (:func:`sledmj.strides.segment_stance`), the touchdown order is the legs grouped by their first
+  (:func:`sledmj.data.strides.segment_stance`), the touchdown order is the legs grouped by their first
   stance sample in the stride (tied legs form one group), in both matrices. The stride is correct
   when the groups agree exactly; a leg with no inferred stance in the stride makes it wrong.
 * **Gaits** (:func:`gait_comparison`): both matrices segmented on their own over the block; gait
@@ -31,7 +31,7 @@ import numpy as np
 
 from sledmj.data.registry import LIMBS
 from sledmj.errors import RecordingError
-from sledmj.strides import LABELS, TOUCHDOWN_ORDERS, OTHER, segment_stance
+from sledmj.data.strides import LABELS, TOUCHDOWN_ORDERS, OTHER, segment_stance
 
 
 @dataclass(frozen=True)

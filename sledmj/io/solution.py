@@ -1,6 +1,6 @@
 """A solution: everything needed to re-simulate a fitted or published stride sequence.
 
-Solutions come from the authors' anchor files (:mod:`sledmj.anchor`), from the periodic-orbit
+Solutions come from the authors' anchor files (:mod:`sledmj.io.anchor`), from the periodic-orbit
 solver and from fits (``fitting/results/<case>.json``); every engine, the simulate and render
 command lines and the figures take them alike.
 """

@@ -243,7 +243,7 @@ def newton_min_norm(
     ``f0 = fun(x0)``) when given, e.g. the last Jacobian of :func:`levenberg_marquardt`.
     ``secant=False`` keeps a Jacobian as it was built; ``bounded=False`` clips steps (and
     differences forwards) instead of solving them with the variables at bounds held: the
-    plain textbook iteration, which ``sledmj.periodic``'s ``method="trf"`` uses.
+    plain textbook iteration, which ``sledmj.solvers.periodic``'s ``method="trf"`` uses.
     """
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     x = np.clip(np.asarray(x0, dtype=float), lo, hi)

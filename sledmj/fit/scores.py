@@ -23,8 +23,8 @@ from scipy.interpolate import CubicSpline
 from sledmj.model import Trajectory
 
 if TYPE_CHECKING:
-    from sledmj.anchor import Anchor
-    from sledmj.templates import GaitTemplate, TransitionOccurrence, TransitionTemplate
+    from sledmj.io.anchor import Anchor
+    from sledmj.data.templates import GaitTemplate, TransitionOccurrence, TransitionTemplate
 
 
 def r2(observed: np.ndarray, predicted: np.ndarray) -> float:
@@ -79,7 +79,7 @@ class Target:
 
     @property
     def gait_sequence(self) -> tuple[str, ...]:
-        from sledmj.periodic import gait_of_timing
+        from sledmj.solvers.periodic import gait_of_timing
 
         return tuple(gait_of_timing(t) for t in self.timing)
 

@@ -32,7 +32,7 @@ from sledmj.errors import SledmjError
 
 if TYPE_CHECKING:  # pragma: no cover
     from sledmj.model import Model, Trajectory
-    from sledmj.solution import Solution
+    from sledmj.io.solution import Solution
 
 #: Back-ends tried in order (after ``MUJOCO_GL``, when the user set it).
 GL_BACKENDS = ("egl", "osmesa")
@@ -242,7 +242,7 @@ def simulate_for_render(solution: "Solution", strides: int | None = None, *, sam
     n = strides or solution.n_strides
     model = solution.model
     if model.n_strides < n:
-        from sledmj.validate import Case
+        from sledmj.validation.validate import Case
 
         model = Case(solution.name, model, solution.state0, 1).model_for(n)
     return MujocoEngine(sample_interval=sample_interval).simulate(model, solution.state0, n)
@@ -285,7 +285,7 @@ def write_strip(frames: Sequence[np.ndarray], path: str | Path, labels: Sequence
                      ha="center", va="center", fontsize=9)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, metadata={"Creator": "sledmj.render"})
+    fig.savefig(path, dpi=dpi, metadata={"Creator": "sledmj.render.core"})
     return path
 
 
@@ -310,10 +310,10 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 30) -
 
 def load(anchor_solution: str | None, solution: str | None) -> "Solution":
     if anchor_solution:
-        from sledmj.anchor import load_anchor
+        from sledmj.io.anchor import load_anchor
 
         return load_anchor(anchor_solution)
-    from sledmj.solution import load_solution
+    from sledmj.io.solution import load_solution
 
     return load_solution(solution)
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from sledmj.errors import SolutionFileError
 from sledmj.model import LEGS, Model, Parameters, Schedule, State, default_parameters, k_pre_name, k_swing_name
-from sledmj.solution import Solution
+from sledmj.io.solution import Solution
 
 _BODY_ORDER = ("k",)  # X[22]
 _SCALARS_36 = {"J": 31, "l": 32, "l_b": 34, "k_r": 35}

@@ -40,8 +40,8 @@ from sledmj.engines.analytic.dynamics import constants_from_values
 from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
 from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
 from sledmj.model.parameters import swing_stiffness_table
-from sledmj.solution import Solution
-from sledmj.solvers import levenberg_marquardt, newton_min_norm
+from sledmj.io.solution import Solution
+from sledmj.solvers.steps import levenberg_marquardt, newton_min_norm
 
 #: Residual entries a periodic stride must zero: all but load height and rate (always 0 here).
 ACTIVE_RESIDUALS = np.array([i for i in range(27) if i not in (11, 12)])
@@ -358,7 +358,7 @@ def solve_periodic_once(
         msg = f"degenerate stance of {', '.join(short)} (duty factor under half the template's)"
     else:
         msg = f"converged to a {gait} stride, not {target_gait}"
-    sol = Solution(m, s, 1, sch, name=name, meta={"source": "sledmj.periodic.solve_periodic", "free_params": list(free_params)})
+    sol = Solution(m, s, 1, sch, name=name, meta={"source": "sledmj.solvers.periodic.solve_periodic", "free_params": list(free_params)})
     return PeriodicResult(
         solution=sol, residual_norm=rn, success=ok, message=msg, gait=gait, target_gait=target_gait,
         timing_rms=float(np.sqrt(np.mean(((tv - target + 0.5) % 1.0 - 0.5) ** 2))),
