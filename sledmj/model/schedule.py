@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sledmj.model.legs import ANAT_FROM_MODEL, EVENT_NAMES, MODEL_FROM_ANAT, SCHEDULE_COLUMNS
+from sledmj.model.layout import LO, N_EVENT_COLUMNS, N_EVENTS, T_STRIDE, TD
+from sledmj.model.legs import ANAT_FROM_MODEL, EVENT_NAMES, LEGS, MODEL_FROM_ANAT, SCHEDULE_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class Schedule:
         if ev.ndim == 1:
             ev = ev.reshape(1, -1)
         du = np.array(self.durations, dtype=float).reshape(-1)
-        if ev.ndim != 2 or ev.shape[1] != 8:
+        if ev.ndim != 2 or ev.shape[1] != N_EVENTS:
             raise ValueError(f"schedule events must be (strides x 8) in order {', '.join(EVENT_NAMES)}, got shape {ev.shape}")
         if du.shape != (ev.shape[0],):
             raise ValueError(f"schedule has {ev.shape[0]} strides of events but {du.size} durations")
@@ -48,9 +49,9 @@ class Schedule:
     def from_array(cls, table: np.ndarray) -> "Schedule":
         """From a (strides x 9) table with columns :data:`SCHEDULE_COLUMNS`."""
         t = np.atleast_2d(np.asarray(table, dtype=float))
-        if t.shape[1] != 9:
-            raise ValueError(f"a schedule table needs 9 columns ({', '.join(SCHEDULE_COLUMNS)}), got {t.shape[1]}")
-        return cls(t[:, :8], t[:, 8])
+        if t.shape[1] != N_EVENT_COLUMNS:
+            raise ValueError(f"a schedule table needs {N_EVENT_COLUMNS} columns ({', '.join(SCHEDULE_COLUMNS)}), got {t.shape[1]}")
+        return cls(t[:, :N_EVENTS], t[:, T_STRIDE])
 
     def as_array(self) -> np.ndarray:
         """(strides x 9) table, columns :data:`SCHEDULE_COLUMNS`."""
@@ -59,6 +60,13 @@ class Schedule:
     def wrapped(self) -> np.ndarray:
         """Events mapped into ``[0, t_stride)`` of their stride (n x 8)."""
         return np.mod(self.events, self.durations[:, None])
+
+    def stance_at_start(self) -> np.ndarray:
+        """(n x 4) bool: leg i (model order) is in stance at the start of the stride, i.e. its
+        liftoff, wrapped into the stride, comes before its touchdown (a stance that spans the
+        start apex)."""
+        w = self.wrapped()
+        return w[:, list(LO)] < w[:, list(TD)]
 
     def normalised_timing(self) -> np.ndarray:
         """The paper's timing vectors (n x 8), anatomical order ``LH_TD, LH_LO, LF_TD, ...``, in stride fractions."""
@@ -70,3 +78,11 @@ class Schedule:
         tv = np.atleast_2d(np.asarray(timing, dtype=float))
         du = np.asarray(durations, dtype=float).reshape(-1)
         return cls(tv[:, list(MODEL_FROM_ANAT)] * du[:, None], du)
+
+
+def legs_in_stance_at_start(schedule: Schedule | None) -> list[str]:
+    """Names of the legs that ``schedule`` has in stance at the start of its first stride
+    (:meth:`Schedule.stance_at_start`); none for no schedule."""
+    if schedule is None:
+        return []
+    return [leg for leg, st in zip(LEGS, schedule.stance_at_start()[0]) if st]

@@ -18,6 +18,8 @@ from numba import njit
 from typing import Mapping
 
 from sledmj.model import Model
+from sledmj.model import layout as L
+from sledmj.model.kinematics import Geometry
 from sledmj.model.system import L_B_CLAMP
 
 C_KH, C_KF, C_J, C_L, C_LB, C_ML, C_KT, C_LT, C_FRIC, C_THS, C_HL, C_CONSISTENT = range(12)
@@ -51,6 +53,12 @@ def constants_from_values(v: Mapping[str, float], *, swing: str = "authors", fri
     c[C_HL] = v["H_L"]
     c[C_CONSISTENT] = 1.0 if swing == "consistent" else 0.0
     return c
+
+
+def geometry_from_constants(c: np.ndarray) -> Geometry:
+    """The :class:`~sledmj.model.kinematics.Geometry` held in the constant array ``c``."""
+    return Geometry(l=float(c[C_L]), l_b=float(c[C_LB]), H_L=float(c[C_HL]), k_t=float(c[C_KT]),
+                    l_t=float(c[C_LT]), k_H=float(c[C_KH]), k_F=float(c[C_KF]))
 
 
 @njit(cache=True, inline="always")
