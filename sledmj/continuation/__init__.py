@@ -1,0 +1,1 @@
+"""Continuation of periodic gallops (pseudo-arclength, :mod:`.arclength`)."""
