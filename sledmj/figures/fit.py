@@ -8,8 +8,10 @@
 * :func:`plot_sensitivity` -- cost change against each leg's perturbed Delta k_swing;
 * :func:`fit_figure` -- the first three, stacked, for one case.
 
-Time is in stride fractions (stride ``n`` spans ``[n, n + 1]``). Every helper takes ``ax=None``,
-draws into it and returns it; limb colours are :data:`sledmj.figures.style.LIMB_COLORS`.
+Time is in stride fractions (stride ``n`` spans ``[n, n + 1]``). Every ``plot_*`` helper takes
+``ax=None``, draws into it (a new Agg axes when None) and returns it; the ``*_figure`` functions
+take ``fig=None`` the same way and return the figure. Nothing here imports pyplot or shows a
+window. Limb colours are :data:`sledmj.figures.style.LIMB_COLORS`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 
 from sledmj.figures.style import LIMB_COLORS, LIMB_ORDER, new_axes, new_figure
 from sledmj.model import LEG_TO_LIMB, LEGS, Trajectory
+from sledmj.model import layout as L
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -84,7 +87,7 @@ def _sim_tension(traj: Trajectory, target: "Target", points: int = 201) -> tuple
     xs, fs = [], []
     for s in range(target.n_strides):
         u = np.linspace(0.0, 1.0, points)
-        t = traj.stride_start[s] + u * traj.events[s, 8]
+        t = traj.stride_start[s] + u * traj.events[s, L.T_STRIDE]
         xs.append(s + u)
         fs.append(traj.tension_at(t))
     return np.concatenate(xs), np.concatenate(fs)
@@ -121,7 +124,7 @@ def plot_swing_rates(traj: Trajectory, *, n_strides: int | None = None, ax: "Axe
     n = n_strides or traj.n_strides
     for s in range(n):
         u = np.linspace(0.0, 1.0, points // n)
-        t = traj.stride_start[s] + u * traj.events[s, 8]
+        t = traj.stride_start[s] + u * traj.events[s, L.T_STRIDE]
         if traj.dense is not None and hasattr(traj.dense, "stance"):
             y = traj.dense(t)
             st = traj.dense.stance(t)
@@ -130,7 +133,7 @@ def plot_swing_rates(traj: Trajectory, *, n_strides: int | None = None, ax: "Axe
             k = np.clip(np.searchsorted(traj.t, t), 0, traj.t.size - 1)
             st = traj.stance[k]
         for j, leg in enumerate(LEGS):
-            w = np.where(st[:, j], np.nan, y[:, 7 + 2 * j])
+            w = np.where(st[:, j], np.nan, y[:, L.DALPHA[j]])
             ax.plot(s + u, w, color=LIMB_COLORS[LEG_TO_LIMB[leg]], lw=1.3, label=LEG_TO_LIMB[leg] if s == 0 else None)
     _stride_lines(ax, n)
     ax.axhline(0.0, color="0.7", lw=0.6)
@@ -146,11 +149,14 @@ def plot_swing_rates(traj: Trajectory, *, n_strides: int | None = None, ax: "Axe
 
 
 def fit_figure(target: "Target", traj: Trajectory, *, title: str = "", timing_sd: np.ndarray | None = None,
-               scores: Mapping[str, float] | None = None) -> "Figure":
-    """Footfalls, tension and swing rates of one fitted case, stacked."""
+               scores: Mapping[str, float] | None = None, fig: "Figure | None" = None) -> "Figure":
+    """Footfalls, tension and swing rates of one fitted case, stacked in ``fig`` (a new figure when None)."""
     n = target.n_strides
-    fig, axes = new_figure(6.4 if n == 1 else 8.0, 6.6, 3, 1, sharex=True,
-                           gridspec_kw={"height_ratios": [1.15, 1.0, 1.0]})
+    grid = {"sharex": True, "gridspec_kw": {"height_ratios": [1.15, 1.0, 1.0]}}
+    if fig is None:
+        fig, axes = new_figure(6.4 if n == 1 else 8.0, 6.6, 3, 1, **grid)
+    else:
+        axes = fig.subplots(3, 1, **grid)
     plot_footfall_comparison(target, traj, timing_sd=timing_sd, ax=axes[0])
     plot_tension_comparison(target, traj, ax=axes[1])
     plot_swing_rates(traj, n_strides=n, ax=axes[2])
@@ -192,9 +198,12 @@ def plot_sensitivity(sens: Mapping[str, Any], *, relative: bool = False, ax: "Ax
     return ax
 
 
-def sensitivity_figure(sens: Mapping[str, Any], *, title: str = "") -> "Figure":
-    """Absolute and relative cost change side by side."""
-    fig, axes = new_figure(8.0, 3.0, 1, 2)
+def sensitivity_figure(sens: Mapping[str, Any], *, title: str = "", fig: "Figure | None" = None) -> "Figure":
+    """Absolute and relative cost change side by side, in ``fig`` (a new figure when None)."""
+    if fig is None:
+        fig, axes = new_figure(8.0, 3.0, 1, 2)
+    else:
+        axes = fig.subplots(1, 2)
     plot_sensitivity(sens, relative=False, ax=axes[0])
     plot_sensitivity(sens, relative=True, ax=axes[1])
     axes[0].set_title("absolute", fontsize=9, loc="left")

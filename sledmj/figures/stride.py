@@ -12,15 +12,14 @@ import numpy as np
 
 from sledmj.figures.style import LIMB_COLORS, new_axes, new_figure
 from sledmj.model import LEG_TO_LIMB, LEGS, Model, Trajectory
+from sledmj.model import kinematics as K
+from sledmj.model import layout as L
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
     from sledmj.fit.scores import Target
-
-_HIND = {"BL": True, "FL": False, "BR": True, "FR": False}
-
 
 def _color(leg: str) -> str:
     return LIMB_COLORS[LEG_TO_LIMB[leg]]
@@ -44,10 +43,10 @@ def plot_body(traj: Trajectory, *, ax: "Axes | None" = None) -> "Axes":
     """Torso height ``z`` and pitch over time (pitch on a twin axis, degrees)."""
     ax = ax or new_axes()
     t, y = _uniform(traj)
-    ax.plot(t, y[:, 2], color="k", label="z (CoM height)")
+    ax.plot(t, y[:, L.Z], color="k", label="z (CoM height)")
     ax.set_ylabel("z [l0]")
     ax2 = ax.twinx()
-    ax2.plot(t, np.degrees(y[:, 4]), color="0.45", ls="--", label="pitch")
+    ax2.plot(t, np.degrees(y[:, L.PITCH]), color="0.45", ls="--", label="pitch")
     ax2.set_ylabel("pitch [deg]", color="0.35")
     _stride_lines(ax, traj)
     ax.set_title("Torso height and pitch")
@@ -60,17 +59,16 @@ def dense_leg_forces(model: Model, traj: Trajectory, n: int = 800) -> tuple[np.n
     """(t, leg force (n x 4), stance (n x 4)) on a fine uniform grid, from sampled states.
 
     Leg forces are a function of the state and the contact configuration (MODEL.md section 5),
-    so any engine's trajectory can be drawn smoothly; stance comes from the trajectory's samples.
+    so any engine's trajectory can be drawn smoothly (:func:`sledmj.model.kinematics.leg_force`);
+    stance comes from the trajectory's samples.
     """
-    from sledmj.engines.analytic import core, dynamics as dyn
-
     t = np.linspace(traj.t[0], traj.t[-1], n)
     y = traj.sample(t)
     k = np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, len(traj.t) - 1)
-    stance = traj.stance[k].astype(np.int64)
-    ft, lf, grf = np.empty(n), np.empty((n, 4)), np.empty((n, 4, 2))
-    core.forces(y, stance, dyn.pack_constants(model), ft, lf, grf)
-    return t, lf, stance.astype(bool)
+    stance = traj.stance[k].astype(bool)
+    g = K.Geometry.of(model)
+    lf = np.column_stack([np.where(stance[:, i], K.leg_force(y, g, i), 0.0) for i in range(len(LEGS))])
+    return t, lf, stance
 
 
 def plot_leg_forces(traj: Trajectory, model: Model | None = None, *, ax: "Axes | None" = None) -> "Axes":
@@ -98,7 +96,7 @@ def plot_tension(traj: Trajectory, target: "Target | None" = None, *, ax: "Axes 
     if target is not None:
         for n in range(min(target.n_strides, traj.n_strides)):
             g = np.asarray(target.grids[n])
-            tt = traj.stride_start[n] + g * traj.events[n, 8]
+            tt = traj.stride_start[n] + g * traj.events[n, L.T_STRIDE]
             m = np.asarray(target.force[n])
             ax.plot(tt, m, color="#CC3311", lw=1.2, ls="--", label="experiment (mean)" if n == 0 else None)
             if target.force_sd is not None:
@@ -115,7 +113,7 @@ def plot_swing_rates(traj: Trajectory, *, ax: "Axes | None" = None) -> "Axes":
     """Leg angular velocities: solid in swing (a near-sinusoid set by its stiffness), faint in stance."""
     ax = ax or new_axes()
     for i, leg in enumerate(LEGS):
-        w = traj.states[:, 7 + 2 * i]
+        w = traj.states[:, L.DALPHA[i]]
         ax.plot(traj.t, np.where(traj.stance[:, i], np.nan, w), color=_color(leg), lw=1.4, label=_label(leg))
         ax.plot(traj.t, np.where(traj.stance[:, i], w, np.nan), color=_color(leg), lw=0.8, alpha=0.35)
     _stride_lines(ax, traj)
@@ -128,17 +126,12 @@ def plot_swing_rates(traj: Trajectory, *, ax: "Axes | None" = None) -> "Axes":
 
 def leg_geometry(model: Model, y: np.ndarray, stance: Sequence[bool]) -> list[tuple[np.ndarray, np.ndarray]]:
     """(attachment, foot) points of each leg at state ``y``; stance feet on the ground."""
-    from sledmj.engines.analytic import dynamics as dyn
-
-    c = dyn.pack_constants(model)
-    l_b, l = c[dyn.C_LB], c[dyn.C_L]
-    th = y[4]
+    g = K.Geometry.of(model)
     out = []
-    for i, leg in enumerate(LEGS):
-        arm = -l_b if _HIND[leg] else 1 - l_b
-        p = np.array([y[0] + arm * np.cos(th), y[2] + arm * np.sin(th)])
-        psi = y[6 + 2 * i] + th
-        length = p[1] / np.cos(psi) if stance[i] else l
+    for i in range(len(LEGS)):
+        p = np.array(K.attachment_point(y, g, i), dtype=float)
+        psi = float(K.leg_angle_to_vertical(y, i))
+        length = p[1] / np.cos(psi) if stance[i] else g.l
         out.append((p, p + length * np.array([np.sin(psi), -np.cos(psi)])))
     return out
 
@@ -149,24 +142,23 @@ def plot_stick_strip(model: Model, traj: Trajectory, *, frames: int = 9, ax: "Ax
     times = np.linspace(traj.t[0], traj.t[-1], frames)
     y = traj.sample(times)
     idx = np.clip(np.searchsorted(traj.t, times, side="right") - 1, 0, len(traj.t) - 1)
-    l_b = model.l_b()
-    hl = model.params.value("H_L")
+    g = K.Geometry.of(model)
     spacing = 2.1
     for k, (yy, i) in enumerate(zip(y, idx)):
-        dx = k * spacing - yy[0]  # lay the frames side by side
-        th = yy[4]
-        hip = np.array([yy[0] - l_b * np.cos(th), yy[2] - l_b * np.sin(th)])
-        sh = np.array([yy[0] + (1 - l_b) * np.cos(th), yy[2] + (1 - l_b) * np.sin(th)])
+        dx = k * spacing - yy[L.X]  # lay the frames side by side
+        hip = np.array(K.attachment_point(yy, g, LEGS.index("BL")), dtype=float)
+        sh = np.array(K.attachment_point(yy, g, LEGS.index("FL")), dtype=float)
         ax.plot([hip[0] + dx, sh[0] + dx], [hip[1], sh[1]], color="0.15", lw=4, solid_capstyle="round")
         for j, (a, b) in enumerate(leg_geometry(model, yy, traj.stance[i])):
             leg = LEGS[j]
             ax.plot([a[0] + dx, b[0] + dx], [a[1], b[1]], color=_color(leg), lw=2.2 if traj.stance[i, j] else 1.2,
                     alpha=1.0 if traj.stance[i, j] else 0.55, ls="-" if traj.stance[i, j] else "--")
         # tugline towards the load (drawn 0.6 l0 long, shaded by tension)
-        d = np.array([yy[14] - yy[0], hl - yy[2]])
+        x0, z0 = yy[L.X], yy[L.Z]
+        d = np.array([yy[L.X_LOAD] - x0, g.H_L - z0])
         d = d / np.linalg.norm(d)
         taut = traj.tension_at([times[k]])[0] > 0
-        ax.plot([yy[0] + dx, yy[0] + dx + 0.6 * d[0]], [yy[2], yy[2] + 0.6 * d[1]], color="#CC3311" if taut else "0.6",
+        ax.plot([x0 + dx, x0 + dx + 0.6 * d[0]], [z0, z0 + 0.6 * d[1]], color="#CC3311" if taut else "0.6",
                 lw=1.0, ls="-" if taut else ":")
         ax.text(k * spacing, -0.12, f"t={times[k]:.2f}", ha="center", fontsize=6, color="0.4")
     ax.axhline(0, color="0.5", lw=0.8)

@@ -12,9 +12,10 @@ from sledmj.model.parameters import (
     n_strides_of,
 )
 from sledmj.model.schedule import Schedule
-from sledmj.model.state import STATE_INDEX, STATE_NAMES, State
+from sledmj.model.layout import RESIDUAL_NAMES, STATE_INDEX, STATE_NAMES
+from sledmj.model.state import State
 from sledmj.model.system import Model
-from sledmj.model.trajectory import RESIDUAL_NAMES, Trajectory
+from sledmj.model.trajectory import Trajectory
 
 __all__ = [
     "BODY_PARAMETERS", "EVENT_NAMES", "LEGS", "LEG_TO_LIMB", "LIMBS", "LIMB_TO_LEG", "Model",

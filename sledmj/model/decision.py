@@ -15,6 +15,7 @@ from typing import Iterable
 
 import numpy as np
 
+from sledmj.model.layout import T_STRIDE
 from sledmj.model.legs import LEGS, SCHEDULE_COLUMNS
 from sledmj.model.parameters import Parameter, Parameters
 from sledmj.model.schedule import Schedule
@@ -63,7 +64,7 @@ def pack(
         ps.append(Parameter(state_key(name), v, min(lo, v), max(hi, v), vary=name in free_state, scale=sc, unit="model"))
     table = schedule.as_array()
     for n in range(schedule.n_strides):
-        T = table[n, 8]
+        T = table[n, T_STRIDE]
         for j, col in enumerate(SCHEDULE_COLUMNS):
             v = table[n, j]
             if col == "t_stride":

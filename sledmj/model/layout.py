@@ -22,7 +22,7 @@ from typing import Final
 
 import numpy as np
 
-from sledmj.model.legs import EVENT_NAMES, LEGS, SCHEDULE_COLUMNS
+from sledmj.model.legs import ANAT_FROM_MODEL, EVENT_NAMES, LEGS, LIMB_TO_LEG, LIMBS, SCHEDULE_COLUMNS
 
 # --- state -------------------------------------------------------------------------------------
 X, DX, Z, DZ, PITCH, DPITCH = 0, 1, 2, 3, 4, 5
@@ -49,8 +49,17 @@ LO: Final[tuple[int, int, int, int]] = (1, 3, 5, 7)
 T_STRIDE: Final[int] = 8
 N_EVENTS: Final[int] = 8
 N_EVENT_COLUMNS: Final[int] = 9
+#: Per event column (0-7): the leg (model order) and whether it is a touchdown (1) or a liftoff (0).
+EVENT_LEG: Final[tuple[int, ...]] = tuple(next(i for i in range(4) if k in (TD[i], LO[i])) for k in range(N_EVENTS))
+EVENT_IS_TD: Final[tuple[int, ...]] = tuple(int(k in TD) for k in range(N_EVENTS))
+#: The paper's (anatomical) timing vector ``LH_TD, LH_LO, LF_TD, LF_LO, RF_TD, ...`` interleaves
+#: touchdowns and liftoffs the same way: entry of limb j's touchdown / liftoff (limbs LH, LF, RF, RH).
+TIMING_TD: Final[tuple[int, int, int, int]] = TD
+TIMING_LO: Final[tuple[int, int, int, int]] = LO
 assert all(EVENT_NAMES[TD[i]] == f"{leg}_TD" and EVENT_NAMES[LO[i]] == f"{leg}_LO" for i, leg in enumerate(LEGS))
 assert SCHEDULE_COLUMNS[T_STRIDE] == "t_stride"
+assert all(EVENT_NAMES[ANAT_FROM_MODEL[TIMING_TD[j]]] == f"{LIMB_TO_LEG[limb]}_TD"
+           and EVENT_NAMES[ANAT_FROM_MODEL[TIMING_LO[j]]] == f"{LIMB_TO_LEG[limb]}_LO" for j, limb in enumerate(LIMBS))
 
 # --- residuals -------------------------------------------------------------------------------------
 #: Names of the 27 per-stride residuals (MODEL.md section 6), in order.

@@ -3,19 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Final, Mapping
+from typing import Mapping
 
 import numpy as np
 
-from sledmj.model.legs import LEGS
+from sledmj.model.layout import N_STATE, STATE_INDEX, STATE_NAMES
 
-#: State entry names, in the order of every state vector and of the ``state`` array of outputs.
-STATE_NAMES: Final[tuple[str, ...]] = (
-    "x", "dx", "z", "dz", "pitch", "dpitch",
-    *(n for leg in LEGS for n in (f"alpha_{leg}", f"dalpha_{leg}")),
-    "x_load", "dx_load",
-)
-STATE_INDEX: Final[dict[str, int]] = {n: i for i, n in enumerate(STATE_NAMES)}
 
 
 @dataclass(frozen=True)
@@ -32,8 +25,8 @@ class State:
 
     def __post_init__(self) -> None:
         v = np.array(self.vector, dtype=float).reshape(-1)
-        if v.shape != (16,):
-            raise ValueError(f"a State needs 16 entries ({', '.join(STATE_NAMES)}), got {v.size}")
+        if v.shape != (N_STATE,):
+            raise ValueError(f"a State needs {N_STATE} entries ({', '.join(STATE_NAMES)}), got {v.size}")
         if not np.all(np.isfinite(v)):
             bad = [STATE_NAMES[i] for i in np.flatnonzero(~np.isfinite(v))]
             raise ValueError(f"State entries are not finite: {', '.join(bad)}")

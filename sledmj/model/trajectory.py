@@ -7,19 +7,12 @@ from typing import Callable
 
 import numpy as np
 
-from sledmj.model.legs import LEGS, SCHEDULE_COLUMNS
+from sledmj.model import layout as L
+from sledmj.model.layout import RESIDUAL_NAMES
+from sledmj.model.legs import SCHEDULE_COLUMNS
 from sledmj.model.schedule import Schedule
 from sledmj.model.state import STATE_INDEX, STATE_NAMES, State
 
-#: Names of the 27 per-stride residuals (MODEL.md section 6), in order.
-RESIDUAL_NAMES: tuple[str, ...] = (
-    "foot_BL_TD", "foot_FL_TD", "foot_BL_LO", "foot_FL_LO",
-    "foot_BR_TD", "foot_FR_TD", "foot_BR_LO", "foot_FR_LO",
-    "apex_dz", "tension", "dx_load", "load_height", "load_dheight", "tug_distance",
-    "dx", "z", "dz", "pitch", "dpitch",
-    *(n for leg in LEGS for n in (f"alpha_{leg}", f"dalpha_{leg}")),
-)
-assert len(RESIDUAL_NAMES) == 27
 
 
 @dataclass(frozen=True)
@@ -83,7 +76,7 @@ class Trajectory:
     def stride_relative_states(self) -> np.ndarray:
         """States with ``x`` and ``x_load`` measured from each stride's starting ``x`` (the authors' layout)."""
         s = self.states.copy()
-        ix, il = STATE_INDEX["x"], STATE_INDEX["x_load"]
+        ix, il = L.X, L.X_LOAD
         starts = np.searchsorted(self.t, self.stride_start, side="left")
         x0 = s[starts, ix][self.stride]
         s[:, ix] -= x0
@@ -101,7 +94,7 @@ class Trajectory:
         times = np.asarray(times, dtype=float).reshape(-1)
         if self.dense is not None:
             return self.dense(times)
-        return np.column_stack([np.interp(times, self.t, self.states[:, j]) for j in range(16)])
+        return np.column_stack([np.interp(times, self.t, self.states[:, j]) for j in range(L.N_STATE)])
 
     def tension_at(self, times: np.ndarray) -> np.ndarray:
         """Tugline tension at ``times``: dense where the engine provides it, else linear interpolation."""

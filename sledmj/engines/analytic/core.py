@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from sledmj.engines.analytic import dynamics as dyn
+from sledmj.model import layout as L
 from sledmj.engines.analytic.integrator import (
     N_EXT,
     N_POW,
@@ -40,7 +41,7 @@ MESSAGES = {
 def _degenerate(y, c, stance):
     for i in range(4):
         if stance[i]:
-            if math.cos(y[6 + 2 * i] + y[4]) < 0.1 or dyn.attachment_height(y, c, i) < 0.05:
+            if math.cos(y[L.ALPHA[i]] + y[L.PITCH]) < 0.1 or dyn.attachment_height(y, c, i) < 0.05:
                 return True
     return False
 
@@ -141,7 +142,7 @@ def prescribed_stride(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max_step
     wrapped = np.zeros(4, dtype=np.int64)
     for i in range(4):
         ksw[i] = kpre[i]
-        if ev[2 * i + 1] < ev[2 * i]:
+        if ev[L.LO[i]] < ev[L.TD[i]]:
             wrapped[i] = 1
             stance[i] = 1
     order = np.argsort(ev, kind="mergesort")
@@ -149,9 +150,9 @@ def prescribed_stride(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max_step
     if not _record(bt, by, bst, counts, t_start, y, stance):
         return h, FULL, nfev
     tloc = 0.0
-    for q in range(8):
+    for q in range(L.N_EVENTS):
         e = order[q]
-        i = e // 2
+        i = L.EVENT_LEG[e]
         te = ev[e]
         h, status, nfev = _integrate_to(y, t_start + tloc, t_start + te, h, c, stance, ksw, rtol, atol, max_step,
                                         K, ynew, tmp, F, bt, by, bst, seg_t0, seg_h, seg_y0, seg_F, seg_st,
@@ -160,9 +161,9 @@ def prescribed_stride(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max_step
             return h, status, nfev
         tloc = max(tloc, te)
         foot_res[e] = dyn.foot_height(y, c, i)
-        if e % 2 == 0:  # touchdown: rate reset to the foot-fixed value
+        if L.EVENT_IS_TD[e]:  # touchdown: rate reset to the foot-fixed value
             stance[i] = 1
-            y[7 + 2 * i] = dyn.stance_rate(y, c, i)
+            y[L.DALPHA[i]] = dyn.stance_rate(y, c, i)
         else:  # liftoff
             stance[i] = 0
             if wrapped[i] == 0:
@@ -181,7 +182,7 @@ def _event_value(y, c, kind, i):
         return dyn.foot_height(y, c, i)
     if kind == EV_LO:
         return c[dyn.C_L] - dyn.stance_length(y, c, i)
-    return y[3]
+    return y[L.DZ]
 
 
 @njit(cache=True)
@@ -238,7 +239,7 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
     done_lo = np.zeros(4, dtype=np.int64)
     started_in_stance = np.zeros(4, dtype=np.int64)
     ksw = np.empty(4)
-    for k in range(8):
+    for k in range(L.N_EVENTS):
         ev_out[k] = np.nan
         foot_res[k] = 0.0
     for i in range(4):
@@ -252,7 +253,7 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
     dyn.rhs(y, c, stance, ksw, K[0])
     nfev += 1
     for i in range(4):
-        if stance[i] == 0 and dyn.foot_height(y, c, i) > 0 and y[6 + 2 * i] + y[4] > 0:
+        if stance[i] == 0 and dyn.foot_height(y, c, i) > 0 and y[L.ALPHA[i]] + y[L.PITCH] > 0:
             armed[i] = 1
     while t < t_start + t_max:
         t_new, h_used, h_next, n_rhs, ok = attempt_step(y, t, min(h, max_step), t_start + t_max, c, stance, ksw,
@@ -281,8 +282,8 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
                 if te < best_t:
                     best_t, best_kind, best_leg = te, kind, i
         if all_done and stance[0] + stance[1] + stance[2] + stance[3] == 0:
-            ga = y[3]
-            gb = ynew[3]
+            ga = y[L.DZ]
+            gb = ynew[L.DZ]
             if ga > 0.0 and gb <= 0.0:
                 te = _locate(F, y, t, h_used, t, t_new, ga, gb, c, EV_APEX, 0, tmp, xtol)
                 if te < best_t:
@@ -296,7 +297,7 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
             for j in range(NY):
                 K[0, j] = K[12, j]
             for i in range(4):
-                if stance[i] == 0 and armed[i] == 0 and dyn.foot_height(y, c, i) > 0 and y[6 + 2 * i] + y[4] > 0:
+                if stance[i] == 0 and armed[i] == 0 and dyn.foot_height(y, c, i) > 0 and y[L.ALPHA[i]] + y[L.PITCH] > 0:
                     armed[i] = 1
             if not _record(bt, by, bst, counts, t, y, stance):
                 return h, FULL, nfev
@@ -323,16 +324,16 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
             stance[i] = 1
             armed[i] = 0
             done_td[i] = 1
-            if np.isnan(ev_out[2 * i]):
-                ev_out[2 * i] = t - t_start
-                foot_res[2 * i] = dyn.foot_height(y, c, i)
-            y[7 + 2 * i] = dyn.stance_rate(y, c, i)
+            if np.isnan(ev_out[L.TD[i]]):
+                ev_out[L.TD[i]] = t - t_start
+                foot_res[L.TD[i]] = dyn.foot_height(y, c, i)
+            y[L.DALPHA[i]] = dyn.stance_rate(y, c, i)
         else:
             stance[i] = 0
             done_lo[i] = 1
-            if np.isnan(ev_out[2 * i + 1]):
-                ev_out[2 * i + 1] = t - t_start
-                foot_res[2 * i + 1] = dyn.foot_height(y, c, i)
+            if np.isnan(ev_out[L.LO[i]]):
+                ev_out[L.LO[i]] = t - t_start
+                foot_res[L.LO[i]] = dyn.foot_height(y, c, i)
             if started_in_stance[i] == 0:
                 ksw[i] = kpost[i]
         if not _record(bt, by, bst, counts, t, y, stance):
@@ -361,7 +362,7 @@ def forces(y, stance, c, ft_out, lf_out, grf_out):
         for i in range(4):
             if stance[m, i]:
                 f = dyn.leg_force(y[m], c, i)
-                psi = y[m, 6 + 2 * i] + y[m, 4]
+                psi = y[m, L.ALPHA[i]] + y[m, L.PITCH]
                 lf_out[m, i] = f
                 grf_out[m, i, 0] = -f * math.sin(psi)
                 grf_out[m, i, 1] = f * math.cos(psi)

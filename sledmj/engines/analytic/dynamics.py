@@ -72,8 +72,8 @@ def _arm(c, i):
 @njit(cache=True)
 def tug_tension(y, c):
     """(f_t, cos phi_t, sin phi_t): tugline tension and the direction from the load point to the CoM."""
-    rx = y[0] - y[14]
-    rz = y[2] - c[C_HL]
+    rx = y[L.X] - y[L.X_LOAD]
+    rz = y[L.Z] - c[C_HL]
     d = math.sqrt(rx * rx + rz * rz)
     if d <= 0.0:
         return 0.0, 1.0, 0.0
@@ -84,19 +84,19 @@ def tug_tension(y, c):
 @njit(cache=True)
 def attachment_height(y, c, i):
     s, li = _arm(c, i)
-    return y[2] + s * li * math.sin(y[4])
+    return y[L.Z] + s * li * math.sin(y[L.PITCH])
 
 
 @njit(cache=True)
 def foot_height(y, c, i):
     """Height of leg i's foot at rest length: ``h_i - l cos(alpha_i + theta)`` (MODEL.md section 6)."""
-    return attachment_height(y, c, i) - c[C_L] * math.cos(y[6 + 2 * i] + y[4])
+    return attachment_height(y, c, i) - c[C_L] * math.cos(y[L.ALPHA[i]] + y[L.PITCH])
 
 
 @njit(cache=True)
 def stance_length(y, c, i):
     """Actual length of stance leg i: ``h_i / cos(alpha_i + theta)``."""
-    return attachment_height(y, c, i) / math.cos(y[6 + 2 * i] + y[4])
+    return attachment_height(y, c, i) / math.cos(y[L.ALPHA[i]] + y[L.PITCH])
 
 
 @njit(cache=True)
@@ -110,18 +110,18 @@ def leg_force(y, c, i):
 def stance_rate(y, c, i):
     """The foot-fixed angular rate of leg i: ``-(v_hip . e_t) / L - theta'``."""
     s, li = _arm(c, i)
-    th, dth = y[4], y[5]
-    psi = y[6 + 2 * i] + th
-    vhx = y[1] - s * li * dth * math.sin(th)
-    vhz = y[3] + s * li * dth * math.cos(th)
-    L = attachment_height(y, c, i) / math.cos(psi)
-    return -(vhx * math.cos(psi) + vhz * math.sin(psi)) / L - dth
+    th, dth = y[L.PITCH], y[L.DPITCH]
+    psi = y[L.ALPHA[i]] + th
+    vhx = y[L.DX] - s * li * dth * math.sin(th)
+    vhz = y[L.DZ] + s * li * dth * math.cos(th)
+    length = attachment_height(y, c, i) / math.cos(psi)
+    return -(vhx * math.cos(psi) + vhz * math.sin(psi)) / length - dth
 
 
 @njit(cache=True)
 def rhs(y, c, stance, ksw, dy):
     """Write ``dy/dt`` into ``dy``."""
-    th, dth = y[4], y[5]
+    th, dth = y[L.PITCH], y[L.DPITCH]
     sth, cth = math.sin(th), math.cos(th)
     ft, cphi, sphi = tug_tension(y, c)
     fx = 0.0
@@ -130,23 +130,23 @@ def rhs(y, c, stance, ksw, dy):
     for i in range(4):
         if stance[i]:
             s, li = _arm(c, i)
-            psi = y[6 + 2 * i] + th
+            psi = y[L.ALPHA[i]] + th
             f = leg_force(y, c, i)
             fx -= f * math.sin(psi)
             fz += f * math.cos(psi)
-            tau += s * f * li * math.cos(y[6 + 2 * i])
+            tau += s * f * li * math.cos(y[L.ALPHA[i]])
     ddth = tau / c[C_J]
     ths = c[C_THS]
     ddx = fx + math.sin(ths) - ft * cphi
     ddz = fz - math.cos(ths) - ft * sphi
-    dy[0] = y[1]
-    dy[1] = ddx
-    dy[2] = y[3]
-    dy[3] = ddz
-    dy[4] = dth
-    dy[5] = ddth
-    dy[14] = y[15]
-    dy[15] = (ft * cphi - c[C_FRIC]) / c[C_ML]
+    dy[L.X] = y[L.DX]
+    dy[L.DX] = ddx
+    dy[L.Z] = y[L.DZ]
+    dy[L.DZ] = ddz
+    dy[L.PITCH] = dth
+    dy[L.DPITCH] = ddth
+    dy[L.X_LOAD] = y[L.DX_LOAD]
+    dy[L.DX_LOAD] = (ft * cphi - c[C_FRIC]) / c[C_ML]
     if c[C_CONSISTENT] != 0.0:
         sfx = fx - ft * cphi
         sfz = fz - ft * sphi
@@ -156,22 +156,22 @@ def rhs(y, c, stance, ksw, dy):
     l = c[C_L]
     for i in range(4):
         s, li = _arm(c, i)
-        a = y[6 + 2 * i]
-        da = y[7 + 2 * i]
+        a = y[L.ALPHA[i]]
+        da = y[L.DALPHA[i]]
         psi = a + th
         cpsi, spsi = math.cos(psi), math.sin(psi)
-        dy[6 + 2 * i] = da
+        dy[L.ALPHA[i]] = da
         if stance[i]:
-            vhx = y[1] - s * li * dth * sth
-            vhz = y[3] + s * li * dth * cth
+            vhx = y[L.DX] - s * li * dth * sth
+            vhz = y[L.DZ] + s * li * dth * cth
             ahx = ddx + s * li * (-ddth * sth - dth * dth * cth)
             ahz = ddz + s * li * (ddth * cth - dth * dth * sth)
-            L = (y[2] + s * li * sth) / cpsi
+            length = (y[L.Z] + s * li * sth) / cpsi
             dpsi = da + dth
-            ddpsi = (-(ahx * cpsi + ahz * spsi) + 2.0 * dpsi * (vhx * spsi - vhz * cpsi)) / L
-            dy[7 + 2 * i] = ddpsi - ddth
+            ddpsi = (-(ahx * cpsi + ahz * spsi) + 2.0 * dpsi * (vhx * spsi - vhz * cpsi)) / length
+            dy[L.DALPHA[i]] = ddpsi - ddth
         else:
-            dy[7 + 2 * i] = -(
+            dy[L.DALPHA[i]] = -(
                 ddth
                 + s * ddth * li * math.sin(a) / l
                 + (sfx * cpsi + sfz * spsi) / l

@@ -16,6 +16,7 @@ from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from sledmj.engines.analytic.dynamics import rhs
+from sledmj.model.layout import N_STATE
 
 N_STAGES = _dop.N_STAGES  # 12
 N_EXT = _dop.N_STAGES_EXTENDED  # 16
@@ -32,7 +33,7 @@ MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERROR_EXPONENT = -1.0 / 8.0
 
-NY = 16
+NY = N_STATE
 
 
 @njit(cache=True)
