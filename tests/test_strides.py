@@ -222,3 +222,21 @@ def test_published_stride_and_gait_counts(data_dir: Path, name: str, n_detected:
 def test_individual_2_header_reading_is_the_mirror_image(data_dir: Path) -> None:
     seg = segment(load_recording(data_dir / IND2, limb_mapping="header"))
     assert seg.counts() == {"TranL": 209, "TranR": 0, "RotL": 0, "RotR": 2, "other": 0}
+
+
+def test_one_gait_table_for_orders_signs_and_timing():
+    from sledmj.data import gaits
+    from sledmj.solvers.periodic import gait_of_timing as periodic_gait_of_timing
+
+    def tv(lh, lf, rf, rh):  # anatomical timing vector, touchdowns only matter
+        return [lh, lh + 0.3, lf, lf + 0.3, rf, rf + 0.3, rh, rh + 0.3]
+
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        t = tv(*rng.uniform(0, 1, 4))
+        assert gaits.gait_of_timing(t) == periodic_gait_of_timing(t)
+    assert gaits.gait_of_timing(tv(0.1, 0.4, 0.6, 0.1)) == gaits.OTHER
+    for order, gait in gaits.TOUCHDOWN_ORDERS.items():
+        lh, lf, rf, rh = (order.index(limb) / 4 for limb in ("LH", "LF", "RF", "RH"))
+        assert gaits.gait_of_order(order) == gaits.gait_of_timing(tv(lh, lf, rf, rh)) == gait
+        assert gaits.gait_from_signs(wrap(lf - rf), wrap(lh - rh)) == gait

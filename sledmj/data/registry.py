@@ -31,9 +31,7 @@ from types import MappingProxyType
 from typing import Literal, TypeAlias
 
 from sledmj.errors import RecordingError
-
-LIMBS: tuple[str, str, str, str] = ("LH", "LF", "RF", "RH")
-"""Anatomical limb order used everywhere in sledmj's data side."""
+from sledmj.model.legs import LIMBS  # noqa: F401  (anatomical limb order; re-exported for the data side)
 
 G = 9.81
 """Gravity, m/s^2 (the value the authors normalised with)."""

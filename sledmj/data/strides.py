@@ -32,38 +32,21 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
-from sledmj.data.registry import LIMBS
+# the gait table lives in sledmj.data.gaits; its names stay importable from here
+from sledmj.data.gaits import GAITS, LABELS, OTHER, TOUCHDOWN_ORDERS, gait_from_signs, gait_of_order  # noqa: F401
 from sledmj.errors import RecordingError
+from sledmj.model.layout import TIMING_LO, TIMING_TD
+from sledmj.model.legs import LIMBS
 
 if TYPE_CHECKING:
     from sledmj.data.recording import Recording
 
-GAITS: tuple[str, str, str, str] = ("TranL", "TranR", "RotL", "RotR")
-OTHER = "other"
-LABELS: tuple[str, ...] = (*GAITS, OTHER)
 EventConvention = Literal["model", "authors"]
-
-TOUCHDOWN_ORDERS: dict[tuple[str, ...], str] = {
-    ("RH", "LH", "RF", "LF"): "TranL",
-    ("LH", "RH", "LF", "RF"): "TranR",
-    ("RH", "LH", "LF", "RF"): "RotL",
-    ("LH", "RH", "RF", "LF"): "RotR",
-}
-"""Touchdown order within a stride -> gallop (MODEL.md section 2; lead side = hind lead)."""
 
 
 def wrap(x: float) -> float:
     """Wrap a phase difference into [-0.5, 0.5)."""
     return (x + 0.5) % 1.0 - 0.5
-
-
-def gait_from_signs(d_f: float, d_h: float) -> str:
-    """The gallop whose phase-lag signs ``(d_f, d_h)`` these are, or ``"other"`` if one is 0."""
-    if d_f == 0 or d_h == 0:
-        return OTHER
-    return {(True, True): "TranL", (False, False): "TranR", (False, True): "RotL", (True, False): "RotR"}[
-        (d_f > 0, d_h > 0)
-    ]
 
 
 @dataclass(frozen=True)
@@ -255,8 +238,8 @@ def _stride(
         lo.append(n if off is None else off)
     td_event = [t + 1 for t in td] if convention == "authors" else td
     timing = tuple(float(x) / n for pair in zip(td_event, lo) for x in pair)
-    t_td = timing[0::2]
-    t_lo = timing[1::2]
+    t_td = [timing[j] for j in TIMING_TD]
+    t_lo = [timing[j] for j in TIMING_LO]
     duty = tuple((b - a) % 1.0 for a, b in zip(t_td, t_lo))
     mid = [a + d / 2 for a, d in zip(t_td, duty)]
     lh, lf, rf, rh = range(4)
@@ -266,7 +249,7 @@ def _stride(
     order = tuple(LIMBS[k] for k in sorted(range(4), key=lambda k: (td[k], k)))
     groups = Counter(td)
     ties = tuple(tuple(LIMBS[k] for k in range(4) if td[k] == v) for v in sorted(groups) if groups[v] > 1)
-    gait = OTHER if ties else TOUCHDOWN_ORDERS.get(order, OTHER)
+    gait = OTHER if ties else gait_of_order(order)
     return Stride(
         index=index, start=start, end=end, start_s=float(time_s[start]), end_s=float(time_s[end]), n_samples=n,
         duration_s=n / rate_hz, touchdown=tuple(td_event), liftoff=tuple(lo), timing=timing, duty=duty,  # type: ignore[arg-type]

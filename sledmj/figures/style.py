@@ -10,6 +10,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from sledmj.model.legs import LIMBS
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
@@ -31,7 +33,8 @@ GAIT_COLORS: dict[str, str] = {
 }
 """Colour of each gait label."""
 
-LIMB_ORDER: tuple[str, ...] = ("LH", "LF", "RF", "RH")
+LIMB_ORDER: tuple[str, ...] = LIMBS
+"""Anatomical limb order (:data:`sledmj.model.legs.LIMBS`)."""
 DPI = 150
 FORMATS: tuple[str, ...] = ("png", "pdf")
 

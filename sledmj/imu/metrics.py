@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from sledmj.data.registry import LIMBS
+from sledmj.data.gaits import LABELS, OTHER, gait_of_order
+from sledmj.data.strides import segment_stance
 from sledmj.errors import RecordingError
-from sledmj.data.strides import LABELS, TOUCHDOWN_ORDERS, OTHER, segment_stance
+from sledmj.model.legs import LIMBS
 
 
 @dataclass(frozen=True)
@@ -177,7 +178,7 @@ def gait_of_groups(groups: tuple[frozenset[str], ...] | None) -> str:
     """The gallop of a touchdown order (``"other"`` for ties, non-gallops or None)."""
     if groups is None or any(len(g) > 1 for g in groups):
         return OTHER
-    return TOUCHDOWN_ORDERS.get(tuple(next(iter(g)) for g in groups), OTHER)
+    return gait_of_order([next(iter(g)) for g in groups])
 
 
 @dataclass(frozen=True)
