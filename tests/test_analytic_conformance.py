@@ -9,6 +9,7 @@ import pytest
 from sledmj.io.anchor import read_anchor
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.fit.scores import Target, r2_force_authors, score
+from sledmj.model import layout as L
 
 NAMES = [
     "P3_Individual_1_RL", "P3_Individual_1_RR", "P3_Individual_1_TL", "P3_Individual_1_TR",
@@ -46,20 +47,20 @@ def test_prescribed_mode_reproduces_octave_run(reference_dir, name):
     sol = anchor.solution
     assert traj.success, traj.message
     T, sid = run["T"], run["stride_id"] - 1
-    x0 = traj.sample(traj.stride_start)[:, 0]
+    x0 = traj.sample(traj.stride_start)[:, L.X]
     errs = []
     for side in ("left", "right"):  # at an event instant the reference holds one side or both
         f = ENGINE.forces_at(sol.model, traj, T, side)
         y = f["states"].copy()
-        y[:, 0] -= x0[sid]
-        y[:, 14] -= x0[sid]
+        y[:, L.X] -= x0[sid]
+        y[:, L.X_LOAD] -= x0[sid]
         # GRF columns: leg force (4), x (4), z (4); the authors' x component is the force on the ground
         grf = np.column_stack([f["leg_force"], -f["grf"][:, :, 0], f["grf"][:, :, 1]])
         errs.append(np.column_stack([np.abs(y - run["Y"][:, :16]), np.abs(f["tug_force"] - run["F_Load"])[:, None],
                                      np.abs(grf - run["GRF"])]))
     err = np.minimum(*errs)
     # away from events both sides are the same point: require the left value there
-    events_abs = (traj.stride_start[:, None] + traj.events[:, :8]).ravel()
+    events_abs = (traj.stride_start[:, None] + traj.events[:, :L.N_EVENTS]).ravel()
     away = np.min(np.abs(T[:, None] - events_abs[None, :]), axis=1) > 1e-12
     err[away] = errs[0][away]
     assert err[:, :16].max() <= 1e-6, f"state error {err[:, :16].max():.2e}"
@@ -90,7 +91,7 @@ def test_uniform_grid_force_score_of_authors_rotl(reference_dir):
     """MODEL.md section 7: scored on a uniform grid, the authors' Ind. 1 RotL gets ~0.80, not 0.94."""
     anchor, run, traj = _load(reference_dir, "P3_Individual_1_RL")
     t = anchor.template.t[0]
-    T = traj.events[0, 8]
+    T = traj.events[0, L.T_STRIDE]
     f_exp = anchor.template.force[0]
     from sledmj.fit.scores import r2
 

@@ -9,6 +9,8 @@ from scipy.integrate import solve_ivp
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.analytic import dynamics as dyn
 from sledmj.model import Model, ModelOptions, Schedule, State
+from sledmj.model import layout as L
+from sledmj.model.legs import IS_HIND
 from sledmj.solvers.periodic import solve_periodic
 from sledmj.data.templates import load_templates
 
@@ -32,18 +34,18 @@ def energy(model: Model, traj) -> np.ndarray:
     c = dyn.pack_constants(model)
     y = traj.states
     ths = p["theta_s"]
-    kin = 0.5 * (y[:, 1] ** 2 + y[:, 3] ** 2) + 0.5 * p["J"] * y[:, 5] ** 2 + 0.5 * p["M_L"] * y[:, 15] ** 2
-    grav = y[:, 2] * math.cos(ths) - y[:, 0] * math.sin(ths)
+    kin = 0.5 * (y[:, L.DX] ** 2 + y[:, L.DZ] ** 2) + 0.5 * p["J"] * y[:, L.DPITCH] ** 2 + 0.5 * p["M_L"] * y[:, L.DX_LOAD] ** 2
+    grav = y[:, L.Z] * math.cos(ths) - y[:, L.X] * math.sin(ths)
     k_h, k_f = model.leg_stiffness()
     legs = np.zeros(len(y))
     for m in range(len(y)):
         for i in range(4):
             if traj.stance[m, i]:
-                k = k_h if i in (0, 2) else k_f
+                k = k_h if IS_HIND[i] else k_f
                 legs[m] += 0.5 * k * (p["l"] - dyn.stance_length(y[m], c, i)) ** 2
-    d = np.hypot(y[:, 0] - y[:, 14], y[:, 2] - p["H_L"])
+    d = np.hypot(y[:, L.X] - y[:, L.X_LOAD], y[:, L.Z] - p["H_L"])
     tug = 0.5 * p["k_t"] * np.clip(d - p["l_t"], 0, None) ** 2
-    friction_work = model.load_friction() * (y[:, 14] - y[0, 14])
+    friction_work = model.load_friction() * (y[:, L.X_LOAD] - y[0, L.X_LOAD])
     return kin + grav + legs + tug + friction_work
 
 
@@ -61,7 +63,7 @@ def test_energy_conserved_without_slope_friction_tugline_forward_and_prescribed(
     # the forward run's own events, prescribed, conserve energy too (feet touch exactly at the ground)
     pre = ENGINE.simulate(model, rotl_orbit.state0, 1, fwd.schedule)
     assert np.ptp(energy(model, pre)) <= 1e-8
-    assert np.max(np.abs(pre.residuals[0, :8])) <= 1e-9
+    assert np.max(np.abs(pre.residuals[0, L.FOOT_RESIDUALS])) <= 1e-9
 
 
 def test_energy_balance_closes_with_slope_friction_and_taut_tugline(rotl_orbit):
@@ -75,10 +77,10 @@ def test_prescribed_touchdown_off_the_ground_jumps_the_spring_energy(rotl_orbit)
     model = _conservative(rotl_orbit)
     fwd = ENGINE.simulate(model, rotl_orbit.state0, 1)
     ev = fwd.schedule.events.copy()
-    ev[0, 0] -= 0.01  # BL touches down early, foot above the ground
+    ev[0, L.TD[0]] -= 0.01  # BL touches down early, foot above the ground
     pre = ENGINE.simulate(model, rotl_orbit.state0, 1, Schedule(ev, fwd.schedule.durations))
     e = energy(model, pre)
-    k = np.flatnonzero(pre.t == ev[0, 0])[1]  # the event instant's second sample: after the reset
+    k = np.flatnonzero(pre.t == ev[0, L.TD[0]])[1]  # the event instant's second sample: after the reset
     c = dyn.pack_constants(model)
     delta = model.params.value("l") - dyn.stance_length(pre.states[k], c, 0)
     assert delta < 0  # stretched: the leg pulls
@@ -104,10 +106,10 @@ def test_forward_events_agree_with_prescribed_on_a_periodic_orbit(rotl_orbit):
     assert fwd.success
     np.testing.assert_allclose(fwd.events, rotl_orbit.schedule.as_array(), atol=1e-9, rtol=0)
     pre = ENGINE.simulate(rotl_orbit.model, rotl_orbit.state0, 1, rotl_orbit.schedule)
-    probe = np.linspace(0, fwd.events[0, 8], 57)
+    probe = np.linspace(0, fwd.events[0, L.T_STRIDE], 57)
     np.testing.assert_allclose(fwd.sample(probe), pre.sample(probe), atol=1e-8, rtol=0)
     # event functions are zero at the located events: feet on the ground, legs at rest length
-    assert np.max(np.abs(fwd.residuals[0, :8])) <= 1e-10
+    assert np.max(np.abs(fwd.residuals[0, L.FOOT_RESIDUALS])) <= 1e-10
     assert abs(fwd.final_state()["dz"]) <= 1e-10
 
 
@@ -123,17 +125,18 @@ def test_wrapped_events_and_stance_at_the_start(rotl_orbit):
     sol = rotl_orbit
     pre = ENGINE.simulate(sol.model, sol.state0, 1, sol.schedule)
     ev, T = sol.schedule.events[0], sol.schedule.durations[0]
-    t_s = 0.5 * (ev[4] + ev[5])  # middle of BR's stance
+    br = 2  # BR
+    t_s = 0.5 * (ev[L.TD[br]] + ev[L.LO[br]])  # middle of BR's stance
     y_s = pre.dense(np.array([t_s]), "right")
     shifted = Schedule(ev - t_s, [T])  # some events negative: wrapped modulo T
     assert np.any(shifted.events < 0)
     traj = ENGINE.simulate(sol.model, State(y_s[0]), 1, shifted)
     w = shifted.wrapped()[0]
-    expected = [w[2 * i + 1] < w[2 * i] for i in range(4)]  # liftoff before touchdown: in stance at 0
-    assert expected[2] and list(traj.stance[0]) == expected
+    expected = [w[L.LO[i]] < w[L.TD[i]] for i in range(4)]  # liftoff before touchdown: in stance at 0
+    assert expected[br] and list(traj.stance[0]) == expected == list(shifted.stance_at_start()[0])
     # periodic orbit: the shifted stride ends where it began (x and the load advance together)
-    np.testing.assert_allclose(traj.residuals[0, 14:], 0, atol=1e-8)
-    np.testing.assert_allclose(np.abs(traj.residuals[0, :8]).max(), 0, atol=1e-8)
+    np.testing.assert_allclose(traj.residuals[0, L.PERIODIC_RESIDUALS], 0, atol=1e-8)
+    np.testing.assert_allclose(np.abs(traj.residuals[0, L.FOOT_RESIDUALS]).max(), 0, atol=1e-8)
 
 
 def test_l_b_clamp_of_the_authors():
@@ -160,11 +163,11 @@ def test_integrator_matches_scipy_dop853_on_a_stance_segment(rotl_orbit):
     stance = np.array([1, 0, 1, 0])
     ksw = np.full(4, 20.0)
     y0 = np.array(sol.state0.vector)
-    y0[7] = dyn.stance_rate(y0, c, 0)
-    y0[11] = dyn.stance_rate(y0, c, 2)
+    y0[L.DALPHA[0]] = dyn.stance_rate(y0, c, 0)
+    y0[L.DALPHA[2]] = dyn.stance_rate(y0, c, 2)
 
     def f(t, y):
-        out = np.empty(16)
+        out = np.empty(L.N_STATE)
         dyn.rhs(y, c, stance, ksw, out)
         return out
 

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, LIMB_ORDER, new_axes, new_figure
+from sledmj.model.layout import TIMING_LO, TIMING_TD
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -101,8 +102,9 @@ def footfall_force_figure(
 def plot_template_footfall(template: GaitTemplate, *, ax: Axes | None = None) -> Axes:
     """Mean stance bar of each limb over the normalised stride, SD whiskers at touchdown and liftoff."""
     ax = ax if ax is not None else new_axes(4.5, 2.4)
-    td, lo = template.timing_mean[0::2], template.timing_mean[1::2]
-    td_sd, lo_sd = template.timing_sd[0::2], template.timing_sd[1::2]
+    mean, sd = np.asarray(template.timing_mean), np.asarray(template.timing_sd)
+    td, lo = mean[list(TIMING_TD)], mean[list(TIMING_LO)]
+    td_sd, lo_sd = sd[list(TIMING_TD)], sd[list(TIMING_LO)]
     for row, limb in enumerate(LIMB_ORDER):
         y = len(LIMB_ORDER) - 1 - row
         start, length = td[row] % 1.0, (lo[row] - td[row]) % 1.0
