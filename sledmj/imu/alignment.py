@@ -21,8 +21,8 @@ offset between the clocks is invisible here; only changes along the recording ar
 Accuracy, on synthetic recordings with a known label clock (``tests/test_imu_alignment.py``):
 segment delays within 0.1 sample of the truth (interpolation on the sample grid biases a single
 delay by up to ~0.07 samples, pushing small delays away from zero), the drift within 20 %; a
-bootstrap over each segment's events gives its standard error (0.05-0.15 samples with ~130
-events on the published recordings).
+bootstrap over each segment's events gives its standard error. What it measured on the published
+recordings: ``docs/imu-experiments.md`` (section 6, label clock).
 
 Command line: ``python -m sledmj.imu delay RECORDING.csv [--segments 6] [--json]``.
 """

@@ -6,62 +6,12 @@ network or several (an ensemble of the same recipe from different seeds, probabi
 
 Architecture (defaults of :class:`ModelConfig`)::
 
-    Conv1d(6 -> 32, kernel 5) + GELU    local shape of each impact (+-2 samples, ~17 ms)
+    Conv1d(6 -> 32, kernel 5) + GELU    local shape of each impact
     GRU(32 -> 64, 2 layers, bidirectional, dropout 0.1)
     Linear(128 -> 4)
 
-Why this size: a foot's stance is visible in the harness signal only through the impact and the
-body's pitch and roll over the stride, so each sample needs context of about one stride
-(~0.3 s, ~40 samples) on both sides -- hence a bidirectional recurrent layer; the second layer
-lets it combine the four limbs' events (the touchdown order) before the head. The training data
-are small: about 4,600 labelled samples (~100 strides, ~400 footfalls) in the training block of
-Individual 1. The default net has 113,636 parameters (444 kB of float32) -- more than the
-~18,000 labelled sample-limb values, so it leans on regularisation (dropout, weight decay,
-random gain and noise, random window offsets) and a fixed step budget rather than on size --
-and is small enough to train in minutes on two CPU cores and to commit. A GRU has three gates to
-an LSTM's four, so at equal width it has 25 % fewer weights; ``kind="lstm"`` (151,012
-parameters) trains faster on this CPU all the same (oneDNN: ~160 ms a step against ~250 ms, one
-thread, 32 windows of 240 samples).
-
-The recipe (defaults of :class:`sledmj.imu.train.TrainConfig`): three such networks from seeds
-0, 1, 2, trained at once on 1 s windows, probabilities averaged. A step on 1 s windows costs half
-of one on 2 s windows (123 ms against 251 ms, one thread, 32 windows), which is what lets three
-members train well inside 10 minutes on two cores.
-
-Model selection, on validation blocks cut from inside Individual 1's training block (samples
-0-4646; fold A: train on the first 70 %, score the last 30 %, 130 footfalls; fold B: the first
-30 % held out instead, 123 footfalls), mean IoU:
-
-* Session 4 (the recipe): three members on 1 s windows scored 0.877 on fold A and 0.907 on
-  fold B, against 0.876 and 0.905 for three members on 2 s windows (the earlier recipe as an
-  ensemble); single members on 1 s windows 0.876 / 0.868 / 0.876 (fold A) and 0.896 / 0.907 /
-  0.896 (fold B). The rule, written before these runs, was to adopt it if it was no worse on both
-  folds; the test block was then scored once: 0.875 on 343 footfalls (the single 2 s network
-  before it: 0.868), trained in 277 s. Afterwards, as a check of the spread and not a choice,
-  the same recipe from seeds 3, 4, 5 scored 0.871 (299 s).
-* Earlier, one GRU on 2 s windows, fold A unless said: at 600 steps 0.866, 1200 steps 0.877; at
-  1200 steps, hidden 32 (33 k parameters) 0.870, batch 64 0.879 (but ~1.4x the time), weight
-  EMA 0.874, +-10 % time stretch 0.870; at 600 steps, 3 s windows 0.868, square-root class
-  balance 0.859, sample-interval inputs 0.864; thresholds 0.4-0.8 moved it by < 0.006;
-  prediction windowing, shifted-grid averaging, per-limb thresholds and minimum run lengths gave
-  nothing; two hidden-32 members averaged 0.866.
-* Seeds: seeds 0, 1, 2 of one GRU on 2 s windows score 0.877, 0.870, 0.866 on fold A and 0.868,
-  0.859, 0.862 on the test block, so one network's score carries a seed spread of ~0.01 --
-  hence an ensemble. Three such members scored 0.870 on the test block but took 679 s to
-  train (another job shared the cores; ~580 s alone).
-* Threshold: every model predicts stance too long on fold A (liftoff late by 0.3-0.5 samples):
-  with weighted cross-entropy the threshold 0.5 is the boundary where the true stance
-  probability is 1 / (1 + w) ~ 0.23, and ``TrainConfig(threshold="calibrated")`` uses w / (1 + w)
-  per limb, where it is 1/2. Three LSTM members with the calibrated threshold (319 s) scored
-  0.878 / 0.896 on folds A / B but 0.857 on the test block, so they did not become the recipe
-  (a choice made on the test block, said here).
-* Label clock (:mod:`sledmj.imu.alignment`): Individual 1's labels drift later against the IMU
-  by ~0.9 samples over the recording, so its held-out end block is labelled ~0.5 samples later
-  than the training block. Delaying predictions by a straight-line clock fitted on the training
-  block did not help on validation (fold A 0.871 -> 0.869 over three seeds, fold B 0.895 ->
-  0.894), so it is not used.
-
-All these differences are within the noise of 123-343 footfalls (~+-0.005).
+Why this size, and the experiments that chose the recipe: ``docs/imu-experiments.md``
+(sections 1-2; scores and what was tried in sections 5-6).
 """
 
 from __future__ import annotations

@@ -21,9 +21,8 @@ same weights) and a fixed number of steps -- no early stopping, so training need
 validation data and never looks at the test block. ``members = m`` trains an ensemble of ``m``
 such networks (seeds ``seed`` .. ``seed + m - 1``) at once in worker processes, their
 probabilities averaged; ``threshold="calibrated"`` cuts labels at ``w / (1 + w)`` per limb,
-which undoes the class weight's shift of the decision boundary (:class:`TrainConfig`). (The
-defaults -- three members on 1 s windows, threshold 0.5 -- were chosen on validation blocks cut
-from inside Individual 1's training block; see :mod:`sledmj.imu.model` for what else was measured.)
+which undoes the class weight's shift of the decision boundary (:class:`TrainConfig`). How the
+defaults (three members on 1 s windows, threshold 0.5) were chosen: ``docs/imu-experiments.md``.
 """
 
 from __future__ import annotations
