@@ -11,19 +11,19 @@
   raises the front of the torso (pitch) and swings a leg's foot forward (alpha), as in MODEL.md.
 
   View it with:  python -m mujoco.viewer --mjcf=models/quad_load.xml   (then load keyframe "apex")
+  Why each setting is what it is, and the measurements behind them: docs/mujoco-model.md.
 -->
 <mujoco model="quad_load">
   <compiler angle="radian" autolimits="true"/>
 
   <!--
     gravity = (sin theta_s, 0, -cos theta_s) with theta_s = 0.1 (Table I).
-    timestep 5e-4 (about 2600 steps a stride): the engine's validated default; events agree with
-    1e-4 to ~2e-4 of a stride. Contact and leg-stop time constants are 2 steps (MuJoCo's floor).
-    Euler: nothing is damped except by constraints, so semi-implicit Euler equals implicitfast
-    and is the cheapest; RK4 costs ~4x a step with no gain once events are located in the step.
-    Elliptic cones with a large impratio make friction nearly rigid (the model's feet do not
-    slip). Newton converges on these few rows in 1-2 iterations, but its line search needs room:
-    ls_iterations 8 lets a leg stop give way under a light foot (a wrong gait); 50 never did.
+    timestep 5e-4: the largest step whose events agree with a finer one. Contact and leg-stop
+    time constants are 2 steps (MuJoCo's floor). Euler: nothing is damped except by constraints,
+    so semi-implicit Euler equals implicitfast. Elliptic cones with a large impratio make
+    friction nearly rigid (the model's feet do not slip). Newton with room for its line search
+    (ls_iterations 50), so that a leg stop holds under a light foot.
+    Measurements: docs/mujoco-model.md, sections 2-3.
   -->
   <option timestep="5e-4" integrator="Euler" gravity="0.0998334 0 -0.9950042"
           cone="elliptic" impratio="100" solver="Newton" iterations="8" ls_iterations="50"
@@ -65,13 +65,13 @@
     <default class="foot">
       <!-- The only colliding geoms (contype 1 against the ground's conaffinity 1; feet never
            collide with each other). Foot mass m_f = 1e-4: the model's massless leg is the limit
-           m_f -> 0 (events move ~linearly with m_f: 1e-2 shifts them ~2 % of a stride, 1e-3
-           ~0.2 %, 1e-4 ~0.05 %, see python -m sledmj.validate). Radius r = 2e-3; the ground plane sits at z = -r, so the foot's centre, at
-           leg length l from the hip, touches down at z = 0 as in the model. friction 2 > tan(psi)
-           of every stance leg: no slip. MuJoCo scales contact softness by the effective mass, so
-           a light foot pressed by the leg sinks ~ (1 - d) F dt^2 / m_f: time constant 2 steps,
-           impedance d = 0.99-0.999 (the default 0.9-0.95 sinks ten times deeper), damping ratio
-           4 (ratio 1 bounces the light foot at touchdown). -->
+           m_f -> 0 (events move about linearly with m_f). Radius r = 2e-3; the ground plane sits
+           at z = -r, so the foot's centre, at leg length l from the hip, touches down at z = 0 as
+           in the model. friction 2 > tan(psi) of every stance leg: no slip. MuJoCo scales contact
+           softness by the effective mass, so a light foot pressed by the leg sinks
+           ~ (1 - d) F dt^2 / m_f: time constant 2 steps, impedance d = 0.99-0.999, damping ratio 4
+           (overdamped, so the light foot neither sinks nor bounces). Measurements:
+           docs/mujoco-model.md, sections 2-3. -->
       <geom type="sphere" size="0.002" mass="1e-4" contype="1" conaffinity="0" condim="3"
             friction="2 0 0" solref="1e-3 4" solimp="0.99 0.999 0.001" group="2"/>
     </default>
