@@ -14,8 +14,9 @@ from that row with the model changed in place, and the rest of the block is disc
 * re-emergence ahead of the hip: the foot's contact is switched on.
 
 The torso's mass is ``1 - 4 m_foot``, so that the whole body has the model's mass. What remains
-of the foot mass (the swinging feet's reaction on the torso) moves events linearly in
-``m_foot``; ``python -m sledmj.validate`` measures it.
+of the foot mass (the swinging feet's reaction on the torso) moves events about linearly in
+``m_foot``. Why the settings are what they are (foot mass, timestep, integrator, solver,
+contact), with their measurements: ``docs/mujoco-model.md``.
 
 Output samples are taken every ``sample_interval`` (plus every event, twice, and every stride
 end); at each regular sample a forward pass on a probe ``MjData`` gives the tugline tension from
