@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, LIMB_ORDER, new_axes, new_figure
+from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, LIMB_ORDER, figure_axes, new_axes
 from sledmj.model.layout import TIMING_LO, TIMING_TD
 
 if TYPE_CHECKING:
@@ -85,12 +85,14 @@ def plot_force_stretch(
 
 
 def footfall_force_figure(
-    recording: Recording, segmentation: Segmentation, *, first_stride: int | None = None, n_strides: int = 8
+    recording: Recording, segmentation: Segmentation, *, first_stride: int | None = None, n_strides: int = 8,
+    fig: Figure | None = None,
 ) -> Figure:
-    """Footfall diagram of a stretch of strides with the synchronised tugline force beneath."""
+    """Footfall diagram of a stretch of strides with the synchronised tugline force beneath, in
+    ``fig`` (a new figure when None)."""
     if first_stride is None:
         first_stride = pick_stretch(segmentation, n_strides)
-    fig, (top, bottom) = new_figure(9.0, 4.2, 2, 1, sharex=True, gridspec_kw={"height_ratios": [1.4, 1.0]})
+    fig, (top, bottom) = figure_axes(fig, 9.0, 4.2, 2, 1, sharex=True, gridspec_kw={"height_ratios": [1.4, 1.0]})
     plot_footfall(recording, segmentation, first_stride=first_stride, n_strides=n_strides, ax=top)
     plot_force_stretch(recording, segmentation, first_stride=first_stride, n_strides=n_strides, ax=bottom)
     top.tick_params(axis="x", labelbottom=False)
@@ -129,12 +131,12 @@ def plot_template_footfall(template: GaitTemplate, *, ax: Axes | None = None) ->
     return ax
 
 
-def template_footfall_figure(templates: TemplateSet) -> Figure:
-    """One template footfall panel per gait present (up to 2 x 2)."""
+def template_footfall_figure(templates: TemplateSet, *, fig: Figure | None = None) -> Figure:
+    """One template footfall panel per gait present (up to 2 x 2), in ``fig`` (a new figure when None)."""
     gaits = list(templates.gaits.values())
     ncols = 2 if len(gaits) > 1 else 1
     nrows = (len(gaits) + 1) // 2 if len(gaits) > 1 else 1
-    fig, axes = new_figure(4.6 * ncols, 2.5 * nrows + 0.4, nrows, ncols, squeeze=False)
+    fig, axes = figure_axes(fig, 4.6 * ncols, 2.5 * nrows + 0.4, nrows, ncols, squeeze=False)
     flat = list(np.asarray(axes).ravel())
     for ax, template in zip(flat, gaits):
         plot_template_footfall(template, ax=ax)

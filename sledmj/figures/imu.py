@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from sledmj.figures.footfall import _stance_bouts
-from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, LIMB_ORDER, new_axes, new_figure, save
+from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, LIMB_ORDER, figure_axes, new_axes, save
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -84,8 +84,10 @@ def imu_stance_figure(
     n_strides: int = 4,
     within: tuple[int, int] | None = None,
     title: str | None = None,
+    fig: Figure | None = None,
 ) -> Figure:
-    """Stance comparison over ``n_strides`` video strides, accelerometer and gyroscope beneath.
+    """Stance comparison over ``n_strides`` video strides, accelerometer and gyroscope beneath, in
+    ``fig`` (a new figure when None).
 
     Args:
         inferred: ``(n, 4)`` 0/1 inferred stance (``LH, LF, RF, RH``).
@@ -106,7 +108,7 @@ def imu_stance_figure(
         first_stride = inside[best]
     strides = seg.strides[first_stride : first_stride + n_strides]
     start, stop = strides[0].start, strides[-1].end + 1
-    fig, (top, acc, gyr) = new_figure(9.0, 5.6, 3, 1, sharex=True, gridspec_kw={"height_ratios": [1.5, 1.0, 1.0]})
+    fig, (top, acc, gyr) = figure_axes(fig, 9.0, 5.6, 3, 1, sharex=True, gridspec_kw={"height_ratios": [1.5, 1.0, 1.0]})
     plot_stance_comparison(recording, inferred, start=start, stop=stop, ax=top)
     for s in strides:
         for ax in (top, acc, gyr):
@@ -152,9 +154,11 @@ def write_imu_figure(
 
 
 def label_delay_figure(
-    profiles: dict[str, dict[str, object]], *, held_out: dict[str, tuple[float, float]] | None = None, title: str | None = None
+    profiles: dict[str, dict[str, object]], *, held_out: dict[str, tuple[float, float]] | None = None, title: str | None = None,
+    fig: Figure | None = None,
 ) -> Figure:
-    """One panel per recording: label delay against the IMU per time segment (:mod:`sledmj.imu.alignment`).
+    """One panel per recording: label delay against the IMU per time segment (:mod:`sledmj.imu.alignment`),
+    in ``fig`` (a new figure when None).
 
     Args:
         profiles: ``{recording name: {series name: DelayProfile}}`` -- e.g. the video labels and
@@ -163,7 +167,7 @@ def label_delay_figure(
         held_out: ``{recording name: (start_s, stop_s)}`` a model's held-out block, shaded (only
             there are a model's inferred labels independent of the video labels).
     """
-    fig, axes = new_figure(10.0, 2.6 * len(profiles), len(profiles), 1, squeeze=False)
+    fig, axes = figure_axes(fig, 10.0, 2.6 * len(profiles), len(profiles), 1, squeeze=False)
     axes = axes[:, 0]
     styles = ("#0072B2", "#D55E00", "#009E73", "#555555")
     for ax, (name, series) in zip(axes, profiles.items()):

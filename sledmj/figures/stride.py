@@ -1,7 +1,8 @@
 """Figures of a simulated stride sequence: body motion, forces, swing legs, a stick-figure strip.
 
 Every plot helper takes ``ax=None``, draws into it and returns it (lmfit style); the composite
-:func:`stride_figure` lays them out. Colours come from :mod:`sledmj.figures.style`.
+:func:`stride_figure` lays them out in ``fig=None`` and returns the figure. The geometry comes
+from :mod:`sledmj.model.kinematics`, so any engine's trajectory is drawn the same way. Colours come from :mod:`sledmj.figures.style`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from sledmj.figures.style import LIMB_COLORS, new_axes, new_figure
+from sledmj.figures.style import LIMB_COLORS, figure_axes, new_axes
 from sledmj.model import LEG_TO_LIMB, LEGS, Model, Trajectory
 from sledmj.model import kinematics as K
 from sledmj.model import layout as L
@@ -171,9 +172,11 @@ def plot_stick_strip(model: Model, traj: Trajectory, *, frames: int = 9, ax: "Ax
     return ax
 
 
-def stride_figure(model: Model, traj: Trajectory, target: "Target | None" = None, *, title: str = "") -> "Figure":
-    """The four time panels and the stick-figure strip of a simulated sequence."""
-    fig, axes = new_figure(10, 10.5, 5, 1, gridspec_kw={"height_ratios": [1, 1, 1, 1.2, 0.8]})
+def stride_figure(model: Model, traj: Trajectory, target: "Target | None" = None, *, title: str = "",
+                  fig: "Figure | None" = None) -> "Figure":
+    """The four time panels and the stick-figure strip of a simulated sequence, in ``fig`` (a new
+    figure when None)."""
+    fig, axes = figure_axes(fig, 10, 10.5, 5, 1, gridspec_kw={"height_ratios": [1, 1, 1, 1.2, 0.8]})
     plot_body(traj, ax=axes[0])
     plot_leg_forces(traj, model, ax=axes[1])
     plot_tension(traj, target, ax=axes[2])

@@ -54,6 +54,14 @@ def new_figure(width: float, height: float, nrows: int = 1, ncols: int = 1, **kw
     return fig, axes
 
 
+def figure_axes(fig: Figure | None, width: float, height: float, nrows: int = 1, ncols: int = 1,
+                **kwargs) -> tuple[Figure, object]:
+    """``fig`` (a new :func:`new_figure` of ``width x height`` when None) and its new subplots."""
+    if fig is None:
+        return new_figure(width, height, nrows, ncols, **kwargs)
+    return fig, fig.subplots(nrows, ncols, **kwargs)
+
+
 def new_axes(width: float = 6.0, height: float = 4.0) -> Axes:
     fig, ax = new_figure(width, height)
     return ax  # type: ignore[return-value]

@@ -21,6 +21,7 @@ import numpy as np
 
 from sledmj.errors import ParameterError, SledmjError
 from sledmj.model import LEGS, STATE_INDEX, Model, State
+from sledmj.model.layout import N_STATE
 from sledmj.model.legs import IS_HIND
 
 #: Environment variable that points at another copy of ``quad_load.xml``.
@@ -241,8 +242,8 @@ class ModelIndex:
     @cached_property
     def _columns(self) -> tuple[np.ndarray, np.ndarray]:
         """(qpos or qvel selector, address) per state entry, in :data:`STATE_NAMES` order."""
-        src = np.zeros(16, dtype=int)  # 0 = qpos, 1 = qvel
-        adr = np.zeros(16, dtype=int)
+        src = np.zeros(N_STATE, dtype=int)  # 0 = qpos, 1 = qvel
+        adr = np.zeros(N_STATE, dtype=int)
         pairs = [("x", self.q_x, self.v_x), ("z", self.q_z, self.v_z), ("pitch", self.q_pitch, self.v_pitch),
                  ("x_load", self.q_load, self.v_load)]
         pairs += [(f"alpha_{leg}", self.q_swing[i], self.v_swing[i]) for i, leg in enumerate(LEGS)]
