@@ -1,0 +1,147 @@
+"""Follow a gallop's branch: stability and gait at every point, special points, files and checkpoints.
+
+:func:`run_branch` continues the periodic gallop of a solution file in one named parameter
+(:func:`sledmj.continuation.gallop.continuation_parameter`) and writes, under ``out``:
+
+* ``point_NNN.json``: every accepted point as a solution file (re-simulates like any other);
+* ``branch.json``: the branch so far (points, special points, the reason it ended, and the
+  inputs' fingerprint). It is rewritten atomically after every point, so a stopped run resumes
+  from its last point (:func:`run_branch` says so); a finished branch is not recomputed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from sledmj.atomic import atomic_write_json
+from sledmj.continuation.arclength import Branch, Inspection, Point, Settings, SpecialPoint, continue_branch
+from sledmj.continuation.gallop import GallopSystem, admissibility, continuation_parameter, gait_of
+from sledmj.io.solution import Solution
+from sledmj.stability.floquet import ReturnMapError, classify, floquet
+
+FORMAT = "sledmj.branch/1"
+#: Test functions whose sign change marks a special point, from the non-neutral multipliers.
+TESTS = ("multiplier_plus_one", "period_doubling", "neimark_sacker")
+
+
+def multiplier_tests(mult: np.ndarray, neutral: int) -> dict[str, float]:
+    """Sign-changing test functions of the non-neutral multipliers (see the module docstring)."""
+    z = np.delete(np.asarray(mult, dtype=complex), neutral) if neutral >= 0 else np.asarray(mult, dtype=complex)
+    real = np.abs(z.imag) <= 1e-8 * np.maximum(1.0, np.abs(z))
+    upper = z.imag > 0
+    return {
+        "multiplier_plus_one": float(np.prod(np.sign(z[real].real - 1.0))),
+        "period_doubling": float(np.prod(np.sign(z[real].real + 1.0))),
+        "neimark_sacker": float(np.prod(np.sign(np.abs(z[~real & upper]) ** 2 - 1.0))),
+    }
+
+
+@dataclass
+class Inspector:
+    """Inspects each corrected point: gait, admissibility, Floquet multipliers."""
+
+    system: GallopSystem
+    gait: str
+    floquet_method: str = "fd"
+    jacobian: Callable | None = None
+
+    def __call__(self, u: np.ndarray) -> Inspection:
+        sol = self.system.solution_at(u)
+        gait = gait_of(sol.schedule)
+        if gait != self.gait:
+            return Inspection(stop=f"footfall order changed ({self.gait} -> {gait})", info={"gait": gait})
+        why, _ = admissibility(sol, self.system.engine)
+        if why:
+            return Inspection(stop=why, info={"gait": gait})
+        try:
+            f = floquet(sol.model, sol.state0, engine=self.system.engine, method=self.floquet_method,
+                        jacobian=self.jacobian)
+        except ReturnMapError as exc:
+            return Inspection(stop=f"solver failure (return map: {exc})", info={"gait": gait})
+        return Inspection(tests=multiplier_tests(f.multipliers, f.neutral),
+                          info={"gait": gait, "spectral_radius": f.spectral_radius, "stable": f.stable,
+                                "multipliers": f.multipliers, "neutral": f.neutral})
+
+
+def fingerprint(solution: Solution, param: str, lam_range, settings: Settings) -> str:
+    doc = json.dumps([solution.to_json_dict(), param, list(map(float, lam_range)), settings.__dict__],
+                     sort_keys=True, default=str)
+    return hashlib.sha256(doc.encode()).hexdigest()[:16]
+
+
+def _point_doc(k: int, p: Point, system: GallopSystem) -> dict[str, Any]:
+    info = p.inspection.info
+    return {
+        "value": system.lam(p.u), "solution": f"point_{k:03d}.json", "residual_norm": p.residual_norm,
+        "spectral_radius": info.get("spectral_radius"), "stable": info.get("stable"), "gait": info.get("gait"),
+        "u": p.u.tolist(), "tangent": p.tangent.tolist(), "ds": p.ds, "newton_iterations": p.newton_iterations,
+    }
+
+
+def _special_doc(sp: SpecialPoint, system: GallopSystem, inspector: Inspector) -> dict[str, Any]:
+    ins = sp.inspection if sp.inspection is not None else inspector(sp.u)
+    mult = ins.info.get("multipliers")
+    return {"kind": sp.kind, "value": system.lam(sp.u), "between": list(sp.between),
+            "multipliers": None if mult is None else [[float(z.real), float(z.imag)] for z in mult]}
+
+
+def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], out: str | Path, *,
+               engine=None, settings: Settings = Settings(), direction: float = 1.0, floquet_method: str = "fd",
+               pin: str = "t_stride",
+               exact_jacobian=None, log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+    """Continue ``solution``'s gallop in ``param`` over ``lam_range``; returns the branch document."""
+    if engine is None:
+        from sledmj.engines.analytic import AnalyticEngine
+
+        engine = AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
+    out = Path(out)
+    cp = continuation_parameter(param, solution.model)
+    system = GallopSystem(solution, cp, engine, energy="theta_s" if "mu" in cp.coefficients else "mu",
+                          pin=pin, exact_jacobian=exact_jacobian)
+    gait = gait_of(solution.schedule)
+    inspector = Inspector(system, gait, floquet_method)
+    fp = fingerprint(solution, f"{param}|{pin}|{direction}", lam_range, settings)
+    path = out / "branch.json"
+    start: Branch | None = None
+    if path.is_file():
+        old = json.loads(path.read_text(encoding="utf-8"))
+        if old.get("fingerprint") == fp and old.get("reason"):
+            log(f"{path}: this branch is already complete ({old['reason']}); not recomputed")
+            return old
+        if old.get("fingerprint") == fp and old.get("points"):
+            start = Branch()
+            for d in old["points"]:
+                u = np.array(d["u"])
+                start.points.append(Point(u, np.array(d["tangent"]), d["residual_norm"], d["ds"],
+                                          d["newton_iterations"], inspector(u)))
+            log(f"{path}: resuming from point {len(start.points) - 1} of an interrupted run")
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+
+    def doc(branch: Branch, reason: str = "") -> dict[str, Any]:
+        n = max(len(branch.points), 1)
+        return {"format": FORMAT, "fingerprint": fp, "source": solution.name, "param": param,
+                "range": list(lam_range), "gait": gait, "energy_parameter": system.energy,
+                "pinned": pin, "points": [_point_doc(k, p, system) for k, p in enumerate(branch.points)],
+                "events": [_special_doc(sp, system, inspector) for sp in branch.special], "reason": reason,
+                "seconds_per_point": (time.perf_counter() - t0) / n, "evaluations": system.evaluations}
+
+    def on_point(p: Point, branch: Branch) -> None:
+        k = len(branch.points) - 1
+        system.solution_at(p.u, name=f"{solution.name}-{param}-{k:03d}").save(out / f"point_{k:03d}.json")
+        atomic_write_json(path, doc(branch))
+        log(f"point {k}: {param} = {system.lam(p.u):.6g}, rho {p.inspection.info.get('spectral_radius', float('nan')):.3f}")
+
+    scaled_range = (lam_range[0] / cp.scale, lam_range[1] / cp.scale)
+    branch = continue_branch(system.residual, system.jacobian, system.start(), lam_range=scaled_range,
+                             direction=direction, settings=settings, inspect=inspector, on_point=on_point, start=start)
+    final = doc(branch, branch.reason)
+    atomic_write_json(path, final)
+    return final
