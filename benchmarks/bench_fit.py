@@ -1,14 +1,19 @@
 """Speed of the fitting layer: cost evaluations, Jacobians, and whole fits from a cold start.
 
 Run: ``python benchmarks/bench_fit.py [--fit ind1-rotl] [--transition ind1-tranr-rotl] [--mujoco]
-[--repeat 200] [--json]``
+[--max-time 0.5] [--repeat 200] [--json]``
 
 Prints the median time of one cost evaluation (prescribed analytic stride with dense tension on
 the template grid), of one residual vector Jacobian (finite differences over the decision
 vector), of NLopt's own overhead per evaluation (``LN_BOBYQA`` on the whitened problem, timed
 against the same evaluations alone), optionally of a MuJoCo forward-mode evaluation, and the
 wall time of the named fits from a cold start (written to a temporary results folder, never to
-``fitting/results``). The machine is shared: report the load (``uptime``) beside the numbers.
+``fitting/results``), and how long a fit with a wall-time limit (``max_time``) takes to stop.
+The machine is shared: report the load (``uptime``) beside the numbers.
+
+Wall times are measured here, not asserted in unit tests. The limits the tests used to assert:
+``ind1-rotl`` from a cold start in under 240 s (``--fit ind1-rotl``), and a fit with
+``max_time=0.5`` stopping with ``stop == "max_time"`` within 5 s (``max_time_stop``).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ def main() -> int:
     ap.add_argument("--fit", nargs="*", default=[], help="cases to fit from a cold start and time")
     ap.add_argument("--transition", default=None, help="a transition case to fit and time")
     ap.add_argument("--mujoco", action="store_true", help="also time a MuJoCo forward-mode evaluation")
+    ap.add_argument("--max-time", type=float, default=0.5, help="wall-time limit of the stopping check, s (0: skip)")
     ap.add_argument("--repeat", type=int, default=200)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -56,6 +62,13 @@ def main() -> int:
     wall = time.perf_counter() - t0
     out["bobyqa_ms_per_evaluation"] = 1e3 * wall / res.evaluations
     out["nlopt_overhead_ms_per_evaluation"] = out["bobyqa_ms_per_evaluation"] - out["evaluation_ms"]
+    if args.max_time > 0:
+        st = OptimizerSettings(penalties=(1e2,), restarts=5, max_evaluations=10**6, max_run_evaluations=10**5,
+                               project=False, max_time=args.max_time)
+        p3 = FitProblem.from_solution(start, target, case.weights, kind=case.kind)
+        res = Fitter(p3, st, progress=False).run(p3.x0())
+        out["max_time_stop"] = {"max_time_s": args.max_time, "seconds": res.seconds, "stop": res.stop,
+                                "evaluations": res.evaluations}
     if args.mujoco:
         from sledmj.engines import get_engine
 

@@ -10,7 +10,7 @@ import pytest
 from sledmj.fit.checkpoint import Checkpoint, CheckpointError
 from sledmj.fit.fitter import Fitter, OptimizerSettings
 
-from test_fit_helpers import quick_problem
+from fit_problems import quick_problem
 
 SETTINGS = OptimizerSettings(penalties=(1e2,), restarts=2, max_evaluations=900, max_run_evaluations=250,
                              min_improvement=0.0, project=False, seed=3)

@@ -12,7 +12,7 @@ from sledmj.fit.cost import FAILED_ENTRY, CostWeights, FitProblem
 from sledmj.fit.pipeline import transition_delta
 from sledmj.fit.scores import Target, score
 
-from test_fit_helpers import quick_problem
+from fit_problems import quick_problem
 
 
 @pytest.fixture(scope="module")

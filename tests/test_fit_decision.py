@@ -10,7 +10,7 @@ from sledmj.fit.pipeline import transition_delta
 from sledmj.model import LEGS, default_parameters
 from sledmj.model.decision import DEFAULT_FREE_STATE
 
-from test_fit_helpers import _start, quick_problem
+from fit_problems import _start, quick_problem
 
 
 def test_vector_holds_the_varying_entries_scaled():

@@ -1,4 +1,4 @@
-"""Small fitting problems shared by the fit tests (no periodic solve, no shared files; no tests here)."""
+"""Small fitting problems shared by the fit tests (no periodic solve, no shared files)."""
 
 from __future__ import annotations
 
