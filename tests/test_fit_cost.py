@@ -9,7 +9,7 @@ import pytest
 
 from sledmj.engines import get_engine
 from sledmj.fit.cost import FAILED_ENTRY, CostWeights, FitProblem
-from sledmj.fit.pipeline import transition_delta
+from sledmj.model.parameters import delta_k_swing
 from sledmj.fit.scores import Target, score
 
 from fit_problems import quick_problem
@@ -50,7 +50,7 @@ def test_transition_anchor_gives_the_papers_delta_k(reference_dir):
     from sledmj.io.anchor import read_anchor
 
     a = read_anchor(reference_dir / "anchor-solutions" / "P4_TR_RL_Individual_1.mat")
-    dk = transition_delta(a.solution.model.params.valuesdict())
+    dk = delta_k_swing(a.solution.model.params.valuesdict())
     assert dk["LH"] == pytest.approx(-23.8, abs=0.01) and dk["RH"] == pytest.approx(23.11, abs=0.01)
     problem = FitProblem.from_solution(a.solution, Target.from_anchor(a), CostWeights(), kind="transition")
     ev = problem.evaluate(problem.x0())

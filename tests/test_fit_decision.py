@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sledmj.fit.cost import FitProblem, delta_k_swing
-from sledmj.fit.pipeline import transition_delta
+from sledmj.fit.cost import FitProblem
+from sledmj.model.parameters import delta_k_swing, delta_k_swing_next
 from sledmj.model import LEGS, default_parameters
 from sledmj.model.decision import DEFAULT_FREE_STATE
 
@@ -51,8 +51,14 @@ def test_forward_mode_has_no_event_times():
     problem = FitProblem.from_solution(sol, target, quick_problem().weights, kind="gait", mode="forward")
     assert not any(n.startswith("event.") for n in problem.names)
     assert {n[6:] for n in problem.names if n.startswith("state.")} == set(DEFAULT_FREE_STATE)
-    with pytest.raises(ValueError, match="prescribed mode needs the analytic engine"):
+    from sledmj.engines.mujoco import MujocoEngine
+    from sledmj.errors import UnsupportedError
+
+    with pytest.raises(UnsupportedError, match="mujoco engine does not support the prescribed mode"):
         FitProblem(problem.space, problem.model, target, problem.weights, kind="gait", mode="prescribed",
+                   engine=MujocoEngine())
+    with pytest.raises(TypeError, match="not an engine"):
+        FitProblem(problem.space, problem.model, target, problem.weights, kind="gait", mode="forward",
                    engine=object())
 
 
@@ -62,9 +68,9 @@ def test_delta_k_swing_keys_and_definitions():
         values[f"k_pre_{leg}"] = 10.0
         values[f"k_swing_{leg}_0"] = 10.0 + (j + 1)
         values[f"k_swing_{leg}_1"] = 10.0 + 10 * (j + 1)
-    assert transition_delta(values) == {"LH": 1.0, "LF": 2.0, "RF": 4.0, "RH": 3.0}
-    assert delta_k_swing(values) == {"LH": 9.0, "LF": 18.0, "RF": 36.0, "RH": 27.0}
-    assert list(transition_delta(values)) == ["LH", "LF", "RF", "RH"]
+    assert delta_k_swing(values) == {"LH": 1.0, "LF": 2.0, "RF": 4.0, "RH": 3.0}  # the paper's
+    assert delta_k_swing_next(values) == {"LH": 9.0, "LF": 18.0, "RF": 36.0, "RH": 27.0}
+    assert list(delta_k_swing(values)) == ["LH", "LF", "RF", "RH"]
 
 
 def test_steady_ties_make_k_pre_follow_k_post():

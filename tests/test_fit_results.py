@@ -17,8 +17,8 @@ CASES = list_cases()
 def test_committed_result_resimulates_to_its_scores(name):
     case = load_case(name)
     path = result_path(case)
-    if not path.is_file():
-        pytest.skip(f"{path} not committed")
+    # every case has a committed result: a missing one is a failure, not a pass
+    assert path.is_file(), f"{path} is missing: fit it with python -m sledmj.fit {name} and commit the result"
     sol = load_solution(path)
     assert sol.meta["case"] == name and sol.meta["engine"] == "analytic" and sol.meta["mode"] == "prescribed"
     traj = get_engine("analytic").simulate(sol.model, sol.state0, sol.n_strides, sol.schedule)
@@ -46,15 +46,14 @@ def test_committed_result_resimulates_to_its_scores(name):
     assert sol.meta["gaits"] == list(build_target(case).gait_sequence)
 
 
-def test_mujoco_results_if_committed():
-    for name in ("ind1-rotl", "ind1-tranr"):
-        path = RESULTS_DIR / f"{name}-mujoco.json"
-        if not path.is_file():
-            continue
-        sol = load_solution(path)
-        assert sol.schedule is None and sol.meta["mode"] == "forward" and sol.meta["engine"] == "mujoco"
-        met = sol.meta["targets_met"]
-        assert met["R2_T"] and met["R2_F"] and met["R2_D"]
+@pytest.mark.parametrize("name", ["ind1-rotl", "ind1-tranr"])
+def test_committed_mujoco_result(name):
+    path = RESULTS_DIR / f"{name}-mujoco.json"
+    assert path.is_file(), f"{path} is missing: fit it with python -m sledmj.fit {name} --engine mujoco and commit it"
+    sol = load_solution(path)
+    assert sol.schedule is None and sol.meta["mode"] == "forward" and sol.meta["engine"] == "mujoco"
+    met = sol.meta["targets_met"]
+    assert met["R2_T"] and met["R2_F"] and met["R2_D"]
 
 
 @pytest.mark.slow

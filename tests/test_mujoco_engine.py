@@ -10,7 +10,8 @@ from sledmj.engines.mujoco import MujocoEngine
 from sledmj.engines.mujoco.events import ARMED, GATED, STANCE, GaitTracker, Signals, crossing
 from sledmj.engines.mujoco.measures import foot_heights, tug_tension
 from sledmj.model import RESIDUAL_NAMES, STATE_INDEX, Model, Schedule, State
-from sledmj.validation.validate import PINNED_GALLOPS, pinned_gallop
+from sledmj.errors import UnsupportedError
+from sledmj.validation import pinned_gallop
 
 
 # -- the event logic, on synthetic signals -----------------------------------------------------
@@ -168,8 +169,10 @@ class TestTrajectory:
 
     def test_schedule_is_refused(self, gallop):
         model = gallop.model_for(1)
-        with pytest.raises(NotImplementedError, match="forward"):
+        with pytest.raises(UnsupportedError, match="mujoco engine does not support the prescribed mode.*forward"):
             MujocoEngine().simulate(model, gallop.state0, 1, Schedule.from_array(np.ones((1, 9))))
+        with pytest.raises(UnsupportedError, match="prescribed"):
+            MujocoEngine().prepare(model).simulate(None, gallop.state0.vector, 1, np.ones((1, 9)))
 
     def test_failure_is_reported(self):
         state = State.from_mapping({"z": 0.5, "dx": 0.0}, default=0.0)
@@ -200,8 +203,28 @@ class TestSwingStiffnessSwitching:
         assert abs(other.events[1, 0] - base.events[1, 0]) > 1e-3  # BL's touchdown in stride 1 moved
 
 
-def test_pinned_gallops_are_named():
-    assert {"individual_1_RotR", "individual_2_RotL"} <= set(PINNED_GALLOPS)
+def test_runner_reuses_its_compiled_model_only_while_the_geometry_holds(gallop, two_strides):
+    """A swing stiffness is set at each run's start: the compiled model is kept, the trajectory
+    is that of a fresh simulation; a geometric parameter (the leg length) compiles anew."""
+    model, state0, base = two_strides
+    runner = MujocoEngine().prepare(model)
+    values = model.params.valuesdict()
+    first = runner.simulate(values, state0.vector, 2)
+    compiled = runner._compiled
+    np.testing.assert_array_equal(first.states, base.states)
+    stiffer = {**values, "k_swing_BL_0": 25.0}
+    again = runner.simulate(stiffer, state0.vector, 2)
+    assert runner._compiled is compiled
+    fresh = MujocoEngine().simulate(model.with_params(model.params.with_values({"k_swing_BL_0": 25.0})), state0, 2)
+    np.testing.assert_array_equal(again.states, fresh.states)
+    np.testing.assert_array_equal(again.events, fresh.events)
+    longer = {**values, "l": values["l"] * 1.01}
+    other = runner.simulate(longer, state0.vector, 1)
+    assert runner._compiled is not compiled
+    ref = MujocoEngine().simulate(model.with_params(model.params.with_values({"l": values["l"] * 1.01})), state0, 1)
+    np.testing.assert_array_equal(other.events, ref.events)
+    # back to the first geometry: the same trajectory as at first
+    np.testing.assert_array_equal(runner.simulate(values, state0.vector, 2).states, base.states)
 
 
 # -- against the authors' own Octave run (MODEL.md section 9) ----------------------------------

@@ -1,5 +1,5 @@
 """Engines: one interface (:class:`Engine`), two implementations (analytic, MuJoCo)."""
 
-from sledmj.engines.base import Engine, get_engine
+from sledmj.engines.base import MODES, Capabilities, Engine, Runner, get_engine, require
 
-__all__ = ["Engine", "get_engine"]
+__all__ = ["MODES", "Capabilities", "Engine", "Runner", "get_engine", "require"]

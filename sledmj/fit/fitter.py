@@ -34,7 +34,9 @@ import nlopt
 import numpy as np
 
 from sledmj.fit.checkpoint import Checkpoint, CheckpointState, fingerprint
-from sledmj.fit.cost import Evaluation, FitProblem
+from sledmj.fit.problem import FitProblem
+from sledmj.fit.terms import Evaluation
+from sledmj.solvers.steps import held_min_norm_step
 
 #: Algorithms that need a local optimiser (``local_algorithm``).
 NEEDS_LOCAL = ("AUGLAG", "AUGLAG_EQ", "LN_AUGLAG", "LN_AUGLAG_EQ", "LD_AUGLAG", "LD_AUGLAG_EQ",
@@ -423,7 +425,7 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
         _, J = problem.jacobian(x, r, consistency_only=True, step=1e-7)
         accepted = False
         for rcond in (1e-10, 1e-8, 1e-6):
-            dx = _bounded_step(J[rows], -r[rows], x, problem.lower, problem.upper, rcond)
+            dx = held_min_norm_step(J[rows], -r[rows], x, problem.lower, problem.upper, rcond)
             lam = 1.0
             while lam > 1e-3:
                 xn = np.clip(x + lam * dx, problem.lower, problem.upper)
@@ -440,21 +442,6 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
             break
         x, r, norm = xn, rn, nn
     return ProjectionResult(x, n0, norm, it, problem.evaluations - e0, norm <= tol, msg)
-
-
-def _bounded_step(J: np.ndarray, rhs: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                  rcond: float) -> np.ndarray:
-    """Minimum-norm solution of ``J dx = rhs`` with the variables that would cross a bound held."""
-    free = np.ones(x.size, dtype=bool)
-    dx = np.zeros(x.size)
-    for _ in range(x.size):
-        dx[:] = 0.0
-        dx[free] = np.linalg.lstsq(J[:, free], rhs, rcond=rcond)[0]
-        out = free & (((x + dx) < lo) | ((x + dx) > hi))
-        if not out.any():
-            break
-        free &= ~out
-    return dx
 
 
 class _Bar:

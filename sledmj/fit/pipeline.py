@@ -4,18 +4,16 @@
 
 1. the target (:class:`sledmj.fit.scores.Target`) from the committed templates;
 2. **cold start** from Table-I defaults (with the case's bounds) through the periodic-orbit
-   solver on the template's timing and duration. For a transition the solver finds a steady
-   orbit of the first stride's gait (every swing stiffness at its Table-I value, so that the
-   stride repeats exactly) and the sequence starts as that stride twice: consistent from the
-   first evaluation, with the fit moving the second stride to the new gait. No hand-made guess
-   enters anywhere; then a load-side pre-fit (:func:`prefit`);
+   solver on the template's timing and duration, then a load-side pre-fit
+   (:mod:`sledmj.fit.coldstart`);
 3. the fit (:class:`sledmj.fit.fitter.Fitter`) in the case's mode; a MuJoCo (forward-mode) fit
    starts from the case's analytic result, fitting it first if there is none; a transition then
-   hops between Delta k_swing basins (:func:`hop`) and keeps the best optimum;
+   hops between Delta k_swing basins (:func:`sledmj.fit.hop.hop`) and keeps the best optimum,
+   and gets its Delta k_swing scans (:mod:`sledmj.fit.sensitivity`);
 4. the result, written atomically to ``<results>/<case>.json`` (``<case>-mujoco.json`` for the
    MuJoCo engine) as a :class:`sledmj.io.solution.Solution` whose extra keys carry the scores, the
    engine and mode, the algorithm, evaluations, wall time, seed, code version and the
-   re-simulation on the other engine.
+   re-simulation on the other engine (:mod:`sledmj.fit.crossengine`).
 """
 
 from __future__ import annotations
@@ -25,26 +23,28 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from sledmj._version import __version__, git_commit
 from sledmj.atomic import json_safe
 from sledmj.engines import get_engine
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.fit.cases import RESULTS_DIR, ROOT, FitCase, case_parameters, case_ties
+from sledmj.fit.cases import RESULTS_DIR, ROOT, FitCase, case_ties
 from sledmj.fit.checkpoint import Checkpoint
-from sledmj.fit.cost import FitProblem, delta_k_swing
+from sledmj.fit.coldstart import STEADY_FREE, cold_start, prefit, with_case_vary
+from sledmj.fit.crossengine import cross_engine
 from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
-from sledmj.model import LEGS, Model, Parameters, Schedule
-from sledmj.model.parameters import k_pre_name, k_swing_name
-from sledmj.solvers.periodic import DEFAULT_FREE, solve_periodic
-from sledmj.fit.scores import Target, score
+from sledmj.fit.hop import RELEASE_EVALUATIONS, hop, imposed_problem
+from sledmj.fit.problem import FitProblem
+from sledmj.fit.scores import Target
+from sledmj.fit.sensitivity import sensitivity_scans
 from sledmj.io.solution import Solution, load_solution
+from sledmj.model import Model
+from sledmj.model.parameters import delta_k_swing, delta_k_swing_next
 from sledmj.data.templates import load_templates
 
-#: Parameters the steady first-gait orbit of a transition's cold start frees (no swing stiffness:
-#: all stay at the Table-I value, so the stride repeats exactly).
-STEADY_FREE: tuple[str, ...] = ("mu", "k", "k_r", "J", "l")
+# names of the pieces, importable from here as before
+__all__ = ["CaseResult", "MUJOCO_OPTIMIZER", "RELEASE_EVALUATIONS", "STEADY_FREE", "build_target", "case_ties",
+           "cold_start", "cross_engine", "fit_case", "hop", "imposed_problem", "mujoco_settings", "prefit",
+           "rescan_sensitivity", "result_path", "sensitivity_scans"]
 
 #: Optimiser settings a MuJoCo fit uses unless the case's ``[optimizer.mujoco]`` says otherwise:
 #: a forward-mode stride costs ~30 ms there, so the budget is in hundreds, and the finite
@@ -84,37 +84,6 @@ def build_target(case: FitCase) -> Target:
     return Target.from_transition(tpl, rate_hz=ts.rate_hz, occurrence=case.occurrence, name=case.name)
 
 
-def cold_start(case: FitCase, target: Target) -> tuple[Solution, dict[str, Any]]:
-    """Table-I defaults (case bounds) through the periodic-orbit solver on the (first) template stride."""
-    params = case_parameters(case)
-    one = Parameters(p for n, p in params.items() if not n.endswith("_1") or not n.startswith("k_swing_"))
-    # a transition starts from a steady orbit of its first gait (one swing stiffness per leg, the
-    # Table-I value), repeated: a two-stride sequence that is consistent from the first evaluation
-    steady = case.kind == "transition" or case.steady
-    free = [n for n in (STEADY_FREE if steady else DEFAULT_FREE) if one[n].vary]
-    force_mean = float(np.mean(target.force[0]))
-    t0 = time.perf_counter()
-    # the trust-region homotopy (method="trf"): slower than the default, but its stages end nearer
-    # their minima, and the transition fits are sensitive to where their start lands
-    res = solve_periodic(Model(one), target.timing[0], float(target.durations[0]), free_params=free,
-                         force_mean=force_mean, name=case.name, method="trf")
-    info = {"periodic_solver": res.message, "residual_norm": res.residual_norm, "gait": res.gait,
-            "evaluations": res.evaluations, "seconds": time.perf_counter() - t0}
-    values = res.solution.model.params.valuesdict()
-    if case.kind == "gait":
-        p = params.with_values({n: values[n] for n in one})
-        return Solution(Model(p), res.solution.state0, 1, res.solution.schedule, name=case.name), info
-    # transition: the steady first-gait stride twice; the fit moves the second towards the template
-    vals = {n: values[n] for n in one}
-    for leg in LEGS:
-        n1 = k_swing_name(leg, 1)
-        vals[n1] = float(np.clip(values[k_swing_name(leg, 0)], params[n1].min, params[n1].max))
-    p = params.with_values(vals)
-    row0 = res.solution.schedule.as_array()[0]
-    table = np.vstack([row0, row0])
-    return Solution(Model(p), res.solution.state0, 2, Schedule.from_array(table), name=case.name), info
-
-
 def mujoco_settings(case: FitCase, doc_overrides: dict[str, Any] | None = None) -> OptimizerSettings:
     over = dict(MUJOCO_OPTIMIZER)
     over.update(doc_overrides or {})
@@ -145,7 +114,7 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
             start = fit_case(replace(case, engine="analytic", mode="prescribed"), results_dir=results_dir,
                              progress=progress, seed=seed, write=write, cross_check=False).solution
             start_info = {"from": "analytic fit of the same case (run first)"}
-        start = Solution(Model(_with_case_vary(start.model.params, case)), start.state0, start.n_strides,
+        start = Solution(Model(with_case_vary(start.model.params, case)), start.state0, start.n_strides,
                          start.schedule, name=case.name)
         engine = get_engine(case.engine, **case.engine_settings) if case.engine == "mujoco" else AnalyticEngine(dense=True)
     prefit_info = None
@@ -170,8 +139,8 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
     values = problem.decision_values(fit.x)
     full = {**{n: p.value for n, p in problem.space.items()}, **values}
     if case.kind == "transition":
-        row["delta_k_swing"] = transition_delta(full)
-        row["delta_k_swing_next"] = delta_k_swing(full)
+        row["delta_k_swing"] = delta_k_swing(full)
+        row["delta_k_swing_next"] = delta_k_swing_next(full)
     meta: dict[str, Any] = {
         "case": case.name, "case_file": str(case.path.relative_to(ROOT) if case.path.is_relative_to(ROOT) else case.path),
         "description": case.description, "kind": case.kind, "template": case.template_name,
@@ -220,55 +189,6 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
     return CaseResult(case, sol, fit, row, path)
 
 
-def prefit(start: Solution, target: Target, case: FitCase, st: OptimizerSettings, engine) -> tuple[Solution, dict[str, Any]]:
-    """Fit the load side alone first (``case.prefit``: tugline, load and their apex state).
-
-    From Table-I values the load (``M_L = 0.1`` on a ``k_t = 10`` line) oscillates at its own
-    frequency, about 2.6 times a stride, and the tension is a train of spikes unrelated to the
-    template; the full fit started there can settle in a basin where the line is slack most of
-    the stride. Fitting the load-side variables alone first (the body held) puts the tension on
-    the template's profile; the full fit starts from there.
-    """
-    t0 = time.perf_counter()
-    names = [n for n in case.prefit if not n.startswith("state.")]
-    states = [n[6:] for n in case.prefit if n.startswith("state.")]
-    params = start.model.params.with_vary(list(start.model.params), False).with_vary(
-        [n for n in names if start.model.params[n].vary], True)
-    sub = Solution(Model(params, start.model.options), start.state0, start.n_strides, start.schedule, name=start.name)
-    prob = FitProblem.from_solution(sub, target, replace(case.weights, residual=case.prefit_penalty), kind=case.kind,
-                                    mode="prescribed", engine=engine, free_state=[s for s in states if s in case.free_state],
-                                    ties=case_ties(case))
-    sub_st = replace(st, penalties=(case.prefit_penalty,), restarts=st.restarts, max_evaluations=case.prefit_evaluations,
-                     max_run_evaluations=case.prefit_evaluations, max_time=None, project=False)
-    res = Fitter(prob, sub_st, progress=False, label=f"{case.name} prefit").run(prob.x0(), resume=False)
-    fitted = prob.to_solution(res.x, name=start.name)
-    values = fitted.model.params.valuesdict()
-    out = Solution(Model(start.model.params.with_values({n: values[n] for n in names}), start.model.options),
-                   fitted.state0, start.n_strides, start.schedule, name=start.name)
-    info = {"variables": list(prob.names), "evaluations": res.evaluations, "seconds": time.perf_counter() - t0,
-            "scores": res.evaluation.scores.as_dict()}
-    return out, info
-
-
-def sensitivity_scans(problem: FitProblem, x: np.ndarray) -> dict[str, Any]:
-    """Both Delta k_swing scans of a transition fit (:mod:`sledmj.fit.sensitivity`), JSON-ready.
-
-    The held-events scan at the top level, the scan with re-solved events under ``consistent``;
-    a scan that fails is recorded as ``{"error": ...}`` (it must not lose the fit).
-    """
-    from sledmj.fit.sensitivity import consistent_sensitivity, sensitivity
-
-    try:
-        out = sensitivity(problem, x)
-    except Exception as exc:
-        out = {"error": f"{type(exc).__name__}: {exc}"}
-    try:
-        out["consistent"] = consistent_sensitivity(problem, x)
-    except Exception as exc:
-        out["consistent"] = {"error": f"{type(exc).__name__}: {exc}"}
-    return json_safe(out)
-
-
 def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) -> dict[str, Any]:
     """Recompute the sensitivity scans of a committed transition result and store them in it."""
     if case.kind != "transition":
@@ -286,162 +206,6 @@ def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) 
     return scans
 
 
-def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[str, float], *,
-                    residual_weight: float = 1e6, engine=None) -> FitProblem:
-    """The transition problem with ``Delta k_swing`` imposed for the limbs in ``deltas``.
-
-    ``k_swing_<leg>_0`` is tied to ``k_pre_<leg> + Delta`` (``k_pre`` free). ``k_pre`` starts
-    midway between the pair of ``sol``, clipped so that both stiffnesses stay within their bounds.
-    """
-    from sledmj.model.legs import LIMB_TO_LEG
-
-    params = sol.model.params
-    ties: dict[str, tuple[str, float]] = {}
-    for limb, dk in deltas.items():
-        leg = LIMB_TO_LEG[limb]
-        pre, post = k_pre_name(leg), k_swing_name(leg, 0)
-        lo = max(params[pre].min, params[post].min - dk)
-        hi = min(params[pre].max, params[post].max - dk)
-        kpre = float(np.clip(0.5 * (params[pre].value + params[post].value - dk), lo, hi))
-        params = params.set(pre, value=kpre, vary=True, min=lo, max=hi).set(post, value=kpre + dk, vary=False)
-        ties[post] = (pre, float(dk))
-    start = Solution(Model(params, sol.model.options), sol.state0, sol.n_strides, sol.schedule, name=sol.name)
-    return FitProblem.from_solution(start, target, replace(case.weights, residual=residual_weight), kind=case.kind,
-                                    free_state=case.free_state, ties=ties,
-                                    engine=engine if engine is not None else AnalyticEngine(dense=True))
-
-
-#: Simulations the release of the best Delta k hop may use (every Delta free again).
-RELEASE_EVALUATIONS = 60000
-
-
-def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings, engine, *,
-        progress: bool = False) -> tuple[FitProblem, FitResult, dict[str, Any]]:
-    """Basin hopping over Delta k_swing for a transition fit (``[screen]`` of its case).
-
-    Two-stride fits have several optima with different Delta k patterns. From the free optimum,
-    each pattern of ``screen.delta_starts`` (limbs ``LH, LF, RF, RH``; a generic grid; zeros are
-    left free) is imposed (:func:`imposed_problem`) and fitted for ``screen.evaluations``
-    simulations and projected onto ``R = 0``, so that the hops compare with the free optimum on
-    the same footing. With ``screen.paper_evaluations`` the study's reported pattern (``[paper]
-    delta_k_swing``, its other limbs free) is one more start, with that budget: the generic grid
-    can miss a narrow basin, and a fit that ignored a better optimum the paper points to would
-    misreport the data. The best imposed optimum, if it beats the free one, is released and
-    fitted again with every Delta free (at most :data:`RELEASE_EVALUATIONS` simulations); the
-    choice is by cost alone. Returns the winning problem and fit, and a record of every hop.
-    Deterministic like the rest.
-    """
-    t0 = time.perf_counter()
-    wr = st.penalties[-1]
-    free_sol = problem.to_solution(fit.x, name=case.name)
-    rows: list[dict[str, Any]] = []
-    sub = replace(st, max_evaluations=case.screen_evaluations, max_run_evaluations=min(st.max_run_evaluations,
-                  case.screen_evaluations // 3), restarts=2, max_time=None, project=True)
-    best: tuple[float, FitProblem, FitResult] | None = None
-    starts: list[tuple[str, dict[str, float], OptimizerSettings]] = []
-    for deltas in case.screen_starts:
-        imposed = {limb: float(d) for limb, d in zip(("LH", "LF", "RF", "RH"), deltas) if d != 0}
-        if imposed:
-            starts.append(("grid", imposed, sub))
-    if case.screen_paper_evaluations:
-        # the study's reported pattern as one more start, with the budget of a full fit's stage
-        paper_sub = replace(st, max_evaluations=case.screen_paper_evaluations, max_time=None, project=True)
-        starts.append(("paper", {k: float(v) for k, v in case.paper["delta_k_swing"].items()}, paper_sub))
-    for k, (source, imposed, settings) in enumerate(starts):
-        prob = imposed_problem(free_sol, target, case, imposed, residual_weight=wr, engine=engine)
-        res = Fitter(prob, settings, progress=False, label=f"{case.name} hop {k}").run(prob.x0(), resume=False)
-        full = {**{n: q.value for n, q in prob.space.items()}, **prob.decision_values(res.x)}
-        rows.append({"source": source, "imposed": imposed, "cost": res.evaluation.cost,
-                     "scores": res.evaluation.scores.as_dict(), "delta_k_swing": transition_delta(full),
-                     "evaluations": res.evaluations})
-        c = res.evaluation.cost
-        if np.isfinite(c) and (best is None or c < best[0]):
-            best = (c, prob, res)
-    info: dict[str, Any] = {"free_cost": fit.evaluation.cost, "hops": rows, "released": None,
-                            "evaluations": int(sum(r["evaluations"] for r in rows))}
-    out_problem, out_fit = problem, fit
-    if best is not None and best[0] < fit.evaluation.cost:
-        hop_sol = best[1].to_solution(best[2].x, name=case.name)
-        # release: the same decision space as the free fit, started at the best imposed optimum
-        released = FitProblem.from_solution(
-            Solution(Model(_with_case_vary(hop_sol.model.params, case), hop_sol.model.options), hop_sol.state0,
-                     hop_sol.n_strides, hop_sol.schedule, name=case.name),
-            target, replace(case.weights, residual=wr), kind=case.kind, mode=case.mode, engine=engine,
-            free_state=case.free_state, ties=case_ties(case))
-        res = Fitter(released, replace(st, max_evaluations=min(st.max_evaluations, RELEASE_EVALUATIONS), max_time=None),
-                     progress=progress, label=f"{case.name} released").run(released.x0(), resume=False)
-        info["released"] = {"from_hop": int(np.argmin([r["cost"] for r in rows])), "cost": res.evaluation.cost,
-                            "scores": res.evaluation.scores.as_dict(), "evaluations": res.evaluations}
-        info["evaluations"] += res.evaluations
-        if res.evaluation.cost < fit.evaluation.cost:
-            out_problem, out_fit = released, res
-    info["seconds"] = time.perf_counter() - t0
-    info["chosen"] = "free" if out_fit is fit else "released"
-    return out_problem, out_fit, info
-
-
-def transition_delta(values: dict[str, float]) -> dict[str, float]:
-    """The paper's Delta k_swing per limb: ``k_swing_<leg>_0 - k_pre_<leg>`` (see the result's definition)."""
-    from sledmj.model.legs import LEG_TO_LIMB
-
-    out = {LEG_TO_LIMB[leg]: float(values[k_swing_name(leg, 0)] - values[k_pre_name(leg)]) for leg in LEGS}
-    return {limb: out[limb] for limb in ("LH", "LF", "RF", "RH")}
-
-
 def _extra_evaluations(info: dict[str, Any]) -> int:
     """Simulations of the pre-fit and the Delta k hops (the cold start's periodic solve not counted)."""
     return int((info.get("prefit") or {}).get("evaluations", 0) + (info.get("hops") or {}).get("evaluations", 0))
-
-
-def _with_case_vary(params: Parameters, case: FitCase) -> Parameters:
-    ref = case_parameters(case)
-    out = params
-    for n in params:
-        if n in ref:
-            out = out.set(n, vary=ref[n].vary, min=min(ref[n].min, params[n].value), max=max(ref[n].max, params[n].value))
-    return out
-
-
-def cross_engine(sol: Solution, target: Target, case: FitCase) -> dict[str, Any]:
-    """Re-simulate ``sol`` in the forward mode on both engines: scores, |R| and event differences.
-
-    The reference is the fitted sequence itself: the analytic prescribed-mode trajectory for an
-    analytic fit, the fitting engine's forward run for a forward-mode fit. Differences are the
-    largest event-time difference (stride fractions) and the largest relative stride-time
-    difference against it.
-    """
-    out: dict[str, Any] = {}
-    runs: dict[str, Any] = {}
-    for name in ("analytic", "mujoco"):
-        t0 = time.perf_counter()
-        eng = get_engine(name, **(case.engine_settings if name == case.engine == "mujoco" else {})) \
-            if name == "mujoco" else AnalyticEngine(dense=True)
-        runs[name] = (eng.simulate(sol.model, sol.state0, sol.n_strides), time.perf_counter() - t0)
-    if sol.schedule is not None:
-        ref = AnalyticEngine(dense=True).simulate(sol.model, sol.state0, sol.n_strides, sol.schedule)
-        out["reference"] = "analytic, prescribed"
-    else:
-        ref = runs[case.engine][0]
-        out["reference"] = f"{case.engine}, forward"
-    for name, (tr, secs) in runs.items():
-        entry: dict[str, Any] = {"mode": "forward", "success": bool(tr.success), "message": tr.message, "seconds": secs}
-        if tr.success and tr.n_strides >= sol.n_strides:
-            sc = score(tr, target)
-            entry["scores"] = {k: v for k, v in sc.as_dict().items() if k in ("R2_T", "R2_F", "R2_D", "R2_w")}
-            entry["residual_norm"] = float(np.linalg.norm(tr.residuals[: sol.n_strides][:, _cons_index(case)]))
-            if ref.success and ref.n_strides >= sol.n_strides:
-                T = ref.events[: sol.n_strides, 8:9]
-                d = (tr.events[: sol.n_strides, :8] - ref.events[: sol.n_strides, :8]) / T
-                d = (d + 0.5) % 1.0 - 0.5
-                entry["max_event_difference"] = float(np.max(np.abs(d)))
-                entry["max_duration_difference"] = float(
-                    np.max(np.abs(tr.events[: sol.n_strides, 8] - ref.events[: sol.n_strides, 8]) / T[:, 0]))
-        out[name] = entry
-    return out
-
-
-def _cons_index(case: FitCase) -> np.ndarray:
-    from sledmj.fit.cost import EVENT_RESIDUALS
-    from sledmj.solvers.periodic import ACTIVE_RESIDUALS
-
-    return ACTIVE_RESIDUALS if case.kind == "gait" else EVENT_RESIDUALS

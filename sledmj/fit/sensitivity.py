@@ -1,7 +1,7 @@
 """Sensitivity of a transition fit to each leg's Delta k_swing (MODEL.md section 7).
 
 For each leg, ``Delta k_swing`` (the paper's: ``k_swing_<leg>_0 - k_pre_<leg>``, see
-:func:`sledmj.fit.pipeline.transition_delta`) is scaled by ``1 + p`` for ``p`` from -5 % to
+:func:`sledmj.model.parameters.delta_k_swing`) is scaled by ``1 + p`` for ``p`` from -5 % to
 +5 % (41 points by default) by moving ``k_swing_<leg>_0``, everything else held at the fit. At
 each point the fit's own cost is evaluated (the objective it minimised: template terms plus
 ``w_r |R|^2``), together with its template part and ``|R|``. Reported per leg: the absolute
@@ -24,7 +24,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from sledmj.fit.cost import FitProblem
+from sledmj.atomic import json_safe
+from sledmj.fit.problem import FitProblem
 from sledmj.fit.fitter import project
 from sledmj.model import LEGS
 from sledmj.model.legs import LEG_TO_LIMB
@@ -154,3 +155,20 @@ def consistent_sensitivity(problem: FitProblem, x: np.ndarray, *, percent: Seque
     ranked = [l for l in out["legs"] if out["legs"][l]["end_change"] is not None]
     out["ranking"] = sorted(ranked, key=lambda l: -out["legs"][l]["end_change"])
     return out
+
+
+def sensitivity_scans(problem: FitProblem, x: np.ndarray) -> dict[str, Any]:
+    """Both Delta k_swing scans of a transition fit (:mod:`sledmj.fit.sensitivity`), JSON-ready.
+
+    The held-events scan at the top level, the scan with re-solved events under ``consistent``;
+    a scan that fails is recorded as ``{"error": ...}`` (it must not lose the fit).
+    """
+    try:
+        out = sensitivity(problem, x)
+    except Exception as exc:
+        out = {"error": f"{type(exc).__name__}: {exc}"}
+    try:
+        out["consistent"] = consistent_sensitivity(problem, x)
+    except Exception as exc:
+        out["consistent"] = {"error": f"{type(exc).__name__}: {exc}"}
+    return json_safe(out)

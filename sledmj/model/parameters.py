@@ -12,10 +12,14 @@ Swing stiffnesses are named per leg and per swing phase:
   leg's liftoff); it is stride ``n``'s ``k_post`` and stride ``n + 1``'s ``k_pre``. This is the
   paper's stride-wise stiffness ``k_swing,i^n`` (counted from 0 here).
 
-The paper's ``Delta k_swing,i`` of a two-stride transition is ``k_swing_<leg>_0 - k_pre_<leg>``:
-the swing that starts in the first stride (and places the second stride's touchdowns) against
-the swing before it; from the authors' transition files this reproduces the published values
-(e.g. TranR->RotL: LH -23.80, RH +23.11).
+The paper's ``Delta k_swing,i`` of a two-stride transition is ``k_swing_<leg>_0 - k_pre_<leg>``
+(:func:`delta_k_swing`, the one definition sledmj uses under that name): the swing that starts
+in the first stride (and places the second stride's touchdowns) against the swing before it
+(which ends in the first stride's touchdowns); from the authors' transition files this
+reproduces the published values (e.g. TranR->RotL: LH -23.80, RH +23.11). A different quantity,
+``k_swing_<leg>_1 - k_swing_<leg>_0`` (the swing that starts in the second stride against the
+one before it; it acts only after the second stride's liftoffs), is :func:`delta_k_swing_next`
+(the ``delta_k_swing_next`` of a result file).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from typing import Any, Iterable, Iterator, Mapping
 import numpy as np
 
 from sledmj.errors import ParameterError
-from sledmj.model.legs import LEGS
+from sledmj.model.legs import LEG_TO_LIMB, LEGS, LIMBS
 
 
 @dataclass(frozen=True)
@@ -268,3 +272,20 @@ def swing_stiffness_table(values: Mapping[str, float], n_strides: int, *, extend
             out[n, 0, j] = values[pre]
             out[n, 1, j] = values[post]
     return out
+
+
+def delta_k_swing(values: Mapping[str, float]) -> dict[str, float]:
+    """The paper's ``Delta k_swing`` per limb (``LH, LF, RF, RH``): ``k_swing_<leg>_0 - k_pre_<leg>``.
+
+    ``values`` is ``{name: value}`` holding both stiffnesses of every leg (module docstring).
+    """
+    out = {LEG_TO_LIMB[leg]: float(values[k_swing_name(leg, 0)] - values[k_pre_name(leg)]) for leg in LEGS}
+    return {limb: out[limb] for limb in LIMBS}
+
+
+def delta_k_swing_next(values: Mapping[str, float]) -> dict[str, float]:
+    """``k_swing_<leg>_1 - k_swing_<leg>_0`` per limb (``LH, LF, RF, RH``): the change of swing
+    stiffness one stride later than :func:`delta_k_swing` (it acts only after the second stride's
+    liftoffs; not the paper's Delta k_swing)."""
+    out = {LEG_TO_LIMB[leg]: float(values[k_swing_name(leg, 1)] - values[k_swing_name(leg, 0)]) for leg in LEGS}
+    return {limb: out[limb] for limb in LIMBS}

@@ -34,22 +34,24 @@ from typing import Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from sledmj.data.gaits import gait_of_timing
+from sledmj.engines import Engine, require
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.model import LEGS, LIMBS, Model, Schedule, State
-from sledmj.engines.analytic.dynamics import constants_from_values
-from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
-from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
-from sledmj.model.parameters import swing_stiffness_table
 from sledmj.io.solution import Solution
+from sledmj.model import LEGS, LIMBS, Model, Schedule, State
+from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
+from sledmj.model.layout import ACTIVE_RESIDUALS, LO, N_EVENTS, SOLVER_RESIDUALS, T_STRIDE, TD, TIMING_LO, TIMING_TD
+from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
 from sledmj.solvers.steps import levenberg_marquardt, newton_min_norm
 
-#: Residual entries a periodic stride must zero: all but load height and rate (always 0 here).
-ACTIVE_RESIDUALS = np.array([i for i in range(27) if i not in (11, 12)])
-#: The independent subset the solver drives to zero. Left out: 9 (tension periodic; implied by
-#: the tugline distance 13 and z 15, and kinked where the line goes slack) and 16 (start-minus-end
-#: dz, the negative of the apex row 8 since the start dz is 0). Success is judged on all of
-#: :data:`ACTIVE_RESIDUALS`.
-SOLVER_RESIDUALS = np.array([i for i in ACTIVE_RESIDUALS if i not in (9, 16)])
+# gait_of_timing is sledmj.data.gaits's (the one gait table), importable from here.
+# ACTIVE_RESIDUALS (every residual a periodic stride must zero: all but the load height and its
+# rate, always 0 here) and SOLVER_RESIDUALS (the independent subset the solver drives to zero:
+# without the tension, implied by the tugline distance and z and kinked where the line goes
+# slack, and the periodic dz, the negative of the apex row since a stride starts at dz = 0) are
+# those of sledmj.model.layout, importable from here; success is judged on all of ACTIVE_RESIDUALS.
+__all__ = ["ACTIVE_RESIDUALS", "DEFAULT_FREE", "PeriodicResult", "SOLVER_RESIDUALS", "gait_of_timing",
+           "initial_guess", "periodic_residuals", "solve_periodic", "solve_periodic_once"]
 
 #: Parameters the solver frees by default: ``mu`` (energy balance, MODEL.md section 6), the leg and
 #: torso parameters, and the stride's eight swing stiffnesses, which set each swing's duration.
@@ -57,25 +59,6 @@ SOLVER_RESIDUALS = np.array([i for i in ACTIVE_RESIDUALS if i not in (9, 16)])
 DEFAULT_FREE: tuple[str, ...] = (
     "mu", "k", "k_r", "J", "l", *(f"k_pre_{leg}" for leg in LEGS), *(f"k_swing_{leg}_0" for leg in LEGS),
 )
-
-#: Touchdown order -> gallop (MODEL.md section 2).
-_ORDERS = {
-    ("RH", "LH", "RF", "LF"): "TranL",
-    ("LH", "RH", "LF", "RF"): "TranR",
-    ("RH", "LH", "LF", "RF"): "RotL",
-    ("LH", "RH", "RF", "LF"): "RotR",
-}
-
-
-def gait_of_timing(timing: Sequence[float]) -> str:
-    """Gallop named by the touchdown order of an anatomical timing vector, or ``"other"``."""
-    tv = np.mod(np.asarray(timing, dtype=float), 1.0)
-    td = {limb: tv[2 * j] for j, limb in enumerate(LIMBS)}
-    if len(set(np.round(list(td.values()), 12))) < 4:
-        return "other"
-    order = tuple(sorted(td, key=td.get))
-    return _ORDERS.get(order, "other")
-
 
 def initial_guess(model: Model, timing: Sequence[float], duration: float, *, force_mean: float | None = None) -> tuple[State, Schedule]:
     """An apex state and schedule for ``timing`` (anatomical stride fractions) and ``duration``.
@@ -101,7 +84,7 @@ def initial_guess(model: Model, timing: Sequence[float], duration: float, *, for
     l = p.value("l")
     ths = p.value("theta_s")
     k_h, k_f = model.leg_stiffness()
-    ts = np.array([(ev[2 * i + 1] - ev[2 * i]) % T for i in range(4)])
+    ts = np.array([(ev[LO[i]] - ev[TD[i]]) % T for i in range(4)])
     ksum = sum((k_h if IS_HIND[i] else k_f) * ts[i] for i in range(4))
     cos_psi0 = 1.0 - math.pi * T * math.cos(ths) / (2.0 * l * ksum)
     psi0 = math.acos(min(max(cos_psi0, math.cos(1.2)), math.cos(0.15)))
@@ -110,7 +93,7 @@ def initial_guess(model: Model, timing: Sequence[float], duration: float, *, for
     stance = np.zeros(2000, dtype=bool)
     grid = np.arange(2000) * T / 2000
     for i in range(4):
-        td, lo = ev[2 * i], ev[2 * i + 1]
+        td, lo = ev[TD[i]], ev[LO[i]]
         stance |= ((grid - td) % T) < ((lo - td) % T)
     air = ~stance
     longest = 0
@@ -122,7 +105,7 @@ def initial_guess(model: Model, timing: Sequence[float], duration: float, *, for
     z = l * math.cos(psi0) + math.cos(ths) * t_air**2 / 8.0
     values: dict[str, float] = {"x": 0.0, "dx": dx, "z": z, "dz": 0.0, "pitch": 0.0, "dpitch": 0.0}
     for i, leg in enumerate(LEGS):
-        td, lo = ev[2 * i], ev[2 * i + 1]
+        td, lo = ev[TD[i]], ev[LO[i]]
         t_lo = lo - T if lo > td else lo  # the liftoff before this stride's touchdown
         if lo < td:  # stance wraps: in stance at the apex; put the leg on the foot-fixed line
             frac = (0.0 - (td - T)) / ((lo - td) % T)
@@ -141,8 +124,11 @@ def initial_guess(model: Model, timing: Sequence[float], duration: float, *, for
     return State.from_mapping(values), schedule
 
 
-def periodic_residuals(model: Model, state0: State, schedule: Schedule, engine: AnalyticEngine | None = None) -> np.ndarray:
-    """The 25 active residuals of a single stride (all 1e3 if the stride cannot be completed)."""
+def periodic_residuals(model: Model, state0: State, schedule: Schedule, engine: Engine | None = None) -> np.ndarray:
+    """The 25 active residuals of a single stride (all 1e3 if the stride cannot be completed).
+
+    ``engine`` (default: the analytic one) must support the prescribed mode.
+    """
     engine = engine or AnalyticEngine(dense=False)
     tr = engine.simulate(model, state0, 1, schedule)
     if not tr.success:
@@ -270,7 +256,7 @@ def solve_periodic_once(
     stage_jacobians: int = 6,
     newton_jacobians: int = 12,
     method: str = "broyden",
-    engine: AnalyticEngine | None = None,
+    engine: Engine | None = None,
     name: str = "",
 ) -> PeriodicResult:
     """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
@@ -285,7 +271,10 @@ def solve_periodic_once(
     ``scipy.optimize.least_squares`` (trust-region reflective, a fresh finite-difference Jacobian
     every iteration, at most ``stage_iterations`` evaluations per stage), then Newton steps with a
     fresh Jacobian whenever one stalls: 3-7x the simulations, and each stage ends nearer its
-    minimum, which makes it the fits' cold start (:func:`sledmj.fit.pipeline.cold_start`).
+    minimum, which makes it the fits' cold start (:func:`sledmj.fit.coldstart.cold_start`).
+
+    ``engine`` (default: the analytic one at 1e-12, without dense output) must support the
+    prescribed mode (:class:`~sledmj.errors.UnsupportedError` otherwise).
     """
     if free_params is None:
         free_params = DEFAULT_FREE
@@ -293,6 +282,7 @@ def solve_periodic_once(
     target = np.asarray(timing, dtype=float)
     target_gait = gait_of_timing(target)
     fast = engine or AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
+    require(fast, mode="prescribed")
     params = model.params.with_vary(model.params, False).with_vary(free_params, True)
     model = model.with_params(params)
     state0, schedule = guess if guess is not None else initial_guess(model, target, duration, force_mean=force_mean)
@@ -301,7 +291,7 @@ def solve_periodic_once(
     x0 = np.clip(space.as_vector(scaled=True), lo + 1e-9, hi - 1e-9)
     count = [0]
     dmap = DecisionMap(space, 1)
-    swing, friction = model.options.swing, model.options.friction
+    runner = fast.prepare(model)
 
     def split(x: np.ndarray) -> tuple[Model, State, Schedule]:
         return unpack(dmap.to_parameters(x), model, 1)
@@ -309,14 +299,13 @@ def solve_periodic_once(
     def resid(x: np.ndarray) -> np.ndarray:
         count[0] += 1
         values, y0, table = dmap.arrays(x)
-        tr = fast.run(constants_from_values(values, swing=swing, friction=friction),
-                      swing_stiffness_table(values, 1), y0, 1, table)
+        tr = runner.simulate(values, y0, 1, table)
         return tr.residuals[0, SOLVER_RESIDUALS] if tr.success else np.full(SOLVER_RESIDUALS.size, 1e3)
 
     def template_terms(x: np.ndarray, w: float) -> np.ndarray:
         table = dmap.arrays(x)[2]
-        T = table[0, 8]
-        tv = (np.mod(table[0, :8], T) / T)[list(ANAT_FROM_MODEL)]
+        T = table[0, T_STRIDE]
+        tv = (np.mod(table[0, :N_EVENTS], T) / T)[list(ANAT_FROM_MODEL)]
         dt = (tv - target + 0.5) % 1.0 - 0.5
         return np.concatenate([w * dt, [w * (T - duration) / duration]])
 
@@ -346,8 +335,8 @@ def solve_periodic_once(
     tv = sch.normalised_timing()[0]
     gait = gait_of_timing(tv)
     rn = float(np.linalg.norm(periodic_residuals(m, s, sch, fast)))  # all active residuals
-    duty = np.mod(tv[1::2] - tv[0::2], 1.0)
-    duty_target = np.mod(target[1::2] - target[0::2], 1.0)
+    duty = np.mod(tv[list(TIMING_LO)] - tv[list(TIMING_TD)], 1.0)  # per limb
+    duty_target = np.mod(target[list(TIMING_LO)] - target[list(TIMING_TD)], 1.0)
     short = [LIMBS[j] for j in range(4) if duty[j] < 0.5 * duty_target[j]]
     ok = rn <= tol and (gait == target_gait or target_gait == "other") and not short
     if ok:

@@ -127,6 +127,27 @@ def _bounded_min_norm_step(J: np.ndarray, f: np.ndarray, x: np.ndarray, lo: np.n
     return _active_set(solve, x, lo, hi, np.zeros(x.size, dtype=bool))
 
 
+def held_min_norm_step(J: np.ndarray, rhs: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                       rcond: float) -> np.ndarray:
+    """Minimum-norm solution of ``J dx = rhs`` with the variables that would cross a bound held.
+
+    Unlike :func:`_bounded_min_norm_step` (which puts a crossing variable on its bound), a
+    variable whose step would leave ``[lo, hi]`` is frozen at ``x`` (step 0) and the rest
+    re-solved, until no free variable crosses; ``rcond`` truncates small singular values (the
+    fitter's projection onto ``R = 0`` raises it when a step fails).
+    """
+    free = np.ones(x.size, dtype=bool)
+    dx = np.zeros(x.size)
+    for _ in range(x.size):
+        dx[:] = 0.0
+        dx[free] = np.linalg.lstsq(J[:, free], rhs, rcond=rcond)[0]
+        out = free & (((x + dx) < lo) | ((x + dx) > hi))
+        if not out.any():
+            break
+        free &= ~out
+    return dx
+
+
 def levenberg_marquardt(
     fun: Residual,
     x0: np.ndarray,

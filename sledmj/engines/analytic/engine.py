@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 
 from sledmj.engines.analytic import core
-from sledmj.engines.analytic.dynamics import pack_constants
+from sledmj.engines.analytic.dynamics import constants_from_values, pack_constants
 from sledmj.engines.analytic.residuals import stride_residuals
+from sledmj.engines.base import Capabilities, Values, require, values_dict
 from sledmj.errors import IntegrationError
 from sledmj.model import Model, Schedule, State, Trajectory
+from sledmj.model.layout import N_EVENT_COLUMNS, N_EVENTS, N_RESIDUALS, N_STATE, T_STRIDE
+from sledmj.model.parameters import swing_stiffness_table
 
 
 class DenseOutput:
@@ -43,7 +47,7 @@ class DenseOutput:
         slack = 1e-9 * max(1.0, abs(hi))
         if times.size and (times.min() < lo - slack or times.max() > hi + slack):
             raise ValueError(f"dense output covers [{lo:g}, {hi:g}], asked for [{times.min():g}, {times.max():g}]")
-        out = np.empty((times.size, 16))
+        out = np.empty((times.size, N_STATE))
         core.sample_dense(times, self._segments(times, side), self.t0, self.h, self.y0, self.F, out)
         return out
 
@@ -69,8 +73,8 @@ def _failed(engine: str, mode: str, state0: State, message: str) -> Trajectory:
     y = np.array(state0.vector)[None, :]
     return Trajectory(
         t=np.zeros(1), states=y, tug_force=np.zeros(1), leg_force=np.zeros((1, 4)), grf=np.zeros((1, 4, 2)),
-        stance=np.zeros((1, 4), dtype=bool), stride=np.zeros(1, dtype=np.int64), events=np.full((1, 9), np.nan),
-        residuals=np.full((1, 27), np.nan), stride_start=np.zeros(1), engine=engine, mode=mode, success=False,
+        stance=np.zeros((1, 4), dtype=bool), stride=np.zeros(1, dtype=np.int64), events=np.full((1, N_EVENT_COLUMNS), np.nan),
+        residuals=np.full((1, N_RESIDUALS), np.nan), stride_start=np.zeros(1), engine=engine, mode=mode, success=False,
         message=message,
     )
 
@@ -96,7 +100,17 @@ class AnalyticEngine:
     max_stride_time: float = 6.0
     capacity: int = 2048
 
-    name = "analytic"
+    name: ClassVar[str] = "analytic"
+    capabilities: ClassVar[Capabilities] = Capabilities(modes=("prescribed", "forward"), derivatives=False,
+                                                        dense_output=True, tolerance=True, stance_at_start=False)
+
+    def with_tolerance(self, rtol: float, atol: float) -> "AnalyticEngine":
+        """This engine at tolerances ``rtol``, ``atol`` (every other setting kept; dense output on)."""
+        return replace(self, rtol=rtol, atol=atol, dense=True)
+
+    def prepare(self, model: Model) -> "AnalyticRunner":
+        """A :class:`AnalyticRunner` for ``model``'s options (see :class:`sledmj.engines.base.Runner`)."""
+        return AnalyticRunner(self, model)
 
     def simulate(self, model: Model, state0: State, strides: int = 1, schedule: Schedule | None = None) -> Trajectory:
         """Simulate ``strides`` strides from the apex ``state0`` (see :class:`sledmj.engines.Engine`).
@@ -106,6 +120,7 @@ class AnalyticEngine:
         """
         if strides < 1:
             raise ValueError(f"strides must be >= 1, got {strides}")
+        require(self, mode="forward" if schedule is None else "prescribed")
         if schedule is not None and schedule.n_strides < strides:
             raise ValueError(f"schedule holds {schedule.n_strides} strides, {strides} requested")
         table = None if schedule is None else schedule.as_array()[:strides]
@@ -135,8 +150,8 @@ class AnalyticEngine:
     def _run(self, buf: core.Buffers, c, ksw, y, strides, schedule) -> Trajectory | None:
         h = 0.01
         t = 0.0
-        events = np.full((strides, 9), np.nan)
-        residuals = np.full((strides, 27), np.nan)
+        events = np.full((strides, N_EVENT_COLUMNS), np.nan)
+        residuals = np.full((strides, N_RESIDUALS), np.nan)
         stride_of = np.empty(buf.capacity, dtype=np.int64)
         starts = np.zeros(strides)
         nfev = 0
@@ -149,8 +164,8 @@ class AnalyticEngine:
             starts[n] = t
             first = int(buf.counts[0])
             if schedule is not None:
-                T = float(schedule[n, 8])
-                ev = np.mod(np.asarray(schedule[n, :8], dtype=float), T)
+                T = float(schedule[n, T_STRIDE])
+                ev = np.mod(np.asarray(schedule[n, :N_EVENTS], dtype=float), T)
                 h, status, nf = core.prescribed_stride(
                     y, t, c, T, ev, ksw[n, 0], ksw[n, 1], self.rtol, self.atol, h, self.max_step, self.dense,
                     buf.t, buf.y, buf.stance, buf.seg_t0, buf.seg_h, buf.seg_y0, buf.seg_F, buf.seg_stance,
@@ -171,8 +186,8 @@ class AnalyticEngine:
             stride_of[first: buf.counts[0]] = n
             if status != core.OK:
                 break
-            events[n, :8] = ev
-            events[n, 8] = T
+            events[n, :N_EVENTS] = ev
+            events[n, T_STRIDE] = T
             residuals[n] = stride_residuals(y_start, y, foot, c)
             t += T
             done += 1
@@ -221,3 +236,27 @@ class AnalyticEngine:
         grf = np.empty((times.size, 4, 2))
         core.forces(y, st, pack_constants(model), ft, lf, grf)
         return {"t": times, "states": y, "tug_force": ft, "leg_force": lf, "grf": grf}
+
+
+class AnalyticRunner:
+    """The analytic engine prepared for one model's options: values and arrays in, a trajectory out.
+
+    :meth:`simulate` packs the constants from ``{name: value}`` and calls
+    :meth:`AnalyticEngine.run` (the array-level fast path); it builds no :class:`Model`.
+    """
+
+    def __init__(self, engine: AnalyticEngine, model: Model):
+        self.engine, self.model = engine, model
+        self.swing, self.friction = model.options.swing, model.options.friction
+
+    def simulate(self, values: Values | None, state0: np.ndarray, strides: int = 1,
+                 table: np.ndarray | None = None) -> Trajectory:
+        """See :class:`sledmj.engines.base.Runner`."""
+        if strides < 1:
+            raise ValueError(f"strides must be >= 1, got {strides}")
+        if table is not None and len(table) < strides:
+            raise ValueError(f"schedule holds {len(table)} strides, {strides} requested")
+        v = values_dict(self.model, values)
+        c = constants_from_values(v, swing=self.swing, friction=self.friction)
+        ksw = swing_stiffness_table(v, strides, extend=True)
+        return self.engine.run(c, ksw, state0, strides, None if table is None else np.asarray(table)[:strides])

@@ -27,33 +27,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict
+from typing import ClassVar
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 
+from sledmj.engines.base import Capabilities, Values, require, values_dict
 from sledmj.errors import SledmjError
-from sledmj.model import LEGS, STATE_INDEX, Model, Schedule, State, Trajectory
+from sledmj.model import LEGS, Model, Schedule, State, Trajectory
+from sledmj.model.schedule import legs_in_stance_at_start
+from sledmj.model.layout import ALPHA, DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, PITCH, T_STRIDE, TD, X, X_LOAD, Z
 from sledmj.engines.mujoco.events import STANCE, Event, GaitTracker, Signals
 from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
 from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings, compile_model
 
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
-_I = STATE_INDEX
-_ALPHA = np.array([STATE_INDEX[f"alpha_{leg}"] for leg in LEGS])
+_ALPHA = np.array(ALPHA)
+_TD, _LO = list(TD), list(LO)
+#: Parameters the compiled model does not depend on (the swing stiffnesses are set at each run's start).
+_RUNTIME_PARAMETERS = ("k_pre_", "k_swing_")
 
 
 class StanceAtStartError(SledmjError, ValueError):
     """A leg is in stance at the start; the MuJoCo engine (forward mode) starts every leg in swing."""
-
-
-def legs_in_stance_at_start(schedule: Schedule | None) -> list[str]:
-    """Legs that ``schedule`` has in stance at the start of its first stride (the liftoff, wrapped
-    into the stride, comes before the touchdown): a stance that spans the start apex."""
-    if schedule is None:
-        return []
-    w = schedule.wrapped()[0]
-    return [leg for i, leg in enumerate(LEGS) if w[2 * i + 1] < w[2 * i]]
 
 
 def check_start(schedule: Schedule | None, name: str = "") -> None:
@@ -90,12 +87,14 @@ class MujocoEngine:
     max_stride_time: a stride that has not ended after this long fails.
     Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact, resets).
 
-    Only the forward mode exists: with a ``schedule``, :meth:`simulate` raises
-    :class:`NotImplementedError` (a physics engine cannot put a foot on the ground at a
-    prescribed instant wherever it is; use the analytic engine for the prescribed mode).
+    Only the forward mode exists (:attr:`capabilities`): with a ``schedule``, :meth:`simulate`
+    raises :class:`~sledmj.errors.UnsupportedError` (a physics engine cannot put a foot on the
+    ground at a prescribed instant wherever it is; use the analytic engine for the prescribed mode).
     """
 
-    name = "mujoco"
+    name: ClassVar[str] = "mujoco"
+    capabilities: ClassVar[Capabilities] = Capabilities(modes=("forward",), derivatives=False, dense_output=False,
+                                                        tolerance=False, stance_at_start=False)
 
     def __init__(self, *, foot_mass: float = 1e-4, timestep: float = 5e-4, sample_interval: float = 1e-2,
                  block_steps: int = 40, max_stride_time: float = 5.0, **physics):
@@ -124,22 +123,53 @@ class MujocoEngine:
         completed gives ``success=False`` and a message, with that stride's missing events NaN.
 
         Every leg starts in swing: for a solution whose schedule has a stance spanning the start
-        apex, :func:`check_start` raises :class:`StanceAtStartError` naming the leg.
+        apex, :func:`check_start` raises :class:`StanceAtStartError` naming the leg. A
+        ``schedule`` (the prescribed mode) raises :class:`~sledmj.errors.UnsupportedError`.
         """
-        if schedule is not None:
-            raise NotImplementedError(
-                "the MuJoCo engine has only the forward (event-driven) mode: call simulate(model, state0, strides) "
-                "without a schedule, or use the analytic engine (get_engine('analytic')) for prescribed event times"
-            )
+        require(self, mode="forward" if schedule is None else "prescribed")
+        return self._simulate(model, state0, strides, None)
+
+    def prepare(self, model: Model) -> "MujocoRunner":
+        """A :class:`MujocoRunner` for ``model``'s layout (see :class:`sledmj.engines.base.Runner`)."""
+        return MujocoRunner(self, model)
+
+    def _simulate(self, model: Model, state0: State | np.ndarray, strides: int, m: mujoco.MjModel | None) -> Trajectory:
         if strides < 1:
             raise ValueError(f"strides must be >= 1, got {strides}")
         if model.n_strides < strides:
             model.swing_stiffness(strides)  # raises a ParameterError naming the missing stiffness
         if not isinstance(state0, State):
             state0 = State(state0)
-        run = _Run(model, self.compile(model), self.settings, strides, self.sample_interval,
+        run = _Run(model, self.compile(model) if m is None else m, self.settings, strides, self.sample_interval,
                    self.block_steps, self.max_stride_time)
         return run.execute(state0)
+
+
+class MujocoRunner:
+    """The MuJoCo engine prepared for one model layout: values and a state vector in, a trajectory out.
+
+    The compiled model is kept and reused while the parameters it is built from stay the same
+    (a run sets the swing stiffnesses and contact switches it changes at its start, so a reused
+    model gives the same trajectory as a fresh one).
+    """
+
+    def __init__(self, engine: MujocoEngine, model: Model):
+        self.engine, self.model = engine, model
+        self._names = list(model.params)
+        self._geometry = [n for n in self._names if not n.startswith(_RUNTIME_PARAMETERS)]
+        self._key: tuple[float, ...] | None = None
+        self._compiled: mujoco.MjModel | None = None
+
+    def simulate(self, values: Values | None, state0: np.ndarray, strides: int = 1,
+                 table: np.ndarray | None = None) -> Trajectory:
+        """See :class:`sledmj.engines.base.Runner`; a ``table`` raises :class:`~sledmj.errors.UnsupportedError`."""
+        require(self.engine, mode="forward" if table is None else "prescribed")
+        v = values_dict(self.model, values)
+        model = Model(self.model.params.with_values({k: v[k] for k in self._names}), self.model.options)
+        key = tuple(float(v[k]) for k in self._geometry)
+        if key != self._key or self._compiled is None:
+            self._compiled, self._key = self.engine.compile(model), key
+        return self.engine._simulate(model, State(np.asarray(state0, dtype=float)), strides, self._compiled)
 
 
 class _Run:
@@ -233,13 +263,13 @@ class _Run:
             if self.reset_feet:
                 row1[self.spring_cols[leg]] = 0.0
                 row1[self.v0 + self.idx.v_spring[leg]] = 0.0
-            if g.stride_complete() and state[_I["dz"]] <= 0.0:
+            if g.stride_complete() and state[DZ] <= 0.0:
                 self.failure = (f"stride {self.n}: no apex after the last liftoff ({LEGS[leg]} at t = {t:.4f}): "
                                 "the torso is already descending")
         # between steps there are no solved contact forces: a stance leg's ground reaction is
         # its spring force along the leg (exact for a massless foot, O(m_foot) here)
         force = -self.k_leg * row[self.spring_cols]
-        psi = state[_I["pitch"]] + state[_ALPHA]
+        psi = state[PITCH] + state[_ALPHA]
         along = np.column_stack([-np.sin(psi), np.cos(psi)])
         for stance in (before, g.stance().copy()):
             f = force * stance
@@ -265,10 +295,10 @@ class _Run:
 
     def end_stride(self, t: float, state: np.ndarray) -> None:
         start = self.stride_start[self.n]
-        row = np.empty(9)
-        row[0:8:2] = self.td_time - start
-        row[1:8:2] = self.lo_time - start
-        row[8] = t - start
+        row = np.empty(N_EVENT_COLUMNS)
+        row[_TD] = self.td_time - start
+        row[_LO] = self.lo_time - start
+        row[T_STRIDE] = t - start
         self.events.append(row)
         self.residuals.append(stride_residuals(self.model, self.stride_state0, state, self.event_states))
         none = np.zeros(4, dtype=bool)
@@ -285,12 +315,12 @@ class _Run:
         self.stride_state0 = state
         self.td_time = np.full(4, np.nan)
         self.lo_time = np.full(4, np.nan)
-        self.event_states = np.full((4, 2, 16), np.nan)
+        self.event_states = np.full((4, 2, N_STATE), np.nan)
         self.gait.new_stride()
 
     # -- output ----------------------------------------------------------------------------
     def tension(self, state: np.ndarray) -> float:
-        dist = math.hypot(state[_I["x"]] - state[_I["x_load"]], state[_I["z"]] - self.h_l)
+        dist = math.hypot(state[X] - state[X_LOAD], state[Z] - self.h_l)
         return self.k_t * max(dist - self.l_t, 0.0)
 
     def record(self, t, state, tug, leg_force, grf, stance) -> None:
@@ -402,12 +432,12 @@ class _Run:
     def trajectory(self) -> Trajectory:
         events, residuals = list(self.events), list(self.residuals)
         if self.failure:
-            row = np.full(9, np.nan)
+            row = np.full(N_EVENT_COLUMNS, np.nan)
             start = self.stride_start[self.n]
-            row[0:8:2] = self.td_time - start
-            row[1:8:2] = self.lo_time - start
+            row[_TD] = self.td_time - start
+            row[_LO] = self.lo_time - start
             events.append(row)
-            residuals.append(np.full(27, np.nan))
+            residuals.append(np.full(N_RESIDUALS, np.nan))
         c = self.cols
         return Trajectory(
             t=np.array(c["t"]),
@@ -417,8 +447,8 @@ class _Run:
             grf=np.array(c["grf"]),
             stance=np.array(c["stance"], dtype=bool),
             stride=np.array(c["stride"], dtype=int),
-            events=np.array(events).reshape(-1, 9),
-            residuals=np.array(residuals).reshape(-1, 27),
+            events=np.array(events).reshape(-1, N_EVENT_COLUMNS),
+            residuals=np.array(residuals).reshape(-1, N_RESIDUALS),
             stride_start=np.array(self.stride_start),
             engine="mujoco",
             mode="forward",

@@ -1,0 +1,101 @@
+"""Where a fit starts: the cold start from Table-I defaults, the load-side pre-fit, a case's vary flags.
+
+:func:`cold_start` runs the periodic-orbit solver on the (first) template stride from Table-I
+defaults (with the case's bounds): no hand-made guess enters anywhere. For a transition the
+solver finds a steady orbit of the first stride's gait (every swing stiffness at its Table-I
+value, so that the stride repeats exactly) and the sequence starts as that stride twice:
+consistent from the first evaluation, with the fit moving the second stride to the new gait.
+:func:`prefit` then fits the load side alone.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from sledmj.fit.cases import FitCase, case_parameters, case_ties
+from sledmj.fit.fitter import Fitter, OptimizerSettings
+from sledmj.fit.problem import FitProblem
+from sledmj.fit.scores import Target
+from sledmj.io.solution import Solution
+from sledmj.model import LEGS, Model, Parameters, Schedule
+from sledmj.model.parameters import k_swing_name
+from sledmj.solvers.periodic import DEFAULT_FREE, solve_periodic
+
+#: Parameters the steady first-gait orbit of a transition's cold start frees (no swing stiffness:
+#: all stay at the Table-I value, so the stride repeats exactly).
+STEADY_FREE: tuple[str, ...] = ("mu", "k", "k_r", "J", "l")
+
+
+def cold_start(case: FitCase, target: Target) -> tuple[Solution, dict[str, Any]]:
+    """Table-I defaults (case bounds) through the periodic-orbit solver on the (first) template stride."""
+    params = case_parameters(case)
+    one = Parameters(p for n, p in params.items() if not n.endswith("_1") or not n.startswith("k_swing_"))
+    # a transition starts from a steady orbit of its first gait (one swing stiffness per leg, the
+    # Table-I value), repeated: a two-stride sequence that is consistent from the first evaluation
+    steady = case.kind == "transition" or case.steady
+    free = [n for n in (STEADY_FREE if steady else DEFAULT_FREE) if one[n].vary]
+    force_mean = float(np.mean(target.force[0]))
+    t0 = time.perf_counter()
+    # the trust-region homotopy (method="trf"): slower than the default, but its stages end nearer
+    # their minima, and the transition fits are sensitive to where their start lands
+    res = solve_periodic(Model(one), target.timing[0], float(target.durations[0]), free_params=free,
+                         force_mean=force_mean, name=case.name, method="trf")
+    info = {"periodic_solver": res.message, "residual_norm": res.residual_norm, "gait": res.gait,
+            "evaluations": res.evaluations, "seconds": time.perf_counter() - t0}
+    values = res.solution.model.params.valuesdict()
+    if case.kind == "gait":
+        p = params.with_values({n: values[n] for n in one})
+        return Solution(Model(p), res.solution.state0, 1, res.solution.schedule, name=case.name), info
+    # transition: the steady first-gait stride twice; the fit moves the second towards the template
+    vals = {n: values[n] for n in one}
+    for leg in LEGS:
+        n1 = k_swing_name(leg, 1)
+        vals[n1] = float(np.clip(values[k_swing_name(leg, 0)], params[n1].min, params[n1].max))
+    p = params.with_values(vals)
+    row0 = res.solution.schedule.as_array()[0]
+    table = np.vstack([row0, row0])
+    return Solution(Model(p), res.solution.state0, 2, Schedule.from_array(table), name=case.name), info
+
+
+def prefit(start: Solution, target: Target, case: FitCase, st: OptimizerSettings, engine) -> tuple[Solution, dict[str, Any]]:
+    """Fit the load side alone first (``case.prefit``: tugline, load and their apex state).
+
+    From Table-I values the load (``M_L = 0.1`` on a ``k_t = 10`` line) oscillates at its own
+    frequency, about 2.6 times a stride, and the tension is a train of spikes unrelated to the
+    template; the full fit started there can settle in a basin where the line is slack most of
+    the stride. Fitting the load-side variables alone first (the body held) puts the tension on
+    the template's profile; the full fit starts from there.
+    """
+    t0 = time.perf_counter()
+    names = [n for n in case.prefit if not n.startswith("state.")]
+    states = [n[6:] for n in case.prefit if n.startswith("state.")]
+    params = start.model.params.with_vary(list(start.model.params), False).with_vary(
+        [n for n in names if start.model.params[n].vary], True)
+    sub = Solution(Model(params, start.model.options), start.state0, start.n_strides, start.schedule, name=start.name)
+    prob = FitProblem.from_solution(sub, target, replace(case.weights, residual=case.prefit_penalty), kind=case.kind,
+                                    mode="prescribed", engine=engine, free_state=[s for s in states if s in case.free_state],
+                                    ties=case_ties(case))
+    sub_st = replace(st, penalties=(case.prefit_penalty,), restarts=st.restarts, max_evaluations=case.prefit_evaluations,
+                     max_run_evaluations=case.prefit_evaluations, max_time=None, project=False)
+    res = Fitter(prob, sub_st, progress=False, label=f"{case.name} prefit").run(prob.x0(), resume=False)
+    fitted = prob.to_solution(res.x, name=start.name)
+    values = fitted.model.params.valuesdict()
+    out = Solution(Model(start.model.params.with_values({n: values[n] for n in names}), start.model.options),
+                   fitted.state0, start.n_strides, start.schedule, name=start.name)
+    info = {"variables": list(prob.names), "evaluations": res.evaluations, "seconds": time.perf_counter() - t0,
+            "scores": res.evaluation.scores.as_dict()}
+    return out, info
+
+
+def with_case_vary(params: Parameters, case: FitCase) -> Parameters:
+    """``params`` with the case's vary flags, its bounds widened to hold each current value."""
+    ref = case_parameters(case)
+    out = params
+    for n in params:
+        if n in ref:
+            out = out.set(n, vary=ref[n].vary, min=min(ref[n].min, params[n].value), max=max(ref[n].max, params[n].value))
+    return out

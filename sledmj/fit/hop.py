@@ -1,0 +1,117 @@
+"""Basin hopping over Delta k_swing for transition fits (the ``[screen]`` table of a case).
+
+Two-stride fits have several optima with different Delta k_swing patterns (the paper's Delta,
+:func:`sledmj.model.parameters.delta_k_swing`); :func:`hop` imposes patterns
+(:func:`imposed_problem`), fits each, and releases the best.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from sledmj.engines.analytic import AnalyticEngine
+from sledmj.fit.cases import FitCase, case_ties
+from sledmj.fit.coldstart import with_case_vary
+from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
+from sledmj.fit.problem import FitProblem
+from sledmj.fit.scores import Target
+from sledmj.io.solution import Solution
+from sledmj.model import LIMBS, Model
+from sledmj.model.legs import LIMB_TO_LEG
+from sledmj.model.parameters import delta_k_swing, k_pre_name, k_swing_name
+
+
+def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[str, float], *,
+                    residual_weight: float = 1e6, engine=None) -> FitProblem:
+    """The transition problem with ``Delta k_swing`` imposed for the limbs in ``deltas``.
+
+    ``k_swing_<leg>_0`` is tied to ``k_pre_<leg> + Delta`` (``k_pre`` free). ``k_pre`` starts
+    midway between the pair of ``sol``, clipped so that both stiffnesses stay within their bounds.
+    """
+    params = sol.model.params
+    ties: dict[str, tuple[str, float]] = {}
+    for limb, dk in deltas.items():
+        leg = LIMB_TO_LEG[limb]
+        pre, post = k_pre_name(leg), k_swing_name(leg, 0)
+        lo = max(params[pre].min, params[post].min - dk)
+        hi = min(params[pre].max, params[post].max - dk)
+        kpre = float(np.clip(0.5 * (params[pre].value + params[post].value - dk), lo, hi))
+        params = params.set(pre, value=kpre, vary=True, min=lo, max=hi).set(post, value=kpre + dk, vary=False)
+        ties[post] = (pre, float(dk))
+    start = Solution(Model(params, sol.model.options), sol.state0, sol.n_strides, sol.schedule, name=sol.name)
+    return FitProblem.from_solution(start, target, replace(case.weights, residual=residual_weight), kind=case.kind,
+                                    free_state=case.free_state, ties=ties,
+                                    engine=engine if engine is not None else AnalyticEngine(dense=True))
+
+
+#: Simulations the release of the best Delta k hop may use (every Delta free again).
+RELEASE_EVALUATIONS = 60000
+
+
+def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings, engine, *,
+        progress: bool = False) -> tuple[FitProblem, FitResult, dict[str, Any]]:
+    """Basin hopping over Delta k_swing for a transition fit (``[screen]`` of its case).
+
+    Two-stride fits have several optima with different Delta k patterns. From the free optimum,
+    each pattern of ``screen.delta_starts`` (limbs ``LH, LF, RF, RH``; a generic grid; zeros are
+    left free) is imposed (:func:`imposed_problem`) and fitted for ``screen.evaluations``
+    simulations and projected onto ``R = 0``, so that the hops compare with the free optimum on
+    the same footing. With ``screen.paper_evaluations`` the study's reported pattern (``[paper]
+    delta_k_swing``, its other limbs free) is one more start, with that budget: the generic grid
+    can miss a narrow basin, and a fit that ignored a better optimum the paper points to would
+    misreport the data. The best imposed optimum, if it beats the free one, is released and
+    fitted again with every Delta free (at most :data:`RELEASE_EVALUATIONS` simulations); the
+    choice is by cost alone. Returns the winning problem and fit, and a record of every hop.
+    Deterministic like the rest.
+    """
+    t0 = time.perf_counter()
+    wr = st.penalties[-1]
+    free_sol = problem.to_solution(fit.x, name=case.name)
+    rows: list[dict[str, Any]] = []
+    sub = replace(st, max_evaluations=case.screen_evaluations, max_run_evaluations=min(st.max_run_evaluations,
+                  case.screen_evaluations // 3), restarts=2, max_time=None, project=True)
+    best: tuple[float, FitProblem, FitResult] | None = None
+    starts: list[tuple[str, dict[str, float], OptimizerSettings]] = []
+    for deltas in case.screen_starts:
+        imposed = {limb: float(d) for limb, d in zip(LIMBS, deltas) if d != 0}
+        if imposed:
+            starts.append(("grid", imposed, sub))
+    if case.screen_paper_evaluations:
+        # the study's reported pattern as one more start, with the budget of a full fit's stage
+        paper_sub = replace(st, max_evaluations=case.screen_paper_evaluations, max_time=None, project=True)
+        starts.append(("paper", {k: float(v) for k, v in case.paper["delta_k_swing"].items()}, paper_sub))
+    for k, (source, imposed, settings) in enumerate(starts):
+        prob = imposed_problem(free_sol, target, case, imposed, residual_weight=wr, engine=engine)
+        res = Fitter(prob, settings, progress=False, label=f"{case.name} hop {k}").run(prob.x0(), resume=False)
+        full = {**{n: q.value for n, q in prob.space.items()}, **prob.decision_values(res.x)}
+        rows.append({"source": source, "imposed": imposed, "cost": res.evaluation.cost,
+                     "scores": res.evaluation.scores.as_dict(), "delta_k_swing": delta_k_swing(full),
+                     "evaluations": res.evaluations})
+        c = res.evaluation.cost
+        if np.isfinite(c) and (best is None or c < best[0]):
+            best = (c, prob, res)
+    info: dict[str, Any] = {"free_cost": fit.evaluation.cost, "hops": rows, "released": None,
+                            "evaluations": int(sum(r["evaluations"] for r in rows))}
+    out_problem, out_fit = problem, fit
+    if best is not None and best[0] < fit.evaluation.cost:
+        hop_sol = best[1].to_solution(best[2].x, name=case.name)
+        # release: the same decision space as the free fit, started at the best imposed optimum
+        released = FitProblem.from_solution(
+            Solution(Model(with_case_vary(hop_sol.model.params, case), hop_sol.model.options), hop_sol.state0,
+                     hop_sol.n_strides, hop_sol.schedule, name=case.name),
+            target, replace(case.weights, residual=wr), kind=case.kind, mode=case.mode, engine=engine,
+            free_state=case.free_state, ties=case_ties(case))
+        res = Fitter(released, replace(st, max_evaluations=min(st.max_evaluations, RELEASE_EVALUATIONS), max_time=None),
+                     progress=progress, label=f"{case.name} released").run(released.x0(), resume=False)
+        info["released"] = {"from_hop": int(np.argmin([r["cost"] for r in rows])), "cost": res.evaluation.cost,
+                            "scores": res.evaluation.scores.as_dict(), "evaluations": res.evaluations}
+        info["evaluations"] += res.evaluations
+        if res.evaluation.cost < fit.evaluation.cost:
+            out_problem, out_fit = released, res
+    info["seconds"] = time.perf_counter() - t0
+    info["chosen"] = "free" if out_fit is fit else "released"
+    return out_problem, out_fit, info

@@ -1,0 +1,285 @@
+"""The fitting problem: a decision vector -> simulated strides -> the cost vector (:mod:`sledmj.fit.cost`).
+
+:class:`FitProblem` holds a named decision space, a target and weights. Each evaluation turns
+the scaled decision vector into plain values, an apex state and (prescribed mode) a schedule
+table, and simulates them through the engine's :class:`~sledmj.engines.Runner` (prepared once):
+the problem never tests which engine it holds, only what the engine declares it supports.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal, Sequence
+
+import numpy as np
+
+from sledmj.engines import Engine, require
+from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES, N_VIOLATIONS, admissibility_violations
+from sledmj.fit.scores import Scores, Target, weighted
+from sledmj.fit.terms import FAILED_ENTRY, CostLayout, CostWeights, Evaluation, TemplateTerms
+from sledmj.io.solution import Solution
+from sledmj.model import Parameters, Trajectory
+from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
+from sledmj.model.layout import ACTIVE_RESIDUALS, EVENT_CONSISTENCY, SOLVER_RESIDUALS, STATE_INDEX, STATE_NAMES, T_STRIDE
+from sledmj.model.parameters import delta_k_swing
+from sledmj.model.schedule import Schedule
+from sledmj.model.system import Model
+from sledmj.solvers.periodic import gait_of_timing
+from sledmj.solvers.steps import fd_jacobian
+
+Mode = Literal["prescribed", "forward"]
+Kind = Literal["gait", "transition"]
+
+#: Consistency residuals of one stride of a transition: feet on the ground at their 8 events, apex.
+EVENT_RESIDUALS = EVENT_CONSISTENCY
+
+
+def consistency_residuals(kind: Kind) -> np.ndarray:
+    """The residuals (of the 27) a fit of ``kind`` constrains in each stride."""
+    return ACTIVE_RESIDUALS if kind == "gait" else EVENT_CONSISTENCY
+
+
+@dataclass
+class _Sim:
+    traj: Trajectory | None
+    events: np.ndarray | None  # (strides x 9)
+    tension: np.ndarray | None  # concatenated over the target's grids
+    consistency: np.ndarray | None
+    admissibility: np.ndarray | None = None
+
+
+class FitProblem:
+    """A decision space, a target and weights: ``x -> cost`` (``x`` scaled: value / scale).
+
+    Build it with :meth:`from_solution`. ``space`` is the named decision space (its ``vary``
+    flags choose the decision vector); ``model`` supplies the options; ``target`` has one entry
+    per stride simulated. The prescribed mode needs an engine that supports it; a request the
+    engine does not support raises :class:`~sledmj.errors.UnsupportedError`.
+    """
+
+    def __init__(self, space: Parameters, model: Model, target: Target, weights: CostWeights, *,
+                 kind: Kind, mode: Mode = "prescribed", engine: Engine | None = None,
+                 ties: dict[str, str | tuple[str, float]] | None = None):
+        if kind not in ("gait", "transition"):
+            raise ValueError(f"kind must be 'gait' or 'transition', got {kind!r}")
+        if mode not in ("prescribed", "forward"):
+            raise ValueError(f"mode must be 'prescribed' or 'forward', got {mode!r}")
+        self.ties: dict[str, tuple[str, float]] = {
+            dep: (src, 0.0) if isinstance(src, str) else (str(src[0]), float(src[1])) for dep, src in (ties or {}).items()}
+        for dep, (src, _) in self.ties.items():
+            if dep not in space or src not in space:
+                raise ValueError(f"tie {dep} = {src}: unknown parameter")
+            if space[dep].vary:
+                raise ValueError(f"tie {dep} = {src}: a tied parameter cannot vary itself")
+        if engine is None:
+            from sledmj.engines.analytic import AnalyticEngine
+
+            engine = AnalyticEngine(dense=True)
+        require(engine, mode=mode, dense_output=weights.admissibility > 0 and mode == "prescribed")
+        self.space = space
+        self.model = model
+        self.target = target
+        self.weights = weights
+        self.kind = kind
+        self.mode = mode
+        self.n_strides = target.n_strides
+        self.engine = engine
+        self.runner = engine.prepare(model)
+        self.map = DecisionMap(space, self.n_strides) if mode == "prescribed" else None
+        self.names = space.varying()
+        self.scale = np.array([space[n].scale for n in self.names])
+        self.lower, self.upper = space.bounds(scaled=True)
+        self.evaluations = 0
+        self.terms = TemplateTerms(target, weights)
+        self._cons_idx = consistency_residuals(kind)
+        keep = np.flatnonzero(np.isin(self._cons_idx, SOLVER_RESIDUALS)) if kind == "gait" else np.arange(self._cons_idx.size)
+        #: Rows of :meth:`consistency` that are independent (what Newton steps solve): for a gait
+        #: the solver's set (without the tension and the periodic dz), for a transition all.
+        self.newton_rows = np.array([s * self._cons_idx.size + k for s in range(self.n_strides) for k in keep])
+        self.n_template = self.terms.n_template
+        self.n_order = self.terms.n_order
+        #: Named slices of :meth:`residuals`.
+        self.layout = CostLayout.build(self.n_strides, self.terms.force_exp.size, self.n_order,
+                                       self.n_strides * self._cons_idx.size, self.n_admissibility)
+
+    # Construction ---------------------------------------------------------------------------
+    @classmethod
+    def from_solution(cls, solution: Solution, target: Target, weights: CostWeights, *, kind: Kind,
+                      mode: Mode = "prescribed", engine: Engine | None = None,
+                      free_state: Sequence[str] = DEFAULT_FREE_STATE,
+                      ties: dict[str, str | tuple[str, float]] | None = None) -> "FitProblem":
+        """The problem whose decision space starts at ``solution`` (its parameters' vary flags and bounds)."""
+        if solution.schedule is None and mode == "prescribed":
+            raise ValueError(f"solution {solution.name!r} has no schedule: the prescribed mode needs one")
+        schedule = solution.schedule if solution.schedule is not None else _nominal_schedule(target)
+        space = pack(solution.model, solution.state0, schedule, free_state=free_state, free_events=mode == "prescribed")
+        return cls(space, solution.model, target, weights, kind=kind, mode=mode, engine=engine, ties=ties)
+
+    def with_engine(self, engine: Engine) -> "FitProblem":
+        """The same problem (space, target, weights) simulated by another engine."""
+        return FitProblem(self.space, self.model, self.target, self.weights, kind=self.kind, mode=self.mode,
+                          engine=engine, ties=self.ties)
+
+    def precise(self) -> "FitProblem":
+        """This problem at tolerance 1e-12 (for Newton steps on ``R``), where the engine has tolerances.
+
+        At the fit's 1e-10 the unlocated slack/taut switches of the tugline leave ~1e-7 of noise
+        in the load residuals, the size of the last Newton steps; at 1e-12 they are smooth. An
+        engine without tolerances (:attr:`Capabilities.tolerance`) is kept as it is.
+        """
+        if not self.engine.capabilities.tolerance:
+            return self
+        return self.with_engine(self.engine.with_tolerance(1e-12, 1e-12))  # type: ignore[attr-defined]
+
+    @property
+    def n(self) -> int:
+        """Length of the decision vector."""
+        return len(self.names)
+
+    def x0(self) -> np.ndarray:
+        """The scaled decision vector of the space's own values (clipped into the bounds)."""
+        return np.clip(self.space.as_vector(scaled=True), self.lower, self.upper)
+
+    # Simulation -----------------------------------------------------------------------------
+    def _arrays(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray, np.ndarray | None]:
+        values, y0, table = self._raw_arrays(x)
+        for dep, (src, offset) in self.ties.items():
+            values[dep] = values[src] + offset
+        return values, y0, table
+
+    def _raw_arrays(self, x: np.ndarray) -> tuple[dict[str, float], np.ndarray, np.ndarray | None]:
+        if self.map is not None:
+            return self.map.arrays(x)
+        v = np.clip(np.asarray(x, dtype=float), self.lower, self.upper) * self.scale
+        values = {n: p.value for n, p in self.space.items() if not n.startswith(("state.", "event."))}
+        y0 = np.array([self.space.value(f"state.{n}") for n in STATE_NAMES])
+        for name, xi in zip(self.names, v):
+            if name.startswith("state."):
+                y0[STATE_INDEX[name[6:]]] = xi
+            elif not name.startswith("event."):
+                values[name] = float(xi)
+        return values, y0, None
+
+    def _simulate(self, x: np.ndarray) -> _Sim:
+        self.evaluations += 1
+        values, y0, table = self._arrays(x)
+        n = self.n_strides
+        try:
+            traj = self.runner.simulate(values, y0, n, table)
+        except (ValueError, ZeroDivisionError, FloatingPointError):  # unphysical geometry
+            return _Sim(None, None, None, None)
+        if not traj.success or traj.n_strides < n or not np.all(np.isfinite(traj.events[:n])):
+            return _Sim(traj, None, None, None)
+        events = traj.events[:n]
+        times = [traj.stride_start[k] + g * events[k, T_STRIDE] for k, g in enumerate(self.terms.grids)]
+        tension = traj.tension_at(np.concatenate(times))
+        cons = traj.residuals[:n][:, self._cons_idx].ravel()
+        if not (np.all(np.isfinite(tension)) and np.all(np.isfinite(cons))):
+            return _Sim(traj, None, None, None)
+        adm = None
+        if self.n_admissibility:
+            adm = admissibility_violations(traj, values, n)
+        return _Sim(traj, events, tension, cons, adm)
+
+    def simulate(self, x: np.ndarray) -> Trajectory | None:
+        """The trajectory of ``x`` (None if the engine could not start)."""
+        return self._simulate(x).traj
+
+    # Cost -----------------------------------------------------------------------------------
+    def residuals(self, x: np.ndarray, *, residual_weight: float | None = None) -> np.ndarray:
+        """The vector whose squared norm is :meth:`cost` (slices: :attr:`layout`)."""
+        wr = self.weights.residual if residual_weight is None else residual_weight
+        sim = self._simulate(x)
+        return self._residuals_of(sim, wr)
+
+    @property
+    def n_admissibility(self) -> int:
+        on = self.weights.admissibility > 0 and self.mode == "prescribed"
+        return self.n_strides * ADMISSIBILITY_SAMPLES * N_VIOLATIONS if on else 0
+
+    def _residuals_of(self, sim: _Sim, wr: float) -> np.ndarray:
+        if sim.events is None:
+            return np.full(self.layout.size, FAILED_ENTRY)
+        parts = [self.terms.residuals(sim.events, sim.tension), math.sqrt(wr) * sim.consistency]
+        if self.n_admissibility:
+            parts.append(math.sqrt(self.weights.admissibility) * sim.admissibility)
+        return np.concatenate(parts)
+
+    def consistency(self, x: np.ndarray) -> np.ndarray:
+        """The constrained residuals ``R`` alone (NaN-free; FAILED_ENTRY-filled on failure)."""
+        sim = self._simulate(x)
+        if sim.consistency is None:
+            return np.full(self.n_strides * self._cons_idx.size, FAILED_ENTRY)
+        return sim.consistency
+
+    def cost(self, x: np.ndarray, *, residual_weight: float | None = None) -> float:
+        r = self.residuals(x, residual_weight=residual_weight)
+        return float(r @ r)
+
+    def evaluate(self, x: np.ndarray, *, residual_weight: float | None = None) -> Evaluation:
+        """Cost, its terms and the scores at ``x``."""
+        wr = self.weights.residual if residual_weight is None else residual_weight
+        sim = self._simulate(x)
+        r = self._residuals_of(sim, wr)
+        if sim.events is None:
+            nan = float("nan")
+            msg = sim.traj.message if sim.traj is not None else "simulation could not start"
+            return Evaluation(float(r @ r), {}, Scores(nan, nan, nan, nan, nan), nan, False, msg)
+        rt, rf, rd = self.terms.scores(sim.events, sim.tension)
+        cons_norm = float(np.linalg.norm(sim.consistency))
+        full = float(np.linalg.norm(sim.traj.residuals[: self.n_strides]))
+        extras = {} if self.kind == "gait" else {"residual_norm_all": full}
+        sc = Scores(rt, rf, rd, weighted(rt, rf, rd), residual_norm=cons_norm, extras=extras)  # R2_w: equal weights, as the paper's
+        L = self.layout
+        terms = {"timing": float(r[L.timing] @ r[L.timing]), "force": float(r[L.force] @ r[L.force]),
+                 "duration": float(r[L.duration] @ r[L.duration]), "residual": float(wr * cons_norm**2)}
+        if self.n_order:
+            terms["order"] = float(r[L.order] @ r[L.order])
+        if self.n_admissibility:
+            terms["admissibility"] = float(self.weights.admissibility * sim.admissibility @ sim.admissibility)
+            extras["admissibility_max"] = float(np.max(sim.admissibility))
+        timing = self.terms.timing_of(sim.events)
+        return Evaluation(float(r @ r), terms, sc, cons_norm, True, "completed", tuple(gait_of_timing(t) for t in timing))
+
+    # Back to objects ------------------------------------------------------------------------
+    def to_solution(self, x: np.ndarray, *, name: str = "", meta: dict | None = None) -> Solution:
+        """The :class:`Solution` of ``x``: prescribed mode keeps the schedule, forward mode has none."""
+        decision = self.space.update_from_vector(np.asarray(x, dtype=float), scaled=True, clip=True)
+        if self.ties:
+            decision = decision.with_values({dep: _within(decision[dep], decision[src].value + off)
+                                             for dep, (src, off) in self.ties.items()})
+        model, state0, schedule = unpack(decision, self.model, self.n_strides)
+        # every model parameter keeps its own bounds; the vary flags are those of the fit
+        return Solution(model, state0, self.n_strides, schedule if self.mode == "prescribed" else None,
+                        name=name, meta=dict(meta or {}))
+
+    def decision_values(self, x: np.ndarray) -> dict[str, float]:
+        """``{name: value}`` of the varying entries of ``x`` (unscaled), and of the tied ones."""
+        v = np.clip(np.asarray(x, dtype=float), self.lower, self.upper) * self.scale
+        out = {n: float(xi) for n, xi in zip(self.names, v)}
+        for dep, (src, off) in self.ties.items():
+            out[dep] = (out[src] if src in out else self.space[src].value) + off
+        return out
+
+    def delta_k_swing(self, x: np.ndarray) -> dict[str, float]:
+        """The paper's Delta k_swing at ``x`` (:func:`sledmj.model.parameters.delta_k_swing`), by limb."""
+        return delta_k_swing(self._arrays(x)[0])
+
+    def jacobian(self, x: np.ndarray, r0: np.ndarray | None = None, *, residual_weight: float | None = None,
+                 step: float = 1e-6, consistency_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Forward-difference Jacobian of :meth:`residuals` (or of :meth:`consistency`) at ``x``
+        (stepping backwards at an upper bound)."""
+        f = self.consistency if consistency_only else (lambda z: self.residuals(z, residual_weight=residual_weight))
+        x = np.asarray(x, dtype=float)
+        r0 = f(x) if r0 is None else r0
+        return r0, fd_jacobian(f, x, r0, self.lower, self.upper, step)
+
+
+def _within(p, value: float) -> float:
+    """``value`` widened into a parameter's bounds check: a tied value may not leave them."""
+    return float(min(max(value, p.min), p.max))
+
+
+def _nominal_schedule(target: Target) -> Schedule:
+    return Schedule.from_normalised_timing(target.timing, target.durations)
