@@ -28,3 +28,11 @@ class SolutionFileError(SledmjError, ValueError):
 
 class IntegrationError(SledmjError, RuntimeError):
     """A simulation could not proceed (e.g. an event could not be located)."""
+
+
+class UnsupportedError(SledmjError, ValueError):
+    """An engine was asked for something it does not support (a mode, derivatives, ...).
+
+    The message names the engine, what was asked and what the engine supports
+    (its :class:`~sledmj.engines.base.Capabilities`).
+    """
