@@ -11,6 +11,7 @@ import synthetic
 from sledmj.data import load_recording
 from sledmj.errors import RecordingError
 from sledmj.data.strides import GAITS, TOUCHDOWN_ORDERS, gait_from_signs, segment, segment_stance, wrap
+from sledmj.model.legs import LIMBS
 
 IND1 = "Individual_1_GX010290_120_Hz.csv"
 IND2 = "Individual_2_GX010293_125_Hz.csv"
@@ -182,7 +183,7 @@ def simple_segmentation(stance: np.ndarray) -> tuple[list[tuple[int, int, int]],
             break
         detected.append((int(starts[m]), int(ends[m]), int(starts[nxt]) - 1))
         k = int(nxt)
-    names = ("LH", "LF", "RF", "RH")
+    names = LIMBS
     gaits = []
     for fs, _, end in detected[:-1]:
         first_td = [fs + int(np.argmax(stance[fs : end + 1, leg])) for leg in range(4)]
