@@ -112,3 +112,23 @@ def test_multiplier_test_functions_change_sign_at_their_crossings():
     assert t0["period_doubling"] * t2["period_doubling"] < 0
     t3 = multiplier_tests(np.array([2.0, 0.5, 0.9 + 0.9j, 0.9 - 0.9j, 1.0]), 4)  # the pair leaves the circle
     assert t0["neimark_sacker"] * t3["neimark_sacker"] < 0
+
+
+def test_command_line_json(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "sledmj.continuation", "--solution", str(RESULTS / "ind1-tranr.json"),
+                        "--param", "M_L", "--range", "1.5", "2.5", "--max-points", "3", "--out", str(tmp_path), "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert len(d["points"]) == 3 and d["reason"] == "max_points"
+    for p in d["points"]:
+        assert set(p) == {"value", "solution", "residual_norm", "spectral_radius", "stable", "gait"}
+        assert (tmp_path / p["solution"]).is_file() and p["gait"] == "TranR"
+    assert "events" in d and d["seconds_per_point"] > 0
+    bad = subprocess.run([sys.executable, "-m", "sledmj.continuation", "--solution", str(RESULTS / "ind1-tranr.json"),
+                          "--param", "M_L", "--range", "0.1", "0.2", "--out", str(tmp_path / "b")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "outside the range" in bad.stderr and "Traceback" not in bad.stderr

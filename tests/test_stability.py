@@ -132,3 +132,25 @@ def test_a_reordered_perturbation_is_refused(rotl):
     pmap = ReturnMap(sol.model, _engine(), order=tuple(reversed(range(8))))
     with pytest.raises(ReturnMapError, match="footfall order"):
         pmap(f.section_point)
+
+
+def test_command_line_json_and_plot(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    png = tmp_path / "m.png"
+    r = subprocess.run([sys.executable, "-m", "sledmj.stability", "--solution", str(RESULTS / "ind2-tranr.json"),
+                        "--method", "fd", "--json", "--plot", str(png)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for key in ("multipliers", "spectral_radius", "stable", "coordinates", "monodromy", "seconds"):
+        assert key in d
+    assert len(d["multipliers"]) == 14 and all(len(z) == 2 for z in d["multipliers"])
+    assert d["coordinates"] == list(SECTION_COORDINATES)
+    assert np.array(d["monodromy"]).shape == (14, 14)
+    assert d["stable"] is False and d["spectral_radius"] > 1.0
+    assert png.stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, "-m", "sledmj.stability", "--solution", str(tmp_path / "none.json")],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.startswith("error:") and "Traceback" not in bad.stderr

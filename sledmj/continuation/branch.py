@@ -103,6 +103,9 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
         engine = AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
     out = Path(out)
     cp = continuation_parameter(param, solution.model)
+    if not (min(lam_range) <= cp.lam0 <= max(lam_range)):
+        raise ValueError(f"{solution.name}: its {param} = {cp.lam0:.6g} lies outside the range "
+                         f"[{min(lam_range):g}, {max(lam_range):g}]")
     system = GallopSystem(solution, cp, engine, energy="theta_s" if "mu" in cp.coefficients else "mu",
                           pin=pin, exact_jacobian=exact_jacobian)
     gait = gait_of(solution.schedule)

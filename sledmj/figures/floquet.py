@@ -32,7 +32,8 @@ def multipliers_plot(multipliers: Mapping[str, Sequence[complex]], *, neutral: M
         n = (neutral or {}).get(name, -1)
         if n >= 0:
             mask[n] = False
-            ax.scatter(z[n].real, z[n].imag, s=60, facecolors="none", edgecolors=colour, zorder=3)
+            ax.scatter(z[n].real, z[n].imag, s=60, facecolors="none", edgecolors=colour, zorder=3,
+                       label=f"{name}: neutral (family of orbits)")
         rho = float(np.abs(z[mask]).max()) if mask.any() else 0.0
         ax.scatter(z[mask].real, z[mask].imag, s=24, color=colour, zorder=3, label=f"{name} (rho {rho:.2f})")
         radius = max(radius, float(np.abs(z).max()))

@@ -1,0 +1,5 @@
+"""``python -m sledmj.stability``: see :mod:`sledmj.cli.stability`."""
+
+from sledmj.cli.stability import main
+
+raise SystemExit(main())
