@@ -14,6 +14,7 @@ from typing import Literal, Sequence
 
 import numpy as np
 
+from sledmj.data.gaits import gait_of_timing
 from sledmj.engines import Engine, require
 from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES, N_VIOLATIONS, admissibility_violations
 from sledmj.fit.scores import Scores, Target, weighted
@@ -25,7 +26,6 @@ from sledmj.model.layout import ACTIVE_RESIDUALS, EVENT_CONSISTENCY, SOLVER_RESI
 from sledmj.model.parameters import delta_k_swing
 from sledmj.model.schedule import Schedule
 from sledmj.model.system import Model
-from sledmj.solvers.periodic import gait_of_timing
 from sledmj.solvers.steps import fd_jacobian
 
 Mode = Literal["prescribed", "forward"]

@@ -20,7 +20,9 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from sledmj.data.gaits import gait_of_timing
 from sledmj.model import Trajectory
+from sledmj.model.layout import N_EVENTS, T_STRIDE
 
 if TYPE_CHECKING:
     from sledmj.io.anchor import Anchor
@@ -68,7 +70,7 @@ class Target:
         tv = np.atleast_2d(np.asarray(self.timing, dtype=float))
         du = np.asarray(self.durations, dtype=float).reshape(-1)
         n = tv.shape[0]
-        if tv.shape[1] != 8 or du.size != n or len(self.grids) != n or len(self.force) != n:
+        if tv.shape[1] != N_EVENTS or du.size != n or len(self.grids) != n or len(self.force) != n:
             raise ValueError(f"target {self.name!r}: timing, durations, grids and force must all cover {n} strides")
         object.__setattr__(self, "timing", tv)
         object.__setattr__(self, "durations", du)
@@ -79,8 +81,6 @@ class Target:
 
     @property
     def gait_sequence(self) -> tuple[str, ...]:
-        from sledmj.solvers.periodic import gait_of_timing
-
         return tuple(gait_of_timing(t) for t in self.timing)
 
     @classmethod
@@ -96,13 +96,13 @@ class Target:
                         name: str = "") -> "Target":
         """A two-stride target: the mean of a transition's occurrences, or one of them."""
         if occurrence is None:
-            timing = np.asarray(t.timing_mean).reshape(2, 8)
+            timing = np.asarray(t.timing_mean).reshape(2, N_EVENTS)
             force = np.asarray(t.force_mean)
             durations = np.asarray(t.duration_mean)
             sd = np.stack([o.force for o in t.occurrences]).std(axis=0, ddof=1) if t.n > 1 else None
         else:
             o: "TransitionOccurrence" = t.occurrences[occurrence]
-            timing, force, durations, sd = np.asarray(o.timing).reshape(2, 8), np.asarray(o.force), np.asarray(o.duration), None
+            timing, force, durations, sd = np.asarray(o.timing).reshape(2, N_EVENTS), np.asarray(o.force), np.asarray(o.duration), None
         timing = timing - np.array([[0.0], [1.0]])
         secs = t.duration_mean_s if occurrence is None else t.occurrences[occurrence].duration_s
         pts = tuple(int(round(d * rate_hz)) for d in np.asarray(secs))
@@ -160,7 +160,7 @@ def r2_timing(sim_timing: np.ndarray, exp_timing: np.ndarray) -> float:
 
 def grid_times(traj: Trajectory, grids: Sequence[np.ndarray]) -> list[np.ndarray]:
     """Absolute times of each stride's normalised grid points in a trajectory."""
-    return [traj.stride_start[n] + np.clip(np.asarray(g, dtype=float), 0.0, 1.0) * traj.events[n, 8]
+    return [traj.stride_start[n] + np.clip(np.asarray(g, dtype=float), 0.0, 1.0) * traj.events[n, T_STRIDE]
             for n, g in enumerate(grids)]
 
 
@@ -212,5 +212,5 @@ def score(traj: Trajectory, target: Target, *, weights: tuple[float, float, floa
     if tension is None:
         tension = np.concatenate(simulated_force(traj, target.grids))
     rf = r2(np.concatenate(target.force), tension)
-    rd = r2_duration(traj.events[:n, 8], target.durations, target.duration_points)
+    rd = r2_duration(traj.events[:n, T_STRIDE], target.durations, target.duration_points)
     return Scores(rt, rf, rd, weighted(rt, rf, rd, weights), residual_norm=float(np.linalg.norm(traj.residuals[:n])))

@@ -1,5 +1,5 @@
 """The analytic engine (reference physics): see :class:`AnalyticEngine`."""
 
-from sledmj.engines.analytic.engine import AnalyticEngine, DenseOutput
+from sledmj.engines.analytic.engine import AnalyticEngine, AnalyticRunner, DenseOutput
 
-__all__ = ["AnalyticEngine", "DenseOutput"]
+__all__ = ["AnalyticEngine", "AnalyticRunner", "DenseOutput"]

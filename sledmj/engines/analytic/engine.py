@@ -127,7 +127,7 @@ class AnalyticEngine:
         return self.run(pack_constants(model), model.swing_stiffness(strides), state0.vector, strides, table)
 
     def run(self, c: np.ndarray, ksw: np.ndarray, y0: np.ndarray, strides: int, table: np.ndarray | None) -> Trajectory:
-        """Array-level entry (what :meth:`simulate` calls; solvers call it directly to skip object building).
+        """Array-level entry (what :meth:`simulate` and :class:`AnalyticRunner` call; no objects built).
 
         ``c`` from :func:`~sledmj.engines.analytic.dynamics.constants_from_values`, ``ksw``
         (strides x 2 x 4) ``[k_pre, k_post]``, ``y0`` (16) the apex state, ``table`` (strides x 9)

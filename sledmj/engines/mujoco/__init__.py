@@ -3,10 +3,10 @@
 * :mod:`~sledmj.engines.mujoco.spec`     -- MJCF -> MjSpec -> MjModel from a :class:`~sledmj.model.Model`
 * :mod:`~sledmj.engines.mujoco.events`   -- contact gating, touchdown/liftoff/apex inside a step
 * :mod:`~sledmj.engines.mujoco.measures` -- model formulas on states (foot heights, tension, residuals)
-* :mod:`~sledmj.engines.mujoco.engine`   -- :class:`MujocoEngine`
+* :mod:`~sledmj.engines.mujoco.engine`   -- :class:`MujocoEngine` (forward mode only) and its :class:`MujocoRunner`
 """
 
-from sledmj.engines.mujoco.engine import MujocoEngine, StanceAtStartError, check_start, legs_in_stance_at_start
+from sledmj.engines.mujoco.engine import MujocoEngine, MujocoRunner, StanceAtStartError, check_start, legs_in_stance_at_start
 from sledmj.engines.mujoco.spec import ModelIndex, PhysicsSettings, build_spec, compile_model, mjcf_path
 
-__all__ = ["MujocoEngine", "StanceAtStartError", "check_start", "legs_in_stance_at_start", "ModelIndex", "PhysicsSettings", "build_spec", "compile_model", "mjcf_path"]
+__all__ = ["MujocoEngine", "MujocoRunner", "StanceAtStartError", "check_start", "legs_in_stance_at_start", "ModelIndex", "PhysicsSettings", "build_spec", "compile_model", "mjcf_path"]
