@@ -7,10 +7,11 @@ from dataclasses import replace
 import pytest
 
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.fit.cases import load_case
-from sledmj.fit.cost import FitProblem
+from sledmj.fit.cases import case_ties, load_case
 from sledmj.fit.fitter import Fitter, OptimizerSettings
-from sledmj.fit.pipeline import build_target, case_ties, hop, result_path
+from sledmj.fit.hop import hop
+from sledmj.fit.pipeline import build_target, result_path
+from sledmj.fit.problem import FitProblem
 from sledmj.io.solution import load_solution
 
 TINY = OptimizerSettings(penalties=(1e6,), restarts=0, max_evaluations=150, max_run_evaluations=150,

@@ -10,6 +10,8 @@ from sledmj.engines.mujoco import MujocoEngine
 from sledmj.engines.mujoco.events import ARMED, GATED, STANCE, GaitTracker, Signals, crossing
 from sledmj.engines.mujoco.measures import foot_heights, tug_tension
 from sledmj.model import RESIDUAL_NAMES, STATE_INDEX, Model, Schedule, State
+from sledmj.model.layout import FOOT_RESIDUALS, LO, N_EVENT_COLUMNS, R_APEX_DZ, T_STRIDE, TD
+from sledmj.model.legs import IS_HIND
 from sledmj.errors import UnsupportedError
 from sledmj.validation import pinned_gallop
 
@@ -120,7 +122,7 @@ class TestTrajectory:
         np.testing.assert_allclose(tr.states[0], state0.vector)
         assert list(np.unique(tr.stride)) == [0, 1]
         assert tr.stride_start[0] == 0.0
-        assert tr.stride_start[1] == pytest.approx(tr.events[0, 8])
+        assert tr.stride_start[1] == pytest.approx(tr.events[0, T_STRIDE])
         assert tr.rhs_evaluations > 1000
 
     def test_x_is_continuous_and_stride_relative_view_restarts(self, two_strides):
@@ -136,17 +138,17 @@ class TestTrajectory:
         _, _, tr = two_strides
         for n in range(2):
             for leg in range(4):
-                for kind, before, after in ((0, False, True), (1, True, False)):
-                    t_ev = tr.stride_start[n] + tr.events[n, 2 * leg + kind]
+                for col, before, after in ((TD[leg], False, True), (LO[leg], True, False)):
+                    t_ev = tr.stride_start[n] + tr.events[n, col]
                     k = np.flatnonzero(np.isclose(tr.t, t_ev, rtol=0, atol=1e-12))
-                    assert k.size >= 2, (n, leg, kind)
+                    assert k.size >= 2, (n, leg, col)
                     assert tr.stance[k[0], leg] == before and tr.stance[k[-1], leg] == after
 
     def test_events_are_physical(self, two_strides):
         model, _, tr = two_strides
         r = tr.residuals
-        assert np.abs(r[:, :8]).max() < 2e-3  # foot on the ground at its touchdown and liftoff
-        assert np.abs(r[:, 8]).max() < 1e-9  # dz = 0 at the stride-end apex
+        assert np.abs(r[:, FOOT_RESIDUALS]).max() < 2e-3  # foot on the ground at its touchdown and liftoff
+        assert np.abs(r[:, R_APEX_DZ]).max() < 1e-9  # dz = 0 at the stride-end apex
         # legs are loaded only in stance, and the ground pushes up
         assert np.all(tr.leg_force[~tr.stance] == 0.0)
         assert tr.grf[..., 1][tr.stance].min() > -1e-3
@@ -163,7 +165,7 @@ class TestTrajectory:
         h = foot_heights(model, tr.states)
         for n in range(2):
             for leg in range(4):
-                t_td = tr.stride_start[n] + tr.events[n, 2 * leg]
+                t_td = tr.stride_start[n] + tr.events[n, TD[leg]]
                 before = (tr.t < t_td) & (tr.t > t_td - 0.05) & ~tr.stance[:, leg]
                 assert np.all(h[before, leg] > -1e-9)
 
@@ -188,7 +190,7 @@ class TestSwingStiffnessSwitching:
         model = gallop.model_for(2)
         base = MujocoEngine().simulate(model, gallop.state0, 2)
         stiffer = MujocoEngine().simulate(model.with_params(model.params.with_values({"k_swing_BL_1": 60.0})), gallop.state0, 2)
-        t_lo = base.stride_start[1] + base.events[1, 1]
+        t_lo = base.stride_start[1] + base.events[1, LO[0]]  # BL's liftoff in stride 1
         early = base.t < t_lo
         np.testing.assert_array_equal(base.states[early], stiffer.states[: early.sum()])
         np.testing.assert_array_equal(base.events[0], stiffer.events[0])
@@ -197,10 +199,10 @@ class TestSwingStiffnessSwitching:
         model = gallop.model_for(2)
         base = MujocoEngine().simulate(model, gallop.state0, 2)
         other = MujocoEngine().simulate(model.with_params(model.params.with_values({"k_swing_BL_0": 25.0})), gallop.state0, 2)
-        t_lo = base.events[0, 1]
+        t_lo = base.events[0, LO[0]]
         early = base.t < t_lo
         np.testing.assert_array_equal(base.states[early], other.states[: early.sum()])
-        assert abs(other.events[1, 0] - base.events[1, 0]) > 1e-3  # BL's touchdown in stride 1 moved
+        assert abs(other.events[1, TD[0]] - base.events[1, TD[0]]) > 1e-3  # BL's touchdown in stride 1 moved
 
 
 def test_runner_reuses_its_compiled_model_only_while_the_geometry_holds(gallop, two_strides):
@@ -262,13 +264,13 @@ def test_against_the_authors_octave_run(reference_dir):
     x = np.asarray(loadmat(reference_dir / "anchor-solutions" / "P3_Individual_2_TR.mat", squeeze_me=True)["X_accum"], float)
     model, state0 = _model_from_x_accum(x)
     octave = np.load(reference_dir / "octave-runs" / "P3_Individual_2_TR.npz")
-    ref = octave["P"][0, :9]
+    ref = octave["P"][0, :N_EVENT_COLUMNS]
     np.testing.assert_allclose(octave["Y"][0, [1, 2, 3, 4, 5]], state0.vector[[1, 2, 3, 4, 5]])
     tr = MujocoEngine().simulate(model, state0, 1)
     assert tr.success, tr.message
-    err = (tr.events[0] - ref) / ref[8]
-    hind = [0, 1, 4, 5]  # BL_TD, BL_LO, BR_TD, BR_LO
-    fore = [2, 3, 6, 7]
+    err = (tr.events[0] - ref) / ref[T_STRIDE]
+    hind = [c for i in range(4) if IS_HIND[i] for c in (TD[i], LO[i])]  # BL_TD, BL_LO, BR_TD, BR_LO
+    fore = [c for i in range(4) if not IS_HIND[i] for c in (TD[i], LO[i])]
     assert np.abs(err[hind]).max() < 1e-3
     assert np.all(err[fore] > 0.0) and err[fore].max() < 5e-3
-    assert abs(err[8]) < 5e-3
+    assert abs(err[T_STRIDE]) < 5e-3
