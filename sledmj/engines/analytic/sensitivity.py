@@ -1,0 +1,275 @@
+"""Exact derivatives of simulated strides: :func:`stride_jacobians` (see docs/derivatives.md).
+
+The compiled loops of :mod:`.sensitivity_core` return, per stride, the derivatives with respect
+to that stride's own start state, the constants ``c`` of the right-hand side, its ``k_pre`` /
+``k_post`` and (prescribed mode) its 9 schedule entries. This module chains the strides
+(stride n+1 starts from stride n's end) and maps ``c`` and the swing-stiffness table to the
+model's named parameters by the chain rule ``dc/dp``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from sledmj.engines.analytic import dynamics as dyn
+from sledmj.engines.analytic import jacobians as jac
+from sledmj.engines.analytic import sensitivity_core as sc
+from sledmj.engines.analytic.residuals import stride_residuals
+from sledmj.model import LEGS, SCHEDULE_COLUMNS, STATE_NAMES, Model, Schedule, State
+from sledmj.model.parameters import k_pre_name, k_swing_name, n_strides_of
+from sledmj.model.system import L_B_CLAMP
+
+OK = sc.OK
+#: MODEL.md section 6: residuals 0-7 are the foot heights at BL_TD, FL_TD, BL_LO, FL_LO, BR_TD, FR_TD,
+#: BR_LO, FR_LO (indices into the schedule order), 14-26 start minus end of states 1..13.
+FOOT_ORDER = np.array([0, 2, 1, 3, 4, 6, 5, 7])
+_PERIODIC = np.arange(1, 14)
+
+
+@dataclass(frozen=True)
+class Jacobians:
+    """Derivatives of a simulated stride sequence (all arrays; ``None`` where a mode lacks them).
+
+    ``dy_end_dp`` etc. have one column per name in ``param_names`` (``model.params`` order);
+    ``*_dtau`` one per name in ``event_names`` (prescribed mode: each stride's 8 event times and
+    its stride time). ``status`` is 0 when every returned number is a derivative; otherwise
+    ``message`` says why it is not (a non-differentiable situation, or a failed integration).
+    """
+
+    mode: str
+    state_names: tuple[str, ...]
+    param_names: tuple[str, ...]
+    y_end: np.ndarray
+    dy_end_dy0: np.ndarray
+    dy_end_dp: np.ndarray
+    residuals: np.ndarray
+    dres_dy0: np.ndarray
+    dres_dp: np.ndarray
+    status: int = OK
+    message: str = "completed"
+    event_names: tuple[str, ...] | None = None
+    dy_end_dtau: np.ndarray | None = None
+    dres_dtau: np.ndarray | None = None
+    events: np.ndarray | None = None
+    devents_dy0: np.ndarray | None = None
+    devents_dp: np.ndarray | None = None
+    grid: np.ndarray | None = None
+    tension: np.ndarray | None = None
+    dtension_dy0: np.ndarray | None = None
+    dtension_dp: np.ndarray | None = None
+    dtension_dtau: np.ndarray | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == OK
+
+    def to_npz_dict(self) -> dict[str, np.ndarray]:
+        """``{key: array}`` of every field present, for ``np.savez``."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is not None:
+                out[f.name] = np.asarray(v)
+        return out
+
+
+def _dc_dp(model: Model, names: tuple[str, ...]) -> np.ndarray:
+    """(N_CONST x P): derivative of the constants array with respect to the named parameters."""
+    v = model.params.valuesdict()
+    col = {n: j for j, n in enumerate(names)}
+    M = np.zeros((dyn.N_CONST, len(names)))
+    k, kr = v["k"], v["k_r"]
+    M[dyn.C_KH, col["k"]] = 2 * kr / (kr + 1)
+    M[dyn.C_KH, col["k_r"]] = 2 * k / (kr + 1) ** 2
+    M[dyn.C_KF, col["k"]] = 2 / (1 + kr)
+    M[dyn.C_KF, col["k_r"]] = -2 * k / (1 + kr) ** 2
+    for ci, n in ((dyn.C_J, "J"), (dyn.C_L, "l"), (dyn.C_ML, "M_L"), (dyn.C_KT, "k_t"), (dyn.C_LT, "l_t"),
+                  (dyn.C_THS, "theta_s"), (dyn.C_HL, "H_L")):
+        M[ci, col[n]] = 1.0
+    if L_B_CLAMP[0] < v["l_b"] < L_B_CLAMP[1]:
+        M[dyn.C_LB, col["l_b"]] = 1.0  # outside the clamp c does not move with l_b
+    mu, ths = v["mu"], v["theta_s"]
+    scale = v["M_L"] if model.options.friction == "scaled" else 1.0
+    M[dyn.C_FRIC, col["mu"]] = math.cos(ths) * scale
+    M[dyn.C_FRIC, col["theta_s"]] = -mu * math.sin(ths) * scale
+    if model.options.friction == "scaled":
+        M[dyn.C_FRIC, col["M_L"]] = mu * math.cos(ths)
+    return M
+
+
+def _swing_columns(model: Model, names: tuple[str, ...], strides: int) -> np.ndarray:
+    """(strides x 2 x 4) parameter column of each stride's ``[k_pre, k_post]`` (as ``swing_stiffness_table``)."""
+    col = {n: j for j, n in enumerate(names)}
+    held = n_strides_of(model.params)
+    out = np.empty((strides, 2, 4), dtype=np.int64)
+    for n in range(strides):
+        for j, leg in enumerate(LEGS):
+            out[n, 0, j] = col[k_pre_name(leg)] if n == 0 else col[k_swing_name(leg, min(n - 1, held - 1))]
+            out[n, 1, j] = col[k_swing_name(leg, min(n, held - 1))]
+    return out
+
+
+def _local_to_global(S_start, dcdp, kcols, n, ncol_local, n_glob, P, ev_raw=None, T=None):
+    """(ncol_local x G) map of stride n's local columns to ``[y0 | p | tau]``."""
+    M = np.zeros((ncol_local, n_glob))
+    M[:16] = S_start
+    M[sc.COL_C:sc.COL_C + dyn.N_CONST, 16:16 + P] = dcdp
+    for i in range(4):
+        M[sc.COL_KPRE + i, 16 + kcols[n, 0, i]] += 1.0
+        M[sc.COL_KPOST + i, 16 + kcols[n, 1, i]] += 1.0
+    if ev_raw is not None:
+        base = 16 + P + 9 * n
+        for e in range(8):  # ev = mod(raw, T) = raw - floor(raw / T) T
+            M[sc.COL_TAU + e, base + e] = 1.0
+            M[sc.COL_TAU + e, base + 8] = -math.floor(ev_raw[e] / T)
+        M[sc.COL_TAU + 8, base + 8] = 1.0
+    return M
+
+
+def _grad_tension(y, c):
+    g = np.empty(jac.NZ)
+    ft = jac.tension_grad(np.ascontiguousarray(y, dtype=float), c, g)
+    return ft, g[:16], g[16:]
+
+
+def _residual_jacobian(y_start, y_end, S0, S1, dfoot, c, dcdp, P):
+    """(27 x G) derivative of :func:`.residuals.stride_residuals` from the chained sensitivities."""
+    G = S0.shape[1]
+    R = np.zeros((27, G))
+    R[0:8] = dfoot[FOOT_ORDER]
+    R[8] = S1[3]
+    _, gy1, gc1 = _grad_tension(y_end, c)
+    _, gy0, gc0 = _grad_tension(y_start, c)
+    R[9] = gy1 @ S1 - gy0 @ S0
+    R[9, 16:16 + P] += (gc1 - gc0) @ dcdp
+    R[10] = S0[15] - S1[15]
+
+    def dist_grad(y, S):
+        rx, z = y[0] - y[14], y[2]
+        d = math.hypot(rx, z)
+        return (rx * (S[0] - S[14]) + z * S[2]) / d
+
+    R[13] = dist_grad(y_start, S0) - dist_grad(y_end, S1)
+    R[14:27] = S0[_PERIODIC] - S1[_PERIODIC]
+    return R
+
+
+def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Schedule | None = None, *,
+                     rtol: float = 1e-10, atol: float = 1e-10, grid: np.ndarray | None = None,
+                     max_step: float = 0.05, max_stride_time: float = 6.0, event_tol: float = 1e-12) -> Jacobians:
+    """Simulate ``strides`` strides from ``state0`` and return the exact derivatives (see :class:`Jacobians`).
+
+    Prescribed mode with a ``schedule``, forward (event-driven) mode without. The integrator
+    settings default to :class:`~sledmj.engines.analytic.AnalyticEngine`'s, so states, events
+    and residuals are the engine's to rounding. ``grid`` (absolute times, within the strides)
+    asks for the tugline tension and its derivatives there.
+    """
+    if strides < 1:
+        raise ValueError(f"strides must be >= 1, got {strides}")
+    names = tuple(model.params)
+    P = len(names)
+    c = dyn.pack_constants(model)
+    ksw = model.swing_stiffness(strides)
+    dcdp = _dc_dp(model, names)
+    kcols = _swing_columns(model, names, strides)
+    prescribed = schedule is not None
+    if not prescribed:
+        raise NotImplementedError("stride_jacobians: forward (event-driven) mode is not implemented yet; "
+                                  "pass the schedule (prescribed mode)")
+    if prescribed and schedule.n_strides < strides:
+        raise ValueError(f"schedule holds {schedule.n_strides} strides, {strides} requested")
+    n_tau = 9 * strides if prescribed else 0
+    G = 16 + P + n_tau
+    if grid is None:
+        g_arr = np.zeros(0)
+        g_order = np.zeros(0, dtype=np.int64)
+    else:
+        g_in = np.asarray(grid, dtype=float).reshape(-1)
+        g_order = np.argsort(g_in, kind="mergesort")
+        g_arr = np.ascontiguousarray(g_in[g_order])
+    ncl = sc.NCOL_PRESCRIBED if prescribed else sc.NCOL_FORWARD
+    tens = np.full(g_arr.size, np.nan)
+    dtens_loc = np.zeros((g_arr.size, ncl))
+    dtens = np.full((g_arr.size, G), np.nan)
+    y = np.array(state0.vector, dtype=float)
+    S_glob = np.zeros((16, G))
+    S_glob[:, :16] = np.eye(16)
+    residuals = np.full((strides, 27), np.nan)
+    R = np.full((strides, 27, G), np.nan)
+    events = np.full((strides, 9), np.nan)
+    dev = np.full((strides, 9, G), np.nan)
+    h, t, gi = 0.01, 0.0, 0
+    status, flags, msg_extra = OK, 0, ""
+    table = schedule.as_array()[:strides] if prescribed else None
+    if g_arr.size and g_arr[0] < 0.0:
+        status = sc.GRID_OUTSIDE
+    for n in range(strides):
+        if status not in (OK, sc.SIMULTANEOUS, sc.GRAZING, sc.LIFTOFF_AT_APEX):
+            break
+        y_start = y.copy()
+        S_loc = np.zeros((16, ncl))
+        S_loc[:, :16] = np.eye(16)
+        foot = np.zeros(8)
+        dfoot = np.zeros((8, ncl))
+        gi0 = gi
+        try:
+            if prescribed:
+                T = float(table[n, 8])
+                raw = np.asarray(table[n, :8], dtype=float)
+                ev = np.mod(raw, T)
+                h, st, gi, fl = sc.prescribed_stride_sens(y, t, c, T, ev, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
+                                                          S_loc, foot, dfoot, g_arr, gi, tens, dtens_loc)
+                M = _local_to_global(S_glob, dcdp, kcols, n, ncl, G, P, raw, T)
+                if fl:
+                    st = st if st != OK else sc.SIMULTANEOUS
+                events[n, :8], events[n, 8] = ev, T
+            else:
+                ev = np.zeros(8)
+                dev_loc = np.zeros((9, ncl))
+                h, st, gi, fl, T = sc.forward_stride_sens(y, t, c, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
+                                                          max_stride_time, event_tol, S_loc, ev, dev_loc, foot, dfoot,
+                                                          g_arr, gi, tens, dtens_loc)
+                M = _local_to_global(S_glob, dcdp, kcols, n, ncl, G, P)
+                events[n, :8], events[n, 8] = ev, T
+                dev[n] = dev_loc @ M
+                if fl:
+                    msg_extra = f"; {fl} simultaneous event pair(s) handled as one instant (their jumps commute)"
+        except ZeroDivisionError:
+            st = sc.DEGENERATE
+        if st in (sc.STEP_TOO_SMALL, sc.NO_EVENT, sc.DEGENERATE):
+            status = st
+            break
+        if st != OK and status == OK:
+            status = st
+        S_new = S_loc @ M
+        if gi > gi0:
+            dtens[gi0:gi] = dtens_loc[gi0:gi] @ M
+        residuals[n] = stride_residuals(y_start, y, foot, c)
+        R[n] = _residual_jacobian(y_start, y, S_glob, S_new, dfoot @ M, c, dcdp, P)
+        S_glob = S_new
+        t += T
+    if status == OK and gi < g_arr.size:
+        status = sc.GRID_OUTSIDE
+    R = R.reshape(strides * 27, G)
+    inv = np.empty_like(g_order)
+    inv[g_order] = np.arange(g_order.size)
+    event_names = tuple(f"{col}_{n}" for n in range(strides) for col in SCHEDULE_COLUMNS) if prescribed else None
+    kw = {}
+    if prescribed:
+        kw.update(event_names=event_names, dy_end_dtau=S_glob[:, 16 + P:], dres_dtau=R[:, 16 + P:])
+    else:
+        kw.update(devents_dy0=dev[:, :, :16], devents_dp=dev[:, :, 16:16 + P])
+    if grid is not None:
+        kw.update(grid=np.asarray(grid, dtype=float).reshape(-1), tension=tens[inv], dtension_dy0=dtens[inv, :16],
+                  dtension_dp=dtens[inv, 16:16 + P])
+        if prescribed:
+            kw["dtension_dtau"] = dtens[inv, 16 + P:]
+    return Jacobians(
+        mode="prescribed" if prescribed else "forward", state_names=tuple(STATE_NAMES), param_names=names,
+        y_end=y, dy_end_dy0=S_glob[:, :16], dy_end_dp=S_glob[:, 16:16 + P], residuals=residuals.reshape(-1),
+        dres_dy0=R[:, :16], dres_dp=R[:, 16:16 + P], status=int(status),
+        message=sc.MESSAGES[status] + msg_extra, events=events, **kw,
+    )

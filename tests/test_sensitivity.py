@@ -1,0 +1,254 @@
+"""Exact derivatives of the analytic engine (sledmj.engines.analytic.jacobians / sensitivity)
+against independent central finite differences."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sledmj.engines.analytic import AnalyticEngine
+from sledmj.engines.analytic import dynamics as dyn
+from sledmj.engines.analytic import jacobians as jac
+from sledmj.engines.analytic.sensitivity import stride_jacobians
+from sledmj.model import Model, Schedule, State
+
+ROOT = Path(__file__).resolve().parents[1]
+ANCHORS = ROOT.parent / "shared" / "reference" / "anchor-solutions"
+NAMES = [
+    "P3_Individual_1_RL", "P3_Individual_1_RR", "P3_Individual_1_TL", "P3_Individual_1_TR",
+    "P3_Individual_2_RL", "P3_Individual_2_TR", "P4_RL_TL_Individual_1", "P4_RL_TR_Individual_1",
+    "P4_TR_RL_Individual_1", "P4_TR_RL_Individual_1_identical", "P4_TR_TL_Individual_1",
+]
+#: anchors whose tugline never goes slack: the derivatives are those of the discrete map, FD agrees to ~1e-8
+TAUT = {"P3_Individual_1_RR", "P4_RL_TL_Individual_1"}
+FD_ENGINE = AnalyticEngine(rtol=1e-13, atol=1e-13, dense=False)
+STEPS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)
+
+
+def _read_anchor(name):
+    if not ANCHORS.is_dir():
+        pytest.skip(f"authors' anchor solutions not found in {ANCHORS}")
+    try:
+        from sledmj.io.anchor import read_anchor
+    except ImportError:  # before the move to sledmj/io
+        from sledmj.anchor import read_anchor
+    return read_anchor(ANCHORS / f"{name}.mat").solution
+
+
+def _periodic_gallop():
+    try:
+        from sledmj.io.solution import load_solution
+    except ImportError:
+        from sledmj.solution import load_solution
+    path = ROOT / "fitting" / "results" / "ind1-rotl.json"
+    if not path.is_file():
+        pytest.skip(f"{path} not found")
+    return load_solution(path)
+
+
+# (a) the right-hand side's Jacobians ------------------------------------------------------------
+
+def _rhs(y, c, st, k):
+    out = np.empty(16)
+    dyn.rhs(y, c, st, k, out)
+    return out
+
+
+@pytest.mark.parametrize("swing", ["authors", "consistent"])
+@pytest.mark.parametrize("taut", [True, False])
+def test_rhs_jacobians_match_central_differences_in_all_stance_configurations(swing, taut):
+    rng = np.random.default_rng(1)
+    c = dyn.constants_from_values(Model.default().params.valuesdict(), swing=swing)
+    for st in itertools.product([0, 1], repeat=4):
+        st = np.array(st, dtype=np.int64)
+        y = rng.normal(size=16) * 0.3
+        y[2] = 0.9
+        y[14] = y[0] - (2.5 if taut else 1.5)
+        ksw = rng.uniform(10, 30, 4)
+        J = np.empty((16, jac.NZ))
+        Jk = np.empty((16, 4))
+        jac.rhs_jac(y, c, st, ksw, J, Jk)
+        h = 1e-6
+        for j in range(jac.NZ):
+            if j == jac.OFF_C + dyn.C_CONSISTENT:
+                assert np.all(J[:, j] == 0)
+                continue
+            zp = np.concatenate([y, c])
+            zm = zp.copy()
+            zp[j] += h
+            zm[j] -= h
+            fd = (_rhs(zp[:16], zp[16:], st, ksw) - _rhs(zm[:16], zm[16:], st, ksw)) / (2 * h)
+            np.testing.assert_allclose(J[:, j], fd, rtol=0, atol=1e-7 * max(1.0, np.abs(fd).max()),
+                                       err_msg=f"stance {st}, column {j}")
+        for i in range(4):
+            kp, km = ksw.copy(), ksw.copy()
+            kp[i] += h
+            km[i] -= h
+            fd = (_rhs(y, c, st, kp) - _rhs(y, c, st, km)) / (2 * h)
+            np.testing.assert_allclose(Jk[:, i], fd, rtol=0, atol=1e-8)
+
+
+def test_event_and_reset_gradients_match_central_differences():
+    rng = np.random.default_rng(2)
+    c = dyn.pack_constants(Model.default())
+    y = rng.normal(size=16) * 0.3
+    y[2] = 0.9
+    y[14] = y[0] - 2.4
+    g = np.empty(jac.NZ)
+    h = 1e-6
+    funcs = [
+        (lambda yy, cc, i: dyn.foot_height(yy, cc, i), jac.foot_height_grad),
+        (lambda yy, cc, i: cc[dyn.C_L] - dyn.stance_length(yy, cc, i), jac.liftoff_grad),
+        (lambda yy, cc, i: dyn.stance_rate(yy, cc, i), jac.stance_rate_grad),
+        (lambda yy, cc, i: dyn.tug_tension(yy, cc)[0], lambda yy, cc, i, gg: jac.tension_grad(yy, cc, gg)),
+    ]
+    for val, grad in funcs:
+        for i in range(4):
+            grad(y, c, i, g)
+            for j in range(jac.NZ - 1):
+                zp = np.concatenate([y, c])
+                zm = zp.copy()
+                zp[j] += h
+                zm[j] -= h
+                fd = (val(zp[:16], zp[16:], i) - val(zm[:16], zm[16:], i)) / (2 * h)
+                assert abs(fd - g[j]) <= 1e-7 * max(1.0, abs(fd)), (val, i, j, fd, g[j])
+
+
+def test_slack_tugline_has_zero_tension_derivative():
+    c = dyn.pack_constants(Model.default())
+    y = np.zeros(16)
+    y[2] = 0.9
+    y[14] = -1.0  # closer than l_t = 2
+    g = np.empty(jac.NZ)
+    assert jac.tension_grad(y, c, g) == 0.0 and np.all(g == 0)
+
+
+# (b) prescribed-mode stride Jacobians against finite differences of full simulations -------------
+
+def _fd_study(sol, J, columns):
+    """Best (over STEPS) relative error of each requested column of [y0 | p | tau] -> [y_end, residuals]."""
+    y0 = np.array(sol.state0.vector)
+    table = sol.schedule.as_array()[: sol.n_strides]
+    P = len(J.param_names)
+
+    def out(model=sol.model, y=y0, tab=table):
+        tr = FD_ENGINE.simulate(model, State(y), sol.n_strides, Schedule.from_array(tab))
+        assert tr.success
+        return np.concatenate([tr.states[-1], tr.residuals.ravel()])
+
+    Jall = np.vstack([np.hstack([J.dy_end_dy0, J.dy_end_dp, J.dy_end_dtau]),
+                      np.hstack([J.dres_dy0, J.dres_dp, J.dres_dtau])])
+    best = {}
+    for j in columns:
+        errs = []
+        for h in STEPS:
+            if j < 16:
+                yp, ym = y0.copy(), y0.copy()
+                yp[j] += h
+                ym[j] -= h
+                fd = (out(y=yp) - out(y=ym)) / (2 * h)
+            elif j < 16 + P:
+                name = J.param_names[j - 16]
+                v = sol.model.params[name].value
+                hh = h * max(1.0, abs(v))
+                mp = sol.model.with_params(sol.model.params.set(name, value=v + hh, min=-np.inf, max=np.inf))
+                mm = sol.model.with_params(sol.model.params.set(name, value=v - hh, min=-np.inf, max=np.inf))
+                fd = (out(model=mp) - out(model=mm)) / (2 * hh)
+            else:
+                tp, tm = table.copy(), table.copy()
+                tp.flat[j - 16 - P] += h
+                tm.flat[j - 16 - P] -= h
+                fd = (out(tab=tp) - out(tab=tm)) / (2 * h)
+            errs.append(np.abs(fd - Jall[:, j]).max() / max(1.0, np.abs(fd).max()))
+        k = int(np.argmin(errs))
+        best[j] = (errs[k], STEPS[k])
+    return best
+
+
+def _check(name, sol, columns, tol):
+    J = stride_jacobians(sol.model, sol.state0, sol.n_strides, sol.schedule)
+    assert J.ok, J.message
+    labels = J.state_names + J.param_names + J.event_names
+    cols = range(len(labels)) if columns is None else columns
+    best = _fd_study(sol, J, cols)
+    bad = {labels[j]: f"{e:.1e} (h={h:g})" for j, (e, h) in best.items() if e > tol}
+    assert not bad, f"{name}: FD disagreement above {tol:g}: {bad}"
+
+
+@pytest.mark.parametrize("name", sorted(TAUT))
+def test_prescribed_jacobian_matches_fd_on_taut_anchors(name):
+    _check(name, _read_anchor(name), None, 1e-6)
+
+
+@pytest.mark.parametrize("name", ["P3_Individual_1_RL"])
+def test_prescribed_jacobian_matches_fd_across_slack_tugline(name):
+    # the tugline goes slack and taut again: the state derivatives across the kink are integrated
+    # along the step's dense output (7th order there), which limits agreement to ~1e-4
+    _check(name, _read_anchor(name), None, 2e-4)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(set(NAMES) - TAUT))
+def test_prescribed_jacobian_matches_fd_on_every_anchor(name):
+    _check(name, _read_anchor(name), None, 1e-3)
+
+
+def test_prescribed_jacobian_of_a_periodic_gallop():
+    sol = _periodic_gallop()
+    J = stride_jacobians(sol.model, sol.state0, sol.n_strides, sol.schedule)
+    assert J.ok, J.message
+    # the periodic orbit: residuals ~0, and a subset of columns (state, body parameters, schedule)
+    assert np.abs(J.residuals).max() < 1e-6
+    P = len(J.param_names)
+    cols = [1, 3, 5, 7, 16, 17, 18, 16 + J.param_names.index("mu"), 16 + P, 16 + P + 8]
+    _check("ind1-rotl", sol, cols, 2e-4)
+
+
+# (e) the residuals are the engine's --------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["P3_Individual_1_RL", "P4_TR_RL_Individual_1"])
+def test_residuals_equal_the_engines(name):
+    sol = _read_anchor(name)
+    J = stride_jacobians(sol.model, sol.state0, sol.n_strides, sol.schedule)
+    tr = AnalyticEngine().simulate(sol.model, sol.state0, sol.n_strides, sol.schedule)
+    np.testing.assert_allclose(J.residuals, tr.residuals.ravel(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(J.y_end, tr.states[-1], rtol=0, atol=1e-12)
+    assert J.event_names[:9] == ("BL_TD_0", "BL_LO_0", "FL_TD_0", "FL_LO_0", "BR_TD_0", "BR_LO_0", "FR_TD_0",
+                                 "FR_LO_0", "t_stride_0")
+    d = J.to_npz_dict()
+    assert {"y_end", "dy_end_dy0", "dy_end_dp", "dy_end_dtau", "residuals", "dres_dy0", "dres_dp",
+            "dres_dtau", "param_names", "event_names", "state_names", "status", "message"} <= set(d)
+    assert d["dres_dp"].shape == (27 * sol.n_strides, len(sol.model.params))
+
+
+def test_tension_on_a_grid_and_its_derivative():
+    sol = _read_anchor("P3_Individual_1_RR")
+    T = sol.schedule.as_array()[0, 8]
+    grid = np.linspace(0.0, T, 7)
+    J = stride_jacobians(sol.model, sol.state0, 1, sol.schedule, grid=grid)
+    tr = AnalyticEngine().simulate(sol.model, sol.state0, 1, sol.schedule)
+    np.testing.assert_allclose(J.tension, tr.dense_tension(grid), rtol=0, atol=1e-9)
+    y0 = np.array(sol.state0.vector)
+    h = 1e-6
+    for j in (1, 3, 5):
+        yp, ym = y0.copy(), y0.copy()
+        yp[j] += h
+        ym[j] -= h
+        fp = FD_ENGINE.simulate(sol.model, State(yp), 1, sol.schedule)
+        fm = FD_ENGINE.simulate(sol.model, State(ym), 1, sol.schedule)
+        e = AnalyticEngine(rtol=1e-13, atol=1e-13)
+        fd = (e.simulate(sol.model, State(yp), 1, sol.schedule).dense_tension(grid)
+              - e.simulate(sol.model, State(ym), 1, sol.schedule).dense_tension(grid)) / (2 * h)
+        del fp, fm
+        np.testing.assert_allclose(J.dtension_dy0[:, j], fd, rtol=0, atol=1e-6 * max(1, np.abs(fd).max()))
+
+
+# (c, d) forward mode ------------------------------------------------------------------------------
+
+def test_forward_mode_is_reported_as_not_implemented():
+    m = Model.default()
+    with pytest.raises(NotImplementedError):
+        stride_jacobians(m, State(np.zeros(16)), 1, None)
