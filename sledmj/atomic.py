@@ -40,16 +40,20 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False, allow_nan=False) + "\n")
 
 
-def json_safe(obj: Any) -> Any:
-    """A copy of ``obj`` for strict JSON: NaN and infinities become None, numpy scalars Python numbers."""
+def json_safe(obj: Any, *, digits: int | None = None) -> Any:
+    """A copy of ``obj`` for strict JSON: NaN and infinities become None, numpy scalars and arrays
+    Python numbers and lists, tuples lists; with ``digits``, every float rounded to that many
+    significant digits. The one JSON cleaner of sledmj (result files, templates, ``--json``)."""
     import math
 
-    if hasattr(obj, "item") and getattr(obj, "shape", None) == ():  # a numpy scalar (np.float64 is a float)
-        return json_safe(obj.item())
+    if hasattr(obj, "tolist") and hasattr(obj, "shape"):  # a numpy array or scalar (np.float64 is a float)
+        return json_safe(obj.tolist(), digits=digits)
     if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
+        if not math.isfinite(obj):
+            return None
+        return float(f"{obj:.{digits}g}") if digits is not None else obj
     if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
+        return {k: json_safe(v, digits=digits) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
+        return [json_safe(v, digits=digits) for v in obj]
     return obj

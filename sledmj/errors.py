@@ -36,3 +36,8 @@ class UnsupportedError(SledmjError, ValueError):
     The message names the engine, what was asked and what the engine supports
     (its :class:`~sledmj.engines.base.Capabilities`).
     """
+
+
+class ConfigError(SledmjError, FileNotFoundError):
+    """A folder given by a flag or an environment variable does not exist; the message names it
+    and where it came from (:mod:`sledmj.config`)."""

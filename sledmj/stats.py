@@ -1,8 +1,8 @@
-"""``python -m sledmj.stats``: the command line of :mod:`sledmj.data.stats`."""
+"""``python -m sledmj.stats``: the command line of :mod:`sledmj.cli.stats`."""
 
 import sys
 
-from sledmj.data.stats import main
+from sledmj.cli.stats import main
 
 if __name__ == "__main__":
     sys.exit(main())

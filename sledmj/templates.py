@@ -1,8 +1,8 @@
-"""``python -m sledmj.templates``: the command line of :mod:`sledmj.data.templates`."""
+"""``python -m sledmj.templates``: the command line of :mod:`sledmj.cli.templates`."""
 
 import sys
 
-from sledmj.data.templates import main
+from sledmj.cli.templates import main
 
 if __name__ == "__main__":
     sys.exit(main())

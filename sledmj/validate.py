@@ -1,8 +1,8 @@
-"""``python -m sledmj.validate``: the command line of :mod:`sledmj.validation.validate`."""
+"""``python -m sledmj.validate``: the command line of :mod:`sledmj.cli.validate`."""
 
 import sys
 
-from sledmj.validation.validate import main
+from sledmj.cli.validate import main
 
 if __name__ == "__main__":
     sys.exit(main())

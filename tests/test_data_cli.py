@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from sledmj.data import fetch
-from sledmj.data.__main__ import main as data_main
+from sledmj.cli.data import main as data_main
 from sledmj.data.locate import cache_dir, data_dir, published_paths
 from sledmj.data.registry import PUBLISHED
 from sledmj.errors import NoDataError

@@ -10,13 +10,14 @@ import pytest
 import synthetic
 
 from sledmj.data import load_recording
-from sledmj.figures import LIMB_COLORS, write_recording_figures
+from sledmj.figures import LIMB_COLORS
+from sledmj.reports.recording import write_recording_figures
 from sledmj.figures.footfall import footfall_force_figure, pick_stretch, plot_footfall, plot_template_footfall
 from sledmj.figures.frequency import plot_stride_frequency
 from sledmj.figures.network import MAX_RADIUS, POSITIONS, plot_network
 from sledmj.figures.style import limb_rgb, new_axes
 from sledmj.data.stats import compute_stats
-from sledmj.data.stats import main as stats_main
+from sledmj.cli.stats import main as stats_main
 from sledmj.data.strides import segment
 from sledmj.data.templates import build_templates
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from sledmj.fit.cli import build_parser, main
+from sledmj.cli.fit import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 

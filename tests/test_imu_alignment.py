@@ -117,7 +117,7 @@ def test_too_few_events_and_too_few_segments_are_refused() -> None:
 
 
 def test_delay_command_on_a_published_recording_needs_no_torch(data_dir) -> None:
-    code = ("import sys; from sledmj.imu.__main__ import main; rc = main(sys.argv[1:]); "
+    code = ("import sys; from sledmj.cli.imu import main; rc = main(sys.argv[1:]); "
             "assert 'torch' not in sys.modules, 'delay imported torch'; raise SystemExit(rc)")
     out = subprocess.run(
         [sys.executable, "-c", code, "delay", "Individual_1_GX010290_120_Hz.csv", "--data", str(data_dir), "--json"],
@@ -132,7 +132,7 @@ def test_delay_command_on_a_published_recording_needs_no_torch(data_dir) -> None
 
 
 def test_delay_plot_is_written_and_an_unwritable_one_is_one_line(data_dir, tmp_path, capsys) -> None:
-    from sledmj.imu.__main__ import main
+    from sledmj.cli.imu import main
 
     out = tmp_path / "new" / "delay.png"
     args = ["delay", "Individual_1_GX010290_120_Hz.csv", "--data", str(data_dir), "--segments", "3"]

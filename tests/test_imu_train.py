@@ -175,7 +175,7 @@ def test_model_size_and_shapes() -> None:
 
 
 def test_cli_train_predict_evaluate_and_stats_on_inferred_labels(data_dir: Path, tmp_path: Path) -> None:
-    from sledmj.imu.__main__ import main
+    from sledmj.cli.imu import main
 
     model = tmp_path / "cli.pt"
     args = ["--data", str(data_dir)]

@@ -12,7 +12,7 @@ import synthetic
 from sledmj.data import load_recording, resolve_metadata
 from sledmj.data.registry import MIRRORED_MAPPING, RecordingMetadata, parse_limbs_option
 from sledmj.errors import RecordingError
-from sledmj.data.stats import main as stats_main
+from sledmj.cli.stats import main as stats_main
 
 IND1 = "Individual_1_GX010290_120_Hz.csv"
 IND2 = "Individual_2_GX010293_125_Hz.csv"

@@ -10,8 +10,11 @@ import sys
 import numpy as np
 import pytest
 
-from sledmj.render import core as render
-from sledmj.validation.validate import pinned_gallop
+from sledmj.cli import render as cli_render
+from sledmj.cli.common import UsageError
+from sledmj.render import backend, output
+from sledmj.render import painter as paint
+from sledmj.validation import pinned_gallop
 
 W, H = 160, 96
 
@@ -19,14 +22,14 @@ W, H = 160, 96
 @pytest.fixture(scope="module")
 def painter_and_traj():
     try:
-        render.select_gl_backend()
-    except render.RenderError as exc:
+        backend.select_gl_backend()
+    except backend.RenderError as exc:
         pytest.skip(str(exc))
     case = pinned_gallop("individual_2_RotL")
     from sledmj.io.solution import Solution
 
-    traj = render.simulate_for_render(Solution(case.model, case.state0, 1, name=case.name))
-    painter = render.Painter(case.model, W, H)
+    traj = output.simulate_for_render(Solution(case.model, case.state0, 1, name=case.name))
+    painter = paint.Painter(case.model, W, H)
     yield painter, traj
     painter.close()
 
@@ -64,7 +67,7 @@ def test_feet_carry_the_limb_colours(painter_and_traj):
     painter, traj = painter_and_traj
     seg = painter.frame(traj.states[0], traj.leg_force[0], segmentation=True)
     rgb = painter.frame(traj.states[0], traj.leg_force[0])
-    colours = render.limb_rgba()
+    colours = paint.limb_rgba()
     seen = 0
     for leg, rgba in colours.items():
         px = seg[..., 0] == painter.m.geom(f"{leg}_paw").id
@@ -79,8 +82,8 @@ def test_feet_carry_the_limb_colours(painter_and_traj):
 
 def test_frames_differ_over_the_stride(painter_and_traj):
     painter, traj = painter_and_traj
-    times = render.strip_times(traj, 4)
-    frames = render.frames_at(painter, traj, times)
+    times = output.strip_times(traj, 4)
+    frames = paint.frames_at(painter, traj, times)
     assert all(f.shape == (H, W, 3) for f in frames)
     changed = np.abs(frames[0].astype(int) - frames[2].astype(int)).max(axis=2) > 30
     assert changed.mean() > 0.01
@@ -88,8 +91,8 @@ def test_frames_differ_over_the_stride(painter_and_traj):
 
 def test_strip_file(painter_and_traj, tmp_path):
     painter, traj = painter_and_traj
-    frames = render.frames_at(painter, traj, render.strip_times(traj, 3))
-    path = render.write_strip(frames, tmp_path / "strip.png", ["a", "b", "c"])
+    frames = paint.frames_at(painter, traj, output.strip_times(traj, 3))
+    path = output.write_strip(frames, tmp_path / "strip.png", ["a", "b", "c"])
     import imageio.v2 as imageio
 
     img = imageio.imread(path)
@@ -99,8 +102,8 @@ def test_strip_file(painter_and_traj, tmp_path):
 
 def test_command_line(tmp_path):
     try:
-        render.select_gl_backend()
-    except render.RenderError as exc:
+        backend.select_gl_backend()
+    except backend.RenderError as exc:
         pytest.skip(str(exc))
     from sledmj.io.solution import Solution
 
@@ -116,10 +119,10 @@ def test_command_line(tmp_path):
 
 
 def test_parser_needs_exactly_one_source():
-    p = render.build_parser()
-    with pytest.raises(SystemExit):
+    p = cli_render.build_parser()
+    with pytest.raises(UsageError):  # one "error: ..." line through the shared wrapper
         p.parse_args(["--out", "x.png"])
-    with pytest.raises(SystemExit):
+    with pytest.raises(UsageError):
         p.parse_args(["--solution", "a.json", "--anchor-solution", "b.mat", "--out", "x.png"])
     a = p.parse_args(["--solution", "a.json", "--out", "x.png"])
     assert a.frames == 6 and not a.video and a.width == 640
@@ -128,10 +131,10 @@ def test_parser_needs_exactly_one_source():
 @pytest.fixture
 def fake_gl(monkeypatch):
     """select_gl_backend with fake probes: ``works`` lists the back-ends that open a context."""
-    monkeypatch.setattr(render, "_CHOSEN", {})
+    monkeypatch.setattr(backend, "_CHOSEN", {})
     monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
     installed = []
-    monkeypatch.setattr(render, "_install", installed.append)
+    monkeypatch.setattr(backend, "_install", installed.append)
     tried: list[str] = []
     works: set[str] = set()
 
@@ -139,15 +142,15 @@ def fake_gl(monkeypatch):
         tried.append(backend)
         return None if backend in works else f"no {backend} here"
 
-    monkeypatch.setattr(render, "_probe", probe)
+    monkeypatch.setattr(backend, "_probe", probe)
     return tried, works
 
 
 def test_clear_error_without_offscreen_gl(monkeypatch, fake_gl):
     tried, _ = fake_gl
     monkeypatch.delenv("MUJOCO_GL", raising=False)
-    with pytest.raises(render.RenderError, match="apt-get install") as err:
-        render.select_gl_backend()
+    with pytest.raises(backend.RenderError, match="apt-get install") as err:
+        backend.select_gl_backend()
     assert tried == ["egl", "osmesa"]
     assert "\n" not in str(err.value) and "MUJOCO_GL=egl: no egl here" in str(err.value)
 
@@ -156,7 +159,7 @@ def test_a_set_mujoco_gl_is_probed_first_and_kept_when_it_works(monkeypatch, fak
     tried, works = fake_gl
     works.update({"osmesa", "egl"})
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
-    assert render.select_gl_backend() == "osmesa"
+    assert backend.select_gl_backend() == "osmesa"
     assert tried == ["osmesa"] and os.environ["PYOPENGL_PLATFORM"] == "osmesa"
     assert capsys.readouterr().err == ""
 
@@ -166,7 +169,7 @@ def test_a_set_mujoco_gl_that_fails_falls_back_with_a_note(monkeypatch, fake_gl,
     tried, works = fake_gl
     works.add("osmesa")
     monkeypatch.setenv("MUJOCO_GL", "egl")
-    assert render.select_gl_backend() == "osmesa"
+    assert backend.select_gl_backend() == "osmesa"
     assert tried == ["egl", "osmesa"]  # egl is not probed twice
     assert os.environ["MUJOCO_GL"] == "osmesa"
     err = capsys.readouterr().err
@@ -187,7 +190,7 @@ def test_bogus_mujoco_gl_on_the_command_line(tmp_path):
                           "--out", str(out), "--width", "96", "--height", "64"],
                          capture_output=True, text=True, env=env, timeout=180)
     assert "Traceback" not in res.stderr
-    if any(render._probe(b) is None for b in render.GL_BACKENDS):
+    if any(backend._probe(b) is None for b in backend.GL_BACKENDS):
         assert res.returncode == 0, res.stderr
         notes = [ln for ln in res.stderr.splitlines() if ln.startswith("note:")]
         assert len(notes) == 1 and "MUJOCO_GL=bogus does not work here" in notes[0]
@@ -201,8 +204,8 @@ def test_bogus_mujoco_gl_on_the_command_line(tmp_path):
 def test_no_gl_at_all_is_one_error_line(tmp_path):
     """Every back-end broken (EGL without a vendor library, OSMesa missing or made to fail)."""
     env = dict(os.environ, MUJOCO_GL="bogus", __EGL_VENDOR_LIBRARY_FILENAMES=str(tmp_path / "none.json"))
-    code = ("import sys; from sledmj.render import core as render; render._probe = (lambda b, p=render._probe: "
-            "p(b) if b != 'osmesa' else 'disabled for the test'); sys.exit(render.main(sys.argv[1:]))")
+    code = ("import sys; from sledmj.render import backend; from sledmj.cli import render as cli; backend._probe = (lambda b, p=backend._probe: "
+            "p(b) if b != 'osmesa' else 'disabled for the test'); sys.exit(cli.main(sys.argv[1:]))")
     res = subprocess.run([sys.executable, "-c", code, "--solution", str(tmp_path / "x.json"), "--out", str(tmp_path / "x.png")],
                          capture_output=True, text=True, env=env, timeout=180)
     assert res.returncode == 2, res.stderr
@@ -221,8 +224,8 @@ def test_a_stance_at_the_start_is_refused_naming_the_leg():
     # FR: liftoff (0.2) before touchdown (1.2) in the stride: in stance at the start apex
     sch = Schedule.from_array(np.array([[0.3, 0.7, 0.9, 1.3, 0.5, 0.9, 1.2, 0.2, T]]))
     with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
-        render.simulate_for_render(Solution(case.model, case.state0, 1, sch, name="gallop"))
-    from sledmj.cli.simulate import run
+        output.simulate_for_render(Solution(case.model, case.state0, 1, sch, name="gallop"))
+    from sledmj.io.run import run_solution as run
 
     with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
         run(Solution(case.model, case.state0, 1, sch, name="gallop"), engine="mujoco", mode="forward")

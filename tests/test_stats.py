@@ -12,7 +12,8 @@ import pytest
 import synthetic
 
 from sledmj.data import load_recording
-from sledmj.data.stats import compute_stats, main, summary_text
+from sledmj.cli.stats import main, summary_text
+from sledmj.data.stats import compute_stats
 
 IND1 = "Individual_1_GX010290_120_Hz.csv"
 IND2 = "Individual_2_GX010293_125_Hz.csv"
@@ -64,7 +65,7 @@ def test_json_contract_one_and_several(tmp_path: Path, capsys: pytest.CaptureFix
     assert one["transitions"]["RotL"]["TranL"] == 1 and set(one["stance_s"]) == {"mean", "sd", "cv"}
     assert isinstance(one["stride_frequency_hz"], float)
     assert main([str(path), str(path), "--json"]) == 0
-    several = json.loads(capsys.readouterr().out)
+    several = json.loads(capsys.readouterr().out)["recordings"]  # --json prints one object
     assert isinstance(several, list) and len(several) == 2 and several[0] == one
 
 
@@ -120,7 +121,7 @@ def test_published_statistics(published_stats) -> None:
 
 def test_stats_all_uses_the_data_folder(data_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--all", "--data", str(data_dir), "--json"]) == 0
-    both = json.loads(capsys.readouterr().out)
+    both = json.loads(capsys.readouterr().out)["recordings"]
     assert [d["strides"] for d in both] == [189, 211]
     assert main([IND2, "--data", str(data_dir), "--json"]) == 0  # a bare published name is found in --data
     assert json.loads(capsys.readouterr().out)["gaits"]["TranR"] == 209

@@ -17,7 +17,8 @@ from sledmj import __version__
 from sledmj.data import load_recording
 from sledmj.errors import SolutionFileError
 from sledmj.data.strides import segment, segment_stance
-from sledmj.data.templates import build_templates, issues_summary, load_templates, main, save_templates
+from sledmj.cli.templates import main
+from sledmj.data.templates import build_templates, issues_summary, load_templates, save_templates
 
 ROOT = Path(__file__).resolve().parents[1]
 IND1 = "Individual_1_GX010290_120_Hz.csv"

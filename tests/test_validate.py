@@ -7,8 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from sledmj.validation import validate
-from sledmj.validation.validate import EVENT_TARGET, FORCE_R2_TARGET, pinned_gallop, run_case
+from sledmj import config
+from sledmj.cli.validate import main as validate_main
+from sledmj.fit.scores import r2
+from sledmj.validation import EVENT_TARGET, FORCE_R2_TARGET, pinned_gallop, run_case
+from sledmj.validation import admissibility
+from sledmj.validation import cases as validation_cases
+from sledmj.validation import report as validate  # the module whose convergence/solved_gallops the tests replace
 
 GALLOPS = ["individual_2_RotL", "individual_1_RotR", "individual_2_TranR"]
 
@@ -49,14 +54,14 @@ def test_authors_swing_option_gap_is_reported():
 
 def test_r2():
     ref = np.sin(np.linspace(0, 3, 50))
-    assert validate.r2(ref, ref) == 1.0
-    assert validate.r2(ref + 0.1, ref) < 1.0
+    assert r2(ref, ref) == 1.0
+    assert r2(ref + 0.1, ref) < 1.0
 
 
 def test_json_contract(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(validate, "convergence", lambda case, **kw: [
         {"foot_mass": 1e-3, "timestep": 5e-4, "event_error_max": 1e-3, "force_r2": 0.999}])
-    code = validate.main(["--json", "--pinned", "--reference", str(tmp_path), "--plot", str(tmp_path / "c.png")])
+    code = validate_main(["--json", "--pinned", "--reference", str(tmp_path), "--plot", str(tmp_path / "c.png")])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(out) >= {"cases", "convergence"}
@@ -97,7 +102,7 @@ def test_an_unsolved_template_is_a_failing_case(tmp_path, monkeypatch):
 
 
 def test_unknown_convergence_case_is_an_error(capsys, tmp_path):
-    assert validate.main(["--pinned", "--reference", str(tmp_path), "--convergence-case", "nope"]) == 2
+    assert validate_main(["--pinned", "--reference", str(tmp_path), "--convergence-case", "nope"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: no gallop 'nope'") and "individual_1_RotR" in err
 
@@ -109,30 +114,30 @@ def test_slipping_feet_make_an_orbit_inadmissible():
     from sledmj.io.solution import Solution
 
     case = pinned_gallop("individual_2_TranR")
-    need = validate.foot_friction_needed(case.model, case.state0)
+    need = admissibility.foot_friction_needed(case.model, case.state0)
     assert 1.9 < need < 2.0
     fwd = AnalyticEngine().simulate(case.model, case.state0, 1)
     sol = Solution(case.model, case.state0, 1, Schedule.from_array(fwd.events))
-    assert validate.inadmissible(sol) == ""
-    assert "foot friction coefficient of 1.96" in validate.inadmissible(sol, friction=1.5)
+    assert admissibility.inadmissible(sol) == ""
+    assert "foot friction coefficient of 1.96" in admissibility.inadmissible(sol, friction=1.5)
     moved = Solution(case.model, case.state0, 1, Schedule.from_array(fwd.events + np.r_[np.zeros(6), 0.05, 0, 0]))
-    assert validate.inadmissible(moved) == "the forward run takes other events"
+    assert admissibility.inadmissible(moved) == "the forward run takes other events"
 
 
 def test_starts_are_matched_by_gallop_not_file_name(reference_dir):
     """The authors' Individual-1 'TR' file holds a TranL stride (MODEL.md section 2)."""
-    starts = validate._anchor_starts(reference_dir, "individual_1", "TranL")
+    starts = validation_cases._anchor_starts(reference_dir, "individual_1", "TranL")
     assert [who for who, _ in starts] == ["the authors' P3_Individual_1_TR"]
-    assert [who for who, _ in validate._anchor_starts(reference_dir, "individual_2", "TranR")] == [
+    assert [who for who, _ in validation_cases._anchor_starts(reference_dir, "individual_2", "TranR")] == [
         "the authors' P3_Individual_2_TR"]
-    fits = validate._fit_starts(validate.RESULTS_DIR, validate.TEMPLATES_DIR / "individual_2.json", "TranR")
+    fits = validation_cases._fit_starts(config.results_dir(), config.templates_dir() / "individual_2.json", "TranR")
     assert [who for who, _ in fits] == ["the fit fitting/results/ind2-tranr.json"]
 
 
 def _single_stride_templates() -> list[str]:
     from sledmj.data.templates import load_templates
 
-    return [f"{p.stem}_{g}" for p in sorted(validate.TEMPLATES_DIR.glob("*.json")) for g in load_templates(p).gaits]
+    return [f"{p.stem}_{g}" for p in sorted(config.templates_dir().glob("*.json")) for g in load_templates(p).gaits]
 
 
 @pytest.mark.slow

@@ -15,23 +15,13 @@ Definitions (all over the labelled strides of :func:`sledmj.data.strides.segment
   midpoint, and transition times are the start times of strides whose gait differs from their
   predecessor's.
 
-Command line::
-
-    python -m sledmj.stats RECORDING.csv [RECORDING.csv ...] [--all] [--data DIR] [--json] [--plot DIR]
-
-With no recording (or ``--all``) both published recordings in the data folder are used.
-``--json`` prints one object per recording (a list for several) with the keys ``strides``,
-``gaits``, ``transitions``, ``stance_s``, ``swing_s``, ``stride_frequency_hz`` and a few more.
+The command line is :mod:`sledmj.cli.stats` (``python -m sledmj.stats``).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -174,109 +164,3 @@ def compute_stats(recording: Recording, segmentation: Segmentation | None = None
         stride_frequency_sd_hz=float(freq.std(ddof=1)) if freq.size > 1 else float("nan"),
         frequency=series, issues=tuple(seg.issues()),
     )
-
-
-def summary_text(stats: RecordingStats) -> str:
-    """A readable multi-line summary."""
-    lines = [f"{stats.recording} ({stats.file}): {stats.strides} labelled strides"]
-    lines.append("  gaits:  " + ", ".join(f"{g} {n} ({stats.gait_percent[g]:.1f} %)" for g, n in stats.gaits.items()))
-    used = [g for g in LABELS if stats.gaits[g] or any(stats.transitions[a][g] for a in LABELS)]
-    pct = stats.transition_percent
-    lines.append("  transitions (from \\ to: count, row %):")
-    lines.append("    " + " " * 6 + "".join(f"{g:>14}" for g in used))
-    for a in used:
-        cells = "".join(f"{stats.transitions[a][b]:>5d} {pct[a][b]:5.1f}%  " for b in used)
-        lines.append(f"    {a:<6}{cells}")
-    n_change = sum(stats.transitions[a][b] for a in LABELS for b in LABELS if a != b)
-    lines.append(f"  gait changes: {n_change} of {stats.strides - 1} consecutive pairs")
-    for label, sp in (("stance", stats.stance_s), ("swing", stats.swing_s)):
-        lines.append(f"  {label:<6} {sp.mean:.4f} s  SD {sp.sd:.4f} s  CV {sp.cv:.3f}  (n = {sp.n})")
-    lines.append(
-        f"  stride frequency {stats.stride_frequency_hz:.3f} Hz  SD {stats.stride_frequency_sd_hz:.3f} Hz "
-        f"(n = {stats.frequency.frequency_hz.size} hind-limb intervals)"
-    )
-    if stats.issues:
-        lines.append(f"  {len(stats.issues)} issue(s):")
-        lines.extend(f"    {line}" for line in stats.issues)
-    return "\n".join(lines)
-
-
-# ---------------------------------------------------------------- command line
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from sledmj.data.registry import add_metadata_arguments
-
-    parser = argparse.ArgumentParser(prog="python -m sledmj.stats", description="Gait statistics of sled-dog recordings.")
-    parser.add_argument("recordings", nargs="*", help="CSV files (a bare published file name is looked up in the data folder)")
-    parser.add_argument("--all", action="store_true", help="both published recordings (the default with no file)")
-    parser.add_argument("--data", help="data folder (else $SLEDMJ_DATA, else the user cache)")
-    parser.add_argument("--json", action="store_true", help="print JSON (an object, or a list for several recordings)")
-    parser.add_argument("--plot", metavar="DIR", help="write the figures (PNG and PDF) into DIR")
-    add_metadata_arguments(parser)
-    return parser
-
-
-def recording_paths(recordings: Sequence[str], *, all_published: bool, data: str | None) -> list[Path]:
-    """The files a CLI should read: the given ones, plus both published ones with ``--all`` or none given."""
-    from sledmj.data.locate import data_dir, published_paths
-
-    paths = [Path(r) for r in recordings]
-    paths = [p if p.exists() or p.parent != Path(".") else data_dir(data) / p.name for p in paths]
-    if all_published or not paths:
-        paths += [p for p in published_paths(data) if p not in paths]
-    return paths
-
-
-def load_for_cli(path: Path, args: argparse.Namespace) -> Recording:
-    """Load ``path`` with the metadata options of :func:`sledmj.data.registry.add_metadata_arguments`."""
-    from sledmj.data.recording import load_recording
-    from sledmj.data.registry import parse_limbs_option, resolve_metadata
-
-    meta = resolve_metadata(
-        path, rate_hz=args.rate_hz, mass_kg=args.mass_kg, l0_m=args.l0_m, limb_mapping=parse_limbs_option(args.limbs)
-    )
-    return load_recording(path, metadata=meta)
-
-
-def cannot_write(path: str | Path, exc: OSError) -> str:
-    """The CLI's one-line message for an output file or folder that cannot be written."""
-    reason = exc.strerror or str(exc)
-    if exc.filename is not None and str(exc.filename) != str(path):
-        reason = f"{reason}: {exc.filename}"  # the folder or file the system refused, if not ``path`` itself
-    return f"error: {path}: cannot write ({reason})"
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    from sledmj.errors import SledmjError
-
-    args = build_parser().parse_args(argv)
-    try:
-        results = []
-        for path in recording_paths(args.recordings, all_published=args.all, data=args.data):
-            rec = load_for_cli(path, args)
-            seg = segment(rec)
-            stats = compute_stats(rec, seg)
-            if args.plot:
-                from sledmj.figures import write_recording_figures
-
-                try:
-                    written = write_recording_figures(rec, seg, stats, out_dir=args.plot)
-                except OSError as exc:
-                    print(cannot_write(args.plot, exc), file=sys.stderr)
-                    return 2
-                print(f"{rec.name}: wrote {len(written)} figure files to {args.plot}", file=sys.stderr)
-            results.append(stats)
-    except SledmjError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    if args.json:
-        payload = [s.to_json() for s in results]
-        print(json.dumps(payload[0] if len(payload) == 1 else payload, indent=2))
-    else:
-        print("\n\n".join(summary_text(s) for s in results))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -17,11 +17,8 @@ Strides labelled ``other`` (ties, non-gallop touchdown orders) are in no templat
 phase-lag signs disagree with its touchdown order stays in the template of its touchdown-order
 gait. The segmentation's notes on both are kept in ``issues`` (and printed on stderr by the CLI).
 
-Command line::
-
-    python -m sledmj.templates RECORDING.csv [--out FILE] [--json] [--grid-points N]
-
-The committed default templates are regenerated with::
+The command line is :mod:`sledmj.cli.templates` (``python -m sledmj.templates``); the committed
+default templates are regenerated with::
 
     python -m sledmj.templates Individual_1_GX010290_120_Hz.csv --data ../shared/data/sled-dogs \\
         --out fitting/templates/individual_1.json
@@ -31,11 +28,8 @@ The committed default templates are regenerated with::
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
-import sys
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -233,15 +227,10 @@ class TemplateSet:
 
 
 def _plain(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple, np.ndarray)):
-        return [_plain(v) for v in (obj.tolist() if isinstance(obj, np.ndarray) else obj)]
-    if isinstance(obj, (float, np.floating)):
-        return float(f"{float(obj):.10g}")
-    if isinstance(obj, np.integer):
-        return int(obj)
-    return obj
+    """Strict JSON types, floats to 10 significant digits (:func:`sledmj.atomic.json_safe`)."""
+    from sledmj.atomic import json_safe
+
+    return json_safe(obj, digits=10)
 
 
 def _git_commit() -> str | None:
@@ -394,20 +383,6 @@ def _from_json(doc: dict[str, Any]) -> TemplateSet:
     )
 
 
-def summary_text(templates: TemplateSet) -> str:
-    lines = [f"{templates.recording} ({templates.file}), sledmj {templates.version}, "
-             f"{templates.options['grid_points']}-point grid, {templates.options['event_convention']} events"]
-    for g, t in templates.gaits.items():
-        lines.append(
-            f"  {g:<6} n = {t.n:<4} T = {t.duration_mean_s:.4f} +- {t.duration_sd_s:.4f} s ({t.duration_mean:.3f} model), "
-            f"peak mean tension {t.force_mean.max():.3f} m g"
-        )
-        lines.append("         timing " + " ".join(f"{x:.3f}" for x in t.timing_mean))
-    for name, t in templates.transitions.items():
-        lines.append(f"  {name:<13} n = {t.n}")
-    return "\n".join(lines)
-
-
 MAX_ISSUE_LINES = 10
 
 
@@ -434,62 +409,3 @@ def issues_summary(name: str, segmentation: Segmentation, *, max_lines: int = MA
     if len(issues) > max_lines:
         lines.append(f"  ... and {len(issues) - max_lines} more (all under \"issues\" in the templates JSON)")
     return "\n".join(lines)
-
-
-# ---------------------------------------------------------------- command line
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from sledmj.data.registry import add_metadata_arguments
-
-    parser = argparse.ArgumentParser(prog="python -m sledmj.templates", description="Gait and transition templates.")
-    parser.add_argument("recording", help="CSV file (a bare published file name is looked up in the data folder)")
-    parser.add_argument("--out", help="write the templates JSON to this file")
-    parser.add_argument("--json", action="store_true", help="print the templates JSON on stdout")
-    parser.add_argument("--data", help="data folder (else $SLEDMJ_DATA, else the user cache)")
-    parser.add_argument("--grid-points", type=int, default=DEFAULT_GRID_POINTS, help="normalised-time grid size (default 101)")
-    parser.add_argument("--event-convention", choices=("model", "authors"), default="model",
-                        help="'authors' puts touchdowns one sample later, as in the authors' templates")
-    parser.add_argument("--include-self", action="store_true", help="also build A->A transition templates")
-    add_metadata_arguments(parser)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    from sledmj.errors import SledmjError
-    from sledmj.data.stats import cannot_write, load_for_cli, recording_paths
-
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.grid_points < 2:
-        parser.error("--grid-points must be at least 2")
-    try:
-        path = recording_paths([args.recording], all_published=False, data=args.data)[0]
-        rec = load_for_cli(path, args)
-        seg = segment(rec, event_convention=args.event_convention)
-        templates = build_templates(
-            rec, seg, grid_points=args.grid_points, event_convention=args.event_convention, include_self=args.include_self
-        )
-    except SledmjError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    if args.out:
-        try:
-            save_templates(templates, args.out)
-        except OSError as exc:
-            print(cannot_write(args.out, exc), file=sys.stderr)
-            return 2
-    note = issues_summary(rec.name, seg)
-    if note:
-        print(note, file=sys.stderr)
-    if args.out:
-        print(f"wrote {args.out}", file=sys.stderr)
-    if args.json:
-        print(json.dumps(templates.to_json()))
-    elif not args.out:
-        print(summary_text(templates))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""Figures of the data side (matplotlib, PNG and PDF).
+"""Figures (matplotlib, PNG and PDF): pure plotting, nothing here reads data or writes reports.
 
 Every helper takes ``ax=None``, draws into it (a new Agg-canvas figure when None) and returns
 it; the ``*_figure`` functions compose whole figures. Nothing here calls ``show()`` or touches
@@ -7,70 +7,15 @@ pyplot's global state: figures are :class:`matplotlib.figure.Figure` objects on 
 * :mod:`sledmj.figures.style` -- :data:`LIMB_COLORS` (used by every sledmj figure and render);
 * :mod:`sledmj.figures.footfall` -- Hildebrand stretch with force; template footfalls;
 * :mod:`sledmj.figures.network` -- gait usage and transition network;
-* :mod:`sledmj.figures.frequency` -- stride frequency over time.
+* :mod:`sledmj.figures.frequency` -- stride frequency over time;
+* :mod:`sledmj.figures.stride`, :mod:`sledmj.figures.fit`, :mod:`sledmj.figures.imu`,
+  :mod:`sledmj.figures.convergence` -- simulated strides, fits, IMU stance, MuJoCo convergence.
 
-The README figures in ``docs/img`` are regenerated with::
-
-    python -c "from sledmj.figures import write_readme_figures; write_readme_figures(data='../shared/data/sled-dogs')"
+The pipeline that draws every figure of a recording is :mod:`sledmj.reports.recording`.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import TYPE_CHECKING
-
 from sledmj.figures.style import GAIT_COLORS, LIMB_COLORS, save
 
-if TYPE_CHECKING:
-    from sledmj.data.recording import Recording
-    from sledmj.data.stats import RecordingStats
-    from sledmj.data.strides import Segmentation
-    from sledmj.data.templates import TemplateSet
-
-__all__ = ["GAIT_COLORS", "LIMB_COLORS", "write_readme_figures", "write_recording_figures"]
-
-
-def write_recording_figures(
-    recording: Recording,
-    segmentation: Segmentation,
-    stats: RecordingStats,
-    *,
-    out_dir: str | Path,
-    templates: TemplateSet | None = None,
-    formats: tuple[str, ...] = ("png", "pdf"),
-) -> list[Path]:
-    """Write the four figures of one recording as ``<kind>_<recording key>.<fmt>``; return the paths."""
-    from sledmj.figures.footfall import footfall_force_figure, template_footfall_figure
-    from sledmj.figures.frequency import plot_stride_frequency
-    from sledmj.figures.network import plot_network
-    from sledmj.data.templates import build_templates
-
-    key = recording.metadata.key
-    if templates is None:
-        templates = build_templates(recording, segmentation)
-    paths = save(footfall_force_figure(recording, segmentation), out_dir, f"footfall_{key}", formats)
-    if templates.gaits:
-        paths += save(template_footfall_figure(templates), out_dir, f"templates_{key}", formats)
-    paths += save(plot_network(stats).figure, out_dir, f"network_{key}", formats)
-    paths += save(plot_stride_frequency(stats, segmentation).figure, out_dir, f"frequency_{key}", formats)
-    return paths
-
-
-def write_readme_figures(*, data: str | Path | None = None, out_dir: str | Path = "docs/img", dpi: int = 110) -> list[Path]:
-    """The README's PNGs: each individual's transition network and one footfall + force stretch."""
-    from sledmj.data.locate import published_paths
-    from sledmj.data.recording import load_recording
-    from sledmj.figures.footfall import footfall_force_figure
-    from sledmj.figures.network import plot_network
-    from sledmj.data.stats import compute_stats
-    from sledmj.data.strides import segment
-
-    paths: list[Path] = []
-    for k, path in enumerate(published_paths(data)):
-        rec = load_recording(path)
-        seg = segment(rec)
-        key = rec.metadata.key
-        paths += save(plot_network(compute_stats(rec, seg)).figure, out_dir, f"network_{key}", ("png",), dpi=dpi)
-        if k == 0:
-            paths += save(footfall_force_figure(rec, seg), out_dir, f"footfall_{key}", ("png",), dpi=dpi)
-    return paths
+__all__ = ["GAIT_COLORS", "LIMB_COLORS", "save"]

@@ -1,5 +1,5 @@
-"""``python -m sledmj.fit``: see :mod:`sledmj.fit.cli`."""
+"""``python -m sledmj.fit``: see :mod:`sledmj.cli.fit`."""
 
-from sledmj.fit.cli import main
+from sledmj.cli.fit import main
 
 raise SystemExit(main())

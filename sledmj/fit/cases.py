@@ -9,7 +9,7 @@ bounds and varies, except ``l_b`` (fixed by default, MODEL.md section 4). Exampl
     [case]
     name = "ind1-rotl"
     description = "Individual 1, rotary gallop with left lead: one periodic stride"
-    templates = "fitting/templates/individual_1.json"   # relative to the repository root
+    templates = "fitting/templates/individual_1.json"   # relative to the data root (sledmj.config)
     gait = "RotL"                                        # or: transition = "TranR->RotL"
     # occurrence = "mean"                                # transitions: "mean" or an index
     engine = "analytic"                                  # analytic | mujoco
@@ -42,6 +42,10 @@ bounds and varies, except ``l_b`` (fixed by default, MODEL.md section 4). Exampl
     R2_T = 0.99
 
 Errors (:class:`CaseError`) name the file and the key.
+
+Folders (:mod:`sledmj.config`): cases from ``--cases-dir`` / ``$SLEDMJ_CASES`` / the checkout's or
+the installed ``fitting/cases``; a relative ``templates`` path ``fitting/templates/X`` from
+``$SLEDMJ_TEMPLATES`` when set, else from the data root.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from sledmj import config
 from sledmj.errors import SledmjError
 from sledmj.fit.cost import CostWeights
 from sledmj.fit.fitter import OptimizerSettings
@@ -60,10 +65,11 @@ from sledmj.model.decision import DEFAULT_FREE_STATE
 from sledmj.model.parameters import BODY_PARAMETERS
 from sledmj.model.state import STATE_NAMES
 
-#: Repository root (cases name their templates relative to it).
-ROOT = Path(__file__).resolve().parents[2]
-CASES_DIR = ROOT / "fitting" / "cases"
-RESULTS_DIR = ROOT / "fitting" / "results"
+#: The data root, which holds ``fitting/`` (result files name their case files relative to it),
+#: and the default folders, as :mod:`sledmj.config` resolves them at import.
+ROOT = config.data_root()
+CASES_DIR = config.folder("cases", check=False)
+RESULTS_DIR = config.folder("results", check=False)
 DEFAULT_CASE = "ind1-rotl"
 LIMBS = ("LH", "LF", "RF", "RH")
 SCORE_KEYS = ("R2_T", "R2_F", "R2_D", "R2_w")
@@ -165,22 +171,27 @@ def _number(path: Path, key: str, v: Any, *, positive: bool = False) -> float:
     return float(v)
 
 
-def case_path(name_or_path: str | Path, cases_dir: str | Path = CASES_DIR) -> Path:
-    """A case file by name (``ind1-rotl``) or path."""
+def case_path(name_or_path: str | Path, cases_dir: str | Path | None = None) -> Path:
+    """A case file by name (``ind1-rotl``, in ``cases_dir``, default :func:`sledmj.config.cases_dir`) or path."""
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.parent != Path("."):
         return p
-    return Path(cases_dir) / f"{name_or_path}.toml"
+    return config.cases_dir(cases_dir) / f"{name_or_path}.toml"
 
 
-def list_cases(cases_dir: str | Path = CASES_DIR) -> list[str]:
-    """Names of every case file in ``cases_dir``, sorted (single strides first, then transitions)."""
-    names = [p.stem for p in sorted(Path(cases_dir).glob("*.toml"))]
+def list_cases(cases_dir: str | Path | None = None) -> list[str]:
+    """Names of every case file in ``cases_dir`` (default :func:`sledmj.config.cases_dir`), sorted
+    (single strides first, then transitions). A folder that does not exist is a :class:`CaseError`."""
+    folder = config.cases_dir(cases_dir)
+    if not folder.is_dir():
+        raise CaseError(f"{folder}: no such cases folder (from {config.source('cases', cases_dir)})")
+    names = [p.stem for p in sorted(folder.glob("*.toml"))]
     return sorted(names, key=lambda n: (n.count("-") > 1, n))
 
 
-def load_case(name_or_path: str | Path, cases_dir: str | Path = CASES_DIR) -> FitCase:
+def load_case(name_or_path: str | Path, cases_dir: str | Path | None = None) -> FitCase:
     """Read and validate one case file (by name or path)."""
+    cases_dir = config.cases_dir(cases_dir)
     path = case_path(name_or_path, cases_dir)
     if not path.is_file():
         known = ", ".join(list_cases(cases_dir)) or "none"
@@ -209,7 +220,7 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
     tpl = c.get("templates")
     if not isinstance(tpl, str):
         raise _err(path, "[case] templates", "expected the path of a templates JSON file")
-    tpath = Path(tpl) if Path(tpl).is_absolute() else ROOT / tpl
+    tpath = config.resolve_templates(tpl)
     gait, transition = c.get("gait"), c.get("transition")
     if (gait is None) == (transition is None):
         raise _err(path, "[case] gait/transition", "give exactly one of gait (e.g. 'RotL') or transition (e.g. 'TranR->RotL')")

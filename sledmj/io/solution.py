@@ -8,7 +8,6 @@ command lines and the figures take them alike.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from sledmj._version import __version__
-from sledmj.atomic import atomic_write_json
+from sledmj.atomic import atomic_write_json, json_safe
 from sledmj.errors import SolutionFileError
 from sledmj.model import Model, ModelOptions, Parameters, Schedule, State, default_parameters
 from sledmj.model.legs import SCHEDULE_COLUMNS
@@ -58,7 +57,7 @@ class Solution:
             "code_version": __version__,
             "n_strides": self.n_strides,
             "options": {"swing": self.model.options.swing, "friction": self.model.options.friction},
-            "parameters": _finite_dict(self.model.params.to_dict()),
+            "parameters": json_safe(self.model.params.to_dict()),  # infinite bounds as null
             "state0": self.state0.as_dict(),
             "schedule": None
             if self.schedule is None
@@ -72,17 +71,6 @@ class Solution:
         return atomic_write_json(path, self.to_json_dict())
 
 
-def _finite_dict(d: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    out = {}
-    for name, f in d.items():
-        g = dict(f)
-        for k in ("min", "max"):
-            if isinstance(g.get(k), float) and math.isinf(g[k]):
-                g[k] = None
-        out[name] = g
-    return out
-
-
 _CORE_KEYS = {"format", "name", "code_version", "n_strides", "options", "parameters", "state0", "schedule"}
 
 
@@ -93,6 +81,9 @@ def load_solution(path: str | Path) -> Solution:
         d = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise SolutionFileError(f"{path}: no such solution file") from None
+    except UnicodeDecodeError:
+        hint = "; an authors' .mat solution goes to --anchor-solution" if path.suffix.lower() == ".mat" else ""
+        raise SolutionFileError(f"{path}: not a JSON solution (a binary file){hint}") from None
     except (OSError, json.JSONDecodeError) as exc:
         raise SolutionFileError(f"{path}: not a readable JSON solution ({exc})") from None
     if not isinstance(d, dict) or d.get("format") != FORMAT:

@@ -1,5 +1,5 @@
-"""``python -m sledmj.render``."""
+"""``python -m sledmj.render``: see :mod:`sledmj.cli.render`."""
 
-from sledmj.render.core import main
+from sledmj.cli.render import main
 
 raise SystemExit(main())

@@ -1,0 +1,122 @@
+"""``python -m sledmj.fit``: fit cases to the sled dogs' templates, print scores, write a report.
+
+::
+
+    python -m sledmj.fit [CASE ...] [--all] [--engine analytic|mujoco] [--max-time S]
+                         [--report DIR] [--no-fit] [--sensitivity] [--json] [--seed N]
+                         [--fresh] [--quiet] [--cases-dir DIR] [--results-dir DIR]
+
+With no case it fits ``ind1-rotl`` and prints its score row. ``--all`` fits every case of the
+cases folder. ``--no-fit --sensitivity`` recomputes the Delta k_swing scans of the transition
+results. ``--report DIR`` writes the Markdown report of every result in the results folder
+after the fits (``--no-fit``: from the results already there). Folders (:mod:`sledmj.config`):
+``--cases-dir`` / ``$SLEDMJ_CASES``, ``--results-dir`` / ``$SLEDMJ_RESULTS``, else the
+checkout's (or the installed) ``fitting/cases`` and ``fitting/results``. ``--json`` prints
+``{"case", "engine", "R2_T", "R2_F", "R2_D", "R2_w", "residual_norm", "evaluations", "seconds",
+"result_path"}`` (``{"cases": [...]}`` for several; transitions add ``"delta_k_swing"``).
+
+Exit status: 0 when every fitted case meets its targets, 1 when one misses some, 2 on an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Sequence
+
+from sledmj import config
+from sledmj.cli import common
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = common.parser("python -m sledmj.fit", "Fit the quadruped-load model to gait templates.")
+    p.add_argument("cases", nargs="*", metavar="CASE", help="case names (<cases folder>/<CASE>.toml) or paths; default ind1-rotl")
+    p.add_argument("--all", action="store_true", help="fit every case of the cases folder")
+    p.add_argument("--engine", choices=("analytic", "mujoco"), default=None,
+                   help="engine (default: the case's; mujoco fits run in the forward mode)")
+    p.add_argument("--max-time", type=float, default=None, metavar="S", help="wall-time limit per case, seconds")
+    p.add_argument("--report", metavar="DIR", default=None, help="write the Markdown report and figures to DIR")
+    p.add_argument("--no-fit", action="store_true",
+                   help="with --report / --sensitivity: use the existing results, fit nothing")
+    common.add_json(p, "the score rows")
+    p.add_argument("--sensitivity", action="store_true",
+                   help="with --no-fit: recompute the Delta k_swing sensitivity scans of the transition results")
+    p.add_argument("--seed", type=int, default=None, help="override the cases' seeds")
+    p.add_argument("--fresh", action="store_true", help="ignore (and overwrite) checkpoints of interrupted fits")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--cases-dir", default=None, help="folder of case files (else $SLEDMJ_CASES, else fitting/cases)")
+    p.add_argument("--results-dir", "--results", dest="results", default=None,
+                   help="results folder (else $SLEDMJ_RESULTS, else fitting/results)")
+    p.set_defaults(runner=run)
+    return p
+
+
+def format_row(row: dict[str, Any]) -> str:
+    s = (f"{row['case']:<16} {row['engine']:<8} R2_T {row['R2_T']:.4f}  R2_F {row['R2_F']:.4f}  "
+         f"R2_D {row['R2_D']:.4f}  R2_w {row['R2_w']:.4f}  |R| {row['residual_norm']:.1e}  "
+         f"{row['evaluations']} sims  {row['seconds']:.1f} s")
+    if "delta_k_swing" in row:
+        s += "  dk " + " ".join(f"{k} {v:+.1f}" for k, v in row["delta_k_swing"].items())
+    return s + f"  -> {row['result_path']}"
+
+
+def run(args: argparse.Namespace) -> int:
+    from sledmj.fit.cases import DEFAULT_CASE, list_cases, load_case
+
+    if args.no_fit and not (args.report or args.sensitivity):
+        raise common.UsageError("--no-fit needs --report DIR or --sensitivity")
+    if args.sensitivity and not args.no_fit:
+        raise common.UsageError("--sensitivity recomputes the scans of existing results: use it with --no-fit "
+                                "(a fit computes them anyway)")
+    cases_dir = config.cases_dir(args.cases_dir)
+    results = config.results_dir(args.results)
+    rows: list[dict[str, Any]] = []
+    missed: list[str] = []
+    if not args.no_fit:
+        names = list_cases(cases_dir) if args.all else (args.cases or [DEFAULT_CASE])
+        cases = [load_case(n, cases_dir) for n in names]  # validate every file before fitting any
+        if args.engine:
+            cases = [c.with_engine(args.engine) for c in cases]
+        from sledmj.fit.pipeline import fit_case
+
+        for case in cases:
+            res = fit_case(case, results_dir=results, max_time=args.max_time, progress=not args.quiet,
+                           resume=not args.fresh, seed=args.seed)
+            rows.append(res.row)
+            met = res.solution.meta.get("targets_met", {})
+            if not all(met.values()):
+                missed.append(f"{case.name}: {', '.join(k for k, v in met.items() if not v)}")
+            if res.fit.stop != "completed":
+                print(f"warning: {case.name}: stopped early ({res.fit.stop_message}); best point saved", file=sys.stderr)
+            if not args.json:
+                print(format_row(res.row), flush=True)
+    if args.sensitivity:
+        from sledmj.fit.pipeline import rescan_sensitivity
+
+        names = list_cases(cases_dir) if args.all else (args.cases or [])
+        for case in (load_case(n, cases_dir) for n in names):
+            if case.kind == "transition":
+                scans = rescan_sensitivity(case, results_dir=results)
+                if not args.json:
+                    cons = scans.get("consistent", {})
+                    print(f"{case.name}: sensitivity ranking, events held: {', '.join(scans.get('ranking', []))}; "
+                          f"events re-solved: {', '.join(cons.get('ranking', []))}", flush=True)
+    if args.report:
+        from sledmj.fit.report import write_report
+
+        path = write_report(args.report, results_dir=results, cases_dir=cases_dir)
+        if not args.json:
+            print(f"report: {path}")
+    if args.json and rows:
+        common.print_json(common.one_or_many(rows, "cases"))
+    if missed:
+        raise common.Failed("target missed: " + "; ".join(missed))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return common.run(build_parser, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

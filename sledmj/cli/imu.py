@@ -1,0 +1,256 @@
+"""``python -m sledmj.imu {train,predict,evaluate,delay}``: stance from the harness IMU (see :mod:`sledmj.imu`).
+
+* ``train RECORDING.csv [...] --out MODEL`` -- train on each recording's training block; writes
+  MODEL and ``MODEL.json`` (settings, training time, held-out metrics of each recording).
+* ``predict RECORDING.csv --model MODEL --out LABELS.csv`` -- inferred stance in the recording
+  format (+ ``LABELS.toml`` metadata), so ``python -m sledmj.stats LABELS.csv`` runs on it.
+* ``evaluate RECORDING.csv [...] --model MODEL [--block START:STOP] [--json]`` -- metrics against
+  the video labels on the recording's held-out block (a recording the model never saw: all of
+  it); ``--json`` prints ``iou_mean, iou_per_limb, order_accuracy, td_error_ms, lo_error_ms,
+  footfalls_tested`` and details (an object, or a list for several recordings).
+* ``delay RECORDING.csv [...] [--segments 6] [--model MODEL] [--json]`` -- how far the video labels
+  sit from the IMU along the recording, per time segment, and their drift
+  (:mod:`sledmj.imu.alignment`; numpy only, unless ``--model`` also profiles inferred labels).
+
+A bare published file name is looked up in the data folder (``--data DIR``, else ``$SLEDMJ_DATA``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sledmj.atomic import atomic_write, atomic_write_json, json_safe
+from sledmj.cli import common
+from sledmj.errors import SledmjError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = common.parser("python -m sledmj.imu", "Stance from the harness IMU alone.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    tr = sub.add_parser("train", help="train a stance model on the training blocks of recordings")
+    tr.add_argument("recordings", nargs="+", help="recording CSV files")
+    tr.add_argument("--out", required=True, metavar="MODEL", help="model file to write (.pt); MODEL.json gets its record")
+    tr.add_argument("--test-fraction", type=float, default=0.45, help="share of each recording held out (default 0.45; 0: none)")
+    tr.add_argument("--test-at", choices=("end", "start"), default="end", help="where the held-out block lies (default end)")
+    tr.add_argument("--guard-s", type=float, default=0.5, help="gap between training and held-out blocks, s (default 0.5)")
+    tr.add_argument("--steps", type=int, default=None, help="optimiser steps")
+    tr.add_argument("--window-s", type=float, default=None, help="training window length, s")
+    tr.add_argument("--batch", type=int, default=None, help="windows per step")
+    tr.add_argument("--lr", type=float, default=None, help="peak learning rate")
+    tr.add_argument("--seed", type=int, default=None, help="random seed")
+    tr.add_argument("--members", type=int, default=None, help="ensemble members, trained in parallel (seeds SEED, SEED+1, ...)")
+    tr.add_argument("--threads", type=int, default=None, help="torch CPU threads per member")
+    tr.add_argument("--threshold", type=_threshold, default=None,
+                    help="stance threshold: a number in (0, 1), or 'calibrated' (per limb w/(1+w), w the class weight)")
+    tr.add_argument("--max-minutes", type=float, default=None, help="stop training after this long")
+    tr.add_argument("--hidden", type=int, default=None, help="recurrent units per direction")
+    tr.add_argument("--layers", type=int, default=None, help="recurrent layers")
+    tr.add_argument("--kind", choices=("gru", "lstm"), default=None, help="recurrent cell")
+    tr.add_argument("--quiet", action="store_true", help="no progress lines")
+    common.add_json(tr, "the model's record (MODEL.json)")
+    common.add_recording_arguments(tr)
+    tr.set_defaults(runner=run_train)
+
+    pr = sub.add_parser("predict", help="infer the stance of a recording; write it in the recording format")
+    pr.add_argument("recording", help="recording CSV file")
+    pr.add_argument("--model", required=True, help="model file from `train`")
+    pr.add_argument("--out", required=True, metavar="LABELS.csv", help="labels file to write (+ LABELS.toml)")
+    common.add_json(pr, "the files written")
+    common.add_recording_arguments(pr)
+    pr.set_defaults(runner=run_predict)
+
+    ev = sub.add_parser("evaluate", help="score a model against the video labels, without leakage")
+    ev.add_argument("recordings", nargs="+", help="recording CSV files")
+    ev.add_argument("--model", required=True, help="model file from `train`")
+    ev.add_argument("--block", default=None, metavar="START:STOP",
+                    help="samples to score (default: the held-out block, or all of an unseen recording)")
+    common.add_json(ev, "the metrics (several recordings: {\"recordings\": [...]})")
+    common.add_recording_arguments(ev)
+    ev.set_defaults(runner=run_evaluate)
+
+    de = sub.add_parser("delay", help="does the labelling drift against the IMU along a recording? (no torch needed)")
+    de.add_argument("recordings", nargs="+", help="recording CSV files")
+    de.add_argument("--segments", type=int, default=6, help="equal time segments (default 6)")
+    de.add_argument("--model", default=None, help="also profile this model's inferred labels (needs torch)")
+    common.add_json(de, "the delay profiles (several recordings: {\"recordings\": [...]})")
+    de.add_argument("--plot", default=None, metavar="FILE.png", help="also draw the delays per segment")
+    common.add_recording_arguments(de)
+    de.set_defaults(runner=run_delay)
+    return parser
+
+
+def _threshold(text: str) -> float | str:
+    if text == "calibrated":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1) or 'calibrated', got {text!r}") from None
+
+
+def _load(path: str, args: argparse.Namespace):
+    return common.load_recording_arg(path, args)
+
+
+def _options(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:
+    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from sledmj.imu.model import ModelConfig
+    from sledmj.imu.train import TrainConfig, iter_info, train
+
+    recs = [_load(p, args) for p in args.recordings]
+    config = TrainConfig(test_fraction=args.test_fraction, test_at=args.test_at, guard_s=args.guard_s,
+                         **_options(args, ("steps", "window_s", "batch", "lr", "seed", "members", "threads", "threshold", "max_minutes")))
+    model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind")))
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    result = train(recs, config, model_config, progress=progress)
+    out = Path(args.out)
+    result.model.save(out)
+    record = {"model": out.name, "size_bytes": out.stat().st_size, "model_config": model_config.to_json(),
+              "settings": result.model.settings, "training": iter_info(result),
+              "trained_on": [r.to_json() for r in result.model.trained_on], "held_out": {}}
+    for rec in recs:
+        if result.model.training_record(rec.path.name, rec.n_samples).test_block is not None:
+            record["held_out"][rec.name] = _evaluate(result.model, rec, None)
+    _write_json(out.with_suffix(".json"), record)
+    if args.json:
+        common.print_json(record)
+        return 0
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} kB, {result.n_parameters} parameters) and "
+          f"{out.with_suffix('.json')}; {result.message} in {result.seconds:.0f} s")
+    for name, ev in record["held_out"].items():
+        print(f"  {name} held-out: {_one_line(ev)}")
+    return 0
+
+
+def run_predict(args: argparse.Namespace) -> int:
+    from sledmj.imu.labels import write_labels
+    from sledmj.imu.model import StanceModel
+    from sledmj.imu.train import predict
+
+    model = StanceModel.load(args.model)
+    rec = _load(args.recording, args)
+    pred = predict(model, rec)
+    written = write_labels(rec, pred.stance, args.out)
+    seen = model.training_record(rec.path.name, rec.n_samples)
+    note = f"; note: samples {seen.train_block[0]}-{seen.train_block[1]} were training data" if seen else ""
+    if args.json:
+        common.print_json({"labels": str(written[0]), "metadata": str(written[1]), "samples": rec.n_samples,
+                           "seconds": pred.seconds, "training_block": list(seen.train_block) if seen else None})
+        return 0
+    print(f"wrote {written[0]} and {written[1]}: {rec.n_samples} samples inferred in {pred.seconds:.2f} s{note}")
+    return 0
+
+
+def _evaluate(model, rec, block) -> dict[str, Any]:
+    from sledmj.imu.metrics import evaluate_stance
+    from sledmj.imu.train import evaluation_block, predict
+
+    block, why = evaluation_block(model, rec, block)
+    pred = predict(model, rec, block=block)
+    ev = evaluate_stance(rec.stance, pred.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
+                         stop=block.stop, epoch_ms=rec.epoch_ms)
+    out = ev.to_json()
+    out.update({"recording": rec.name, "file": rec.path.name, "block_kind": why, "predict_seconds": pred.seconds})
+    return json_safe(out)
+
+
+def _one_line(ev: dict[str, Any]) -> str:
+    return (f"IoU {ev['iou_mean']:.3f} on {ev['footfalls_tested']} footfalls, order {100 * (ev['order_accuracy'] or 0):.1f} % "
+            f"of {ev['strides_tested']} strides, TD {ev['td_error_ms']} ms, LO {ev['lo_error_ms']} ms (median |error|)")
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from sledmj.imu.model import StanceModel
+    from sledmj.imu.windows import Block
+
+    model = StanceModel.load(args.model)
+    results = []
+    for path in args.recordings:
+        rec = _load(path, args)
+        block = Block.parse(args.block, rec.n_samples) if args.block else None
+        results.append(_evaluate(model, rec, block))
+    if args.json:
+        common.print_json(common.one_or_many(results, "recordings"))
+    else:
+        for ev in results:
+            print(f"{ev['recording']} ({ev['block_kind']}, samples {ev['block'][0]}-{ev['block'][1]}): {_one_line(ev)}")
+            g = ev["gait_comparison"]
+            print(f"  gaits video {g['gaits']['video']}\n  gaits IMU   {g['gaits']['inferred']}\n"
+                  f"  transition matrix |difference| {g['transition_abs_diff']} of {max(g['strides']['video'] - 1, 0)} pairs")
+    return 0
+
+
+def run_delay(args: argparse.Namespace) -> int:
+    from sledmj.imu.alignment import format_profile, recording_delay
+
+    model = None
+    if args.model:
+        from sledmj.imu.model import StanceModel
+
+        model = StanceModel.load(args.model)
+    results, profiles, held_out = [], {}, {}
+    for path in args.recordings:
+        rec = _load(path, args)
+        video = recording_delay(rec, segments=args.segments)
+        entry = {"recording": rec.name, "file": rec.path.name, "video_labels": video.to_json()}
+        text = [format_profile(video, f"{rec.name}, video labels")]
+        if model is not None:
+            from sledmj.imu.train import predict
+
+            inferred = recording_delay(rec, stance=predict(model, rec).stance, segments=args.segments)
+            entry["inferred_labels"] = inferred.to_json()
+            text.append(format_profile(inferred, f"{rec.name}, labels inferred by {Path(args.model).name}"))
+            seen = model.training_record(rec.path.name, rec.n_samples)
+            if seen is None or seen.test_block is not None:
+                a, b = seen.test_block if seen else (0, rec.n_samples)
+                held_out[rec.name] = (float(rec.time_s[a]), float(rec.time_s[b - 1]))
+        results.append((json_safe(entry), "\n".join(text)))
+        profiles[rec.name] = {"video labels": video} | ({f"inferred ({Path(args.model).name})": inferred} if model else {})
+    if args.plot:
+        from sledmj.figures.imu import label_delay_figure
+
+        fig = label_delay_figure(profiles, held_out=held_out, title="Delay of the stance labels against the IMU, per time segment "
+                                                 "(relative to each recording's average; + = labelled later)")
+        try:
+            fmt = Path(args.plot).suffix.lstrip(".") or "png"
+            atomic_write(args.plot, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110, metadata={"Creator": "sledmj"}))
+        except OSError as exc:
+            raise common.cannot_write(args.plot, exc) from None
+        print(f"wrote {args.plot}", file=sys.stderr)
+    if args.json:
+        common.print_json(common.one_or_many([r for r, _ in results], "recordings"))
+    else:
+        print("\n".join(t for _, t in results))
+    return 0
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    atomic_write_json(path, json_safe(obj))
+
+
+def _needs_torch(runner: common.Runner) -> common.Runner:
+    def run(args: argparse.Namespace) -> int | None:
+        try:
+            return runner(args)
+        except ModuleNotFoundError as exc:
+            if exc.name == "torch":
+                raise SledmjError("sledmj.imu needs PyTorch: pip install 'sledmj[imu]'") from None
+            raise
+
+    return run
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return common.run(build_parser, argv, runner=lambda args: _needs_torch(args.runner)(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,95 @@
+"""Cross-validation of the MuJoCo engine against the analytic engine: ``python -m sledmj.validate``.
+
+::
+
+    python -m sledmj.validate [--pinned] [--no-convergence] [--convergence-case NAME]
+        [--plot FILE.png] [--table FILE.md] [--foot-mass M] [--timestep DT]
+        [--templates DIR] [--reference DIR] [--results-dir DIR] [--json]
+
+``--json`` prints the report (:meth:`sledmj.validation.Report.to_json`: ``cases``,
+``convergence``, ``swing_option_gap``, ``settings``, ``summary``); the progress goes to stderr.
+Exit status 1 when a case misses its targets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sledmj import config
+from sledmj.cli import common
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = common.parser("python -m sledmj.validate", "Cross-validation of the MuJoCo engine against the analytic engine.")
+    common.add_json(p, "the report")
+    p.add_argument("--pinned", action="store_true", help="use the pinned gallops instead of solving for them")
+    p.add_argument("--no-convergence", action="store_true", help="skip the convergence study")
+    p.add_argument("--convergence-case", default=None, help="gallop of the convergence study (default: the first)")
+    p.add_argument("--plot", type=Path, default=None, help="write the convergence plot (PNG) here")
+    p.add_argument("--table", type=Path, default=None, help="write the convergence table (Markdown) here")
+    p.add_argument("--foot-mass", type=float, default=None, help="MuJoCo foot mass (default: the engine's)")
+    p.add_argument("--timestep", type=float, default=None, help="MuJoCo timestep (default: the engine's)")
+    p.add_argument("--templates", type=Path, default=None,
+                   help="folder of template JSON files (else $SLEDMJ_TEMPLATES, else fitting/templates)")
+    p.add_argument("--reference", type=Path, default=None,
+                   help="the authors' reference files (else $SLEDMJ_REFERENCE, else ../shared/reference)")
+    p.add_argument("--results-dir", type=Path, default=None,
+                   help="committed fits, a start for the gallops (else $SLEDMJ_RESULTS, else fitting/results)")
+    p.set_defaults(runner=run)
+    return p
+
+
+def _write_plot(rows, path: Path, case: str) -> None:
+    from sledmj.figures.convergence import plot_convergence
+    from sledmj.validation import EVENT_TARGET, FORCE_R2_TARGET
+
+    axes = plot_convergence(rows, event_target=EVENT_TARGET, force_r2_target=FORCE_R2_TARGET,
+                            title=f"MuJoCo vs analytic engine (consistent swing): {case.split(' x')[0]}, one stride")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    axes[0].figure.savefig(path, dpi=120)
+
+
+def run(args: argparse.Namespace) -> int:
+    from sledmj.validation import convergence_markdown, validate
+
+    log = (lambda s: print(s, file=sys.stderr)) if args.json else print
+    settings = {k: v for k, v in (("foot_mass", args.foot_mass), ("timestep", args.timestep)) if v is not None}
+    report = validate(pinned=args.pinned, templates_dir=config.templates_dir(args.templates),
+                      reference_dir=config.reference_dir(args.reference), results_dir=config.results_dir(args.results_dir),
+                      with_convergence=not args.no_convergence, convergence_case=args.convergence_case,
+                      mujoco_settings=settings, log=log)
+    if report.convergence:
+        case = report.settings["convergence_case"]
+        table = convergence_markdown(report.convergence)
+        log(f"\nconvergence ({case}; max event error, % of stride / tugline R2):\n{table}")
+        if args.plot:
+            _write_plot(report.convergence, args.plot, case)
+            log(f"wrote {args.plot}")
+        if args.table:
+            args.table.parent.mkdir(parents=True, exist_ok=True)
+            args.table.write_text(f"<!-- python -m sledmj.validate: convergence, {case} -->\n{table}\n")
+            log(f"wrote {args.table}")
+    sm = report.summary()
+    if args.json:
+        common.print_json(report.to_json())
+    else:
+        print("\nswing-option gap (analytic authors vs consistent):")
+        for g in report.swing_option_gap:
+            print(f"  {g['name']:34s} events {g['event_gap_max']:8.2e}  duration {g['duration_gap_max']:8.2e}  force R2 {g['force_r2']:.5f}")
+        print(f"\n{sm['meeting_targets']} of {sm['cases']} cases meet the targets"
+              + ("" if report.ok() else f"; FAILING: {', '.join(sm['failing'])}"))
+    if not report.ok():
+        raise common.Failed(f"{sm['cases'] - sm['meeting_targets']} of {sm['cases']} cases miss the targets: "
+                            f"{', '.join(sm['failing']) or 'no cases'}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return common.run(build_parser, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,76 @@
+"""Simulate a solution: on an engine, in a mode, for a number of strides; write the trajectory.
+
+:func:`run_solution` is what ``python -m sledmj.simulate`` and the renders call; :func:`save_npz`
+writes the trajectory contract of :meth:`sledmj.model.Trajectory.to_npz_dict`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from sledmj.atomic import atomic_write
+from sledmj.errors import SledmjError
+from sledmj.io.solution import Solution
+from sledmj.model import LEGS, Model, Parameters, Trajectory, default_parameters
+
+MODES = ("prescribed", "forward")
+
+
+def widen(params: Parameters, values: Mapping[str, float]) -> Parameters:
+    """``params`` with ``values`` set, each bound widened where a value lies outside it."""
+    for name, v in values.items():
+        p = params[name]
+        if not p.min <= v <= p.max:
+            params = params.set(name, min=min(p.min, v), max=max(p.max, v))
+        params = params.set(name, value=v)
+    return params
+
+
+def extend_model(model: Model, strides: int) -> Model:
+    """``model`` for ``strides`` strides: the swing that starts in stride n >= (its strides) keeps
+    the last stride's stiffness (a single-stride model is continued periodically)."""
+    have = model.n_strides
+    if have >= strides:
+        return model
+    values = model.params.valuesdict()
+    values.update({f"k_swing_{leg}_{n}": values[f"k_swing_{leg}_{have - 1}"] for n in range(have, strides) for leg in LEGS})
+    return Model(widen(default_parameters(strides), values), model.options)
+
+
+def default_mode(solution: Solution) -> str:
+    """``prescribed`` when the solution has a schedule, else ``forward``."""
+    return "prescribed" if solution.schedule is not None else "forward"
+
+
+def run_solution(solution: Solution, *, engine: str = "analytic", mode: str = "prescribed",
+                 strides: int | None = None) -> Trajectory:
+    """Simulate ``solution`` on ``engine`` in ``mode`` (prescribed needs the solution's schedule)."""
+    from sledmj.engines import get_engine
+
+    n = strides or solution.n_strides
+    eng = get_engine(engine)
+    if mode == "prescribed":
+        if solution.schedule is None:
+            raise SledmjError(f"solution {solution.name!r} has no schedule: use --mode forward")
+        return eng.simulate(solution.model, solution.state0, n, solution.schedule)
+    if mode == "forward":
+        if engine == "mujoco":  # every MuJoCo leg starts in swing: refuse a stance spanning the start, by name
+            from sledmj.engines.mujoco import check_start
+
+            check_start(solution.schedule, solution.name)
+        return eng.simulate(solution.model, solution.state0, n)
+    raise SledmjError(f"unknown mode {mode!r}: choose 'prescribed' or 'forward'")
+
+
+def save_npz(traj: Trajectory, path: str | Path) -> Path:
+    """Write the trajectory's arrays (:meth:`~sledmj.model.Trajectory.to_npz_dict`) as ``.npz``, atomically."""
+    arrays = traj.to_npz_dict()
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+    return atomic_write(path, write)
