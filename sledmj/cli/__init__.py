@@ -22,6 +22,8 @@ TOOLS: dict[str, tuple[str, str]] = {
     "validate": ("validate", "cross-validate the MuJoCo engine against the analytic engine"),
     "render": ("render", "offscreen MuJoCo renders of a solution (strip or video)"),
     "imu": ("imu", "stance from the harness IMU (train, predict, evaluate, delay)"),
+    "stability": ("stability", "Floquet multipliers of a periodic stride (its monodromy matrix)"),
+    "continuation": ("continuation", "continue a periodic gallop in one parameter (a branch of solutions)"),
 }
 
 
