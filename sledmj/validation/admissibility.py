@@ -11,7 +11,7 @@ import numpy as np
 
 from sledmj.io.run import extend_model
 from sledmj.model import Model, State
-from sledmj.model.layout import ALPHA, PITCH
+from sledmj.model.kinematics import leg_angle_to_vertical
 
 def foot_friction_needed(model: Model, state0: State, strides: int = 2) -> float:
     """The largest ``|tan psi|`` of a stance leg in the analytic forward run: the foot-ground
@@ -19,7 +19,7 @@ def foot_friction_needed(model: Model, state0: State, strides: int = 2) -> float
     from sledmj.engines.analytic import AnalyticEngine
 
     tr = AnalyticEngine().simulate(extend_model(model, strides), state0, strides)
-    psi = tr.states[:, [PITCH]] + tr.states[:, list(ALPHA)]  # each leg's angle to the vertical
+    psi = np.column_stack([leg_angle_to_vertical(tr.states, i) for i in range(4)])
     ratio = np.where(tr.stance, np.abs(np.tan(psi)), 0.0)
     return float(ratio.max()) if ratio.size else 0.0
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from sledmj.fit.scores import r2
 from sledmj.model import Model, ModelOptions, Trajectory
+from sledmj.model.kinematics import Geometry, tug_tension
 from sledmj.model.layout import N_EVENTS, N_STATE, T_STRIDE, X, X_LOAD
 
 #: The targets of the cross-validation: event error (fraction of a stride) and tugline R^2.
@@ -43,7 +44,6 @@ class Comparison:
 
 def compare(ref: Trajectory, test: Trajectory, model: Model, *, seconds: float = float("nan"), name: str = "") -> Comparison:
     """Measures of ``test`` (MuJoCo) against ``ref`` (analytic) over their common strides."""
-    from sledmj.engines.mujoco.measures import tug_tension
 
     done_ref = int(np.sum(np.isfinite(ref.events[:, T_STRIDE])))
     done_test = int(np.sum(np.isfinite(test.events[:, T_STRIDE])))
@@ -63,7 +63,7 @@ def compare(ref: Trajectory, test: Trajectory, model: Model, *, seconds: float =
     dur_err = float(np.max(np.abs(test.events[:n, T_STRIDE] - T) / T))
     t_end = min(ref.stride_start[n - 1] + T[-1], test.stride_start[n - 1] + test.events[n - 1, T_STRIDE])
     grid = np.linspace(0.0, t_end, 200 * n)
-    f_ref = tug_tension(model, ref.sample(grid))
+    f_ref = tug_tension(ref.sample(grid), Geometry.of(model))
     f_test = np.interp(grid, test.t, test.tug_force)
     ends_ref = _stride_end_states(ref, n)
     ends_test = _stride_end_states(test, n)
