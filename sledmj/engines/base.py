@@ -139,12 +139,13 @@ class Engine(Protocol):
         ...
 
 
-def values_dict(model: Model, values: Values | None) -> dict[str, float]:
-    """``values`` as ``{name: value}`` over ``model``'s parameters (``None``: the model's own)."""
+def values_dict(model: Model, values: Values | None) -> Mapping[str, float]:
+    """``values`` as ``{name: value}`` over ``model``'s parameters (``None``: the model's own; a
+    mapping is returned as it is, not copied)."""
     if values is None:
         return model.params.valuesdict()
     if isinstance(values, Mapping):
-        return dict(values)
+        return values  # type: ignore[return-value]  # read, never written
     v = np.asarray(values, dtype=float).reshape(-1)
     names = list(model.params)
     if v.size != len(names):

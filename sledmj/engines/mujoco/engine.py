@@ -36,8 +36,9 @@ from mujoco import rollout
 from sledmj.engines.base import Capabilities, Values, require, values_dict
 from sledmj.errors import SledmjError
 from sledmj.model import LEGS, Model, Schedule, State, Trajectory
+from sledmj.model.kinematics import Geometry, tug_tension
 from sledmj.model.schedule import legs_in_stance_at_start
-from sledmj.model.layout import ALPHA, DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, PITCH, T_STRIDE, TD, X, X_LOAD, Z
+from sledmj.model.layout import ALPHA, DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, PITCH, T_STRIDE, TD
 from sledmj.engines.mujoco.events import STANCE, Event, GaitTracker, Signals
 from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
 from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings, compile_model
@@ -187,7 +188,8 @@ class _Run:
         self.max_stride_time = max_stride_time
         p = model.params
         self.l = p.value("l")
-        self.k_t, self.l_t, self.h_l = p.value("k_t"), p.value("l_t"), p.value("H_L")
+        self.k_t, self.l_t = p.value("k_t"), p.value("l_t")
+        self.geom = Geometry.of(model)
         k_h, k_f = model.leg_stiffness()
         self.k_leg = np.array([k_h, k_f, k_h, k_f])
         self.offsets = attach_offsets(model)
@@ -320,8 +322,8 @@ class _Run:
 
     # -- output ----------------------------------------------------------------------------
     def tension(self, state: np.ndarray) -> float:
-        dist = math.hypot(state[X] - state[X_LOAD], state[Z] - self.h_l)
-        return self.k_t * max(dist - self.l_t, 0.0)
+        """Tugline tension of a model state (:func:`sledmj.model.kinematics.tug_tension`)."""
+        return float(tug_tension(state, self.geom))
 
     def record(self, t, state, tug, leg_force, grf, stance) -> None:
         c = self.cols
