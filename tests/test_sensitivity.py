@@ -139,32 +139,37 @@ def _fd_study(sol, J, columns):
         assert tr.success
         return np.concatenate([tr.states[-1], tr.residuals.ravel()])
 
+
     Jall = np.vstack([np.hstack([J.dy_end_dy0, J.dy_end_dp, J.dy_end_dtau]),
                       np.hstack([J.dres_dy0, J.dres_dp, J.dres_dtau])])
+    def central(j, h):
+        if j < 16:
+            yp, ym = y0.copy(), y0.copy()
+            yp[j] += h
+            ym[j] -= h
+            return (out(y=yp) - out(y=ym)) / (2 * h)
+        if j < 16 + P:
+            name = J.param_names[j - 16]
+            v = sol.model.params[name].value
+            hh = h * max(1.0, abs(v))
+            mp = sol.model.with_params(sol.model.params.set(name, value=v + hh, min=-np.inf, max=np.inf))
+            mm = sol.model.with_params(sol.model.params.set(name, value=v - hh, min=-np.inf, max=np.inf))
+            return (out(model=mp) - out(model=mm)) / (2 * hh)
+        tp, tm = table.copy(), table.copy()
+        tp.flat[j - 16 - P] += h
+        tm.flat[j - 16 - P] -= h
+        return (out(tab=tp) - out(tab=tm)) / (2 * h)
+
     best = {}
     for j in columns:
-        errs = []
+        errs, used = [], []
         for h in STEPS:
-            if j < 16:
-                yp, ym = y0.copy(), y0.copy()
-                yp[j] += h
-                ym[j] -= h
-                fd = (out(y=yp) - out(y=ym)) / (2 * h)
-            elif j < 16 + P:
-                name = J.param_names[j - 16]
-                v = sol.model.params[name].value
-                hh = h * max(1.0, abs(v))
-                mp = sol.model.with_params(sol.model.params.set(name, value=v + hh, min=-np.inf, max=np.inf))
-                mm = sol.model.with_params(sol.model.params.set(name, value=v - hh, min=-np.inf, max=np.inf))
-                fd = (out(model=mp) - out(model=mm)) / (2 * hh)
-            else:
-                tp, tm = table.copy(), table.copy()
-                tp.flat[j - 16 - P] += h
-                tm.flat[j - 16 - P] -= h
-                fd = (out(tab=tp) - out(tab=tm)) / (2 * h)
-            errs.append(np.abs(fd - Jall[:, j]).max() / max(1.0, np.abs(fd).max()))
+            d1, d2 = central(j, h), central(j, h / 2)
+            for fd, label in ((d1, f"{h:g}"), ((4 * d2 - d1) / 3, f"{h:g} Richardson")):
+                errs.append(np.abs(fd - Jall[:, j]).max() / max(1.0, np.abs(fd).max()))
+                used.append(label)
         k = int(np.argmin(errs))
-        best[j] = (errs[k], STEPS[k])
+        best[j] = (errs[k], used[k])
     return best
 
 
@@ -174,7 +179,10 @@ def _check(name, sol, columns, tol):
     labels = J.state_names + J.param_names + J.event_names
     cols = range(len(labels)) if columns is None else columns
     best = _fd_study(sol, J, cols)
-    bad = {labels[j]: f"{e:.1e} (h={h:g})" for j, (e, h) in best.items() if e > tol}
+    worst = max(best, key=lambda j: best[j][0])
+    print(f"{name}: worst column {labels[worst]} {best[worst][0]:.1e} (h={best[worst][1]}); "
+          f"median {np.median([e for e, _ in best.values()]):.1e}")
+    bad = {labels[j]: f"{e:.1e} (h={h})" for j, (e, h) in best.items() if e > tol}
     assert not bad, f"{name}: FD disagreement above {tol:g}: {bad}"
 
 
@@ -186,14 +194,15 @@ def test_prescribed_jacobian_matches_fd_on_taut_anchors(name):
 @pytest.mark.parametrize("name", ["P3_Individual_1_RL"])
 def test_prescribed_jacobian_matches_fd_across_slack_tugline(name):
     # the tugline goes slack and taut again: the state derivatives across the kink are integrated
-    # along the step's dense output (7th order there), which limits agreement to ~1e-4
-    _check(name, _read_anchor(name), None, 2e-4)
+    # on each smooth branch, but the FD itself is limited there (the start is ~1e-5 from the kink:
+    # truncation 8e-6 at h = 1e-6, noise 3e-5 at h = 1e-7), so the check is at 5e-5
+    _check(name, _read_anchor(name), None, 5e-5)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(set(NAMES) - TAUT))
 def test_prescribed_jacobian_matches_fd_on_every_anchor(name):
-    _check(name, _read_anchor(name), None, 1e-3)
+    _check(name, _read_anchor(name), None, 1e-4)
 
 
 def test_prescribed_jacobian_of_a_periodic_gallop():

@@ -27,7 +27,7 @@ from sledmj.engines.analytic import dynamics as dyn
 from sledmj.engines.analytic import jacobians as jac
 from sledmj.engines.analytic.core import EV_APEX, EV_LO, EV_TD, _degenerate, _event_value, _locate
 from sledmj.engines.analytic.integrator import (
-    A, B, C, D, N_EXT, N_POW, N_STAGES, NY, attempt_step, dense_coefficients, dense_eval,
+    A, B, C, D, N_EXT, N_POW, N_STAGES, NY, attempt_step, dense_coefficients, dense_eval, rk_stages,
 )
 
 NZ = jac.NZ
@@ -69,7 +69,7 @@ class Work:
 
 
 @njit(cache=True)
-def _stage_sens(s, y, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys):
+def _stage_sens(s, y, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys, tmode=-1):
     """dK[s] from the stage state Y_s (recomputed exactly as the integrator did) and dY_s."""
     ncol = S.shape[1]
     for j in range(NY):
@@ -85,7 +85,7 @@ def _stage_sens(s, y, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys):
             for j in range(NY):
                 for q in range(ncol):
                     dY[j, q] += ha * dK[r, j, q]
-    jac.rhs_jac_w(ys, c, stance, ksw, J, Jk, w, -1)
+    jac.rhs_jac_w(ys, c, stance, ksw, J, Jk, w, tmode)
     _apply_jac(J, Jk, dY, dK[s], kcol)
 
 
@@ -111,11 +111,12 @@ def _apply_jac(J, Jk, dY, out, kcol):
 
 
 @njit(cache=True)
-def sens_step(y, ynew, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys):
-    """Advance ``S`` over the accepted step ``y -> ynew`` of size ``h`` whose stages are in ``K``."""
+def sens_step(y, ynew, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys, tmode=-1):
+    """Advance ``S`` over the accepted step ``y -> ynew`` of size ``h`` whose stages are in ``K``
+    (``tmode``: the tugline branch to differentiate, -1 its own; see :func:`.jacobians.rhs_jac_w`)."""
     ncol = S.shape[1]
     for s in range(N_STAGES):
-        _stage_sens(s, y, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys)
+        _stage_sens(s, y, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys, tmode)
     for r in range(N_STAGES):
         b = B[r]
         if b != 0.0:
@@ -285,10 +286,58 @@ def _grid_tension(yt, Sg, c, g, out):
 
 
 @njit(cache=True)
+def _sub_step(y, s_len, c, stance, ksw, K1, y1, tmp):
+    """One DOP853 step of length ``s_len`` from ``y`` (stages into ``K1``, end into ``y1``); returns d - l_t at the end."""
+    dyn.rhs(y, c, stance, ksw, K1[0])
+    rk_stages(y, 0.0, s_len, c, stance, ksw, K1, y1, tmp)
+    rx = y1[0] - y1[14]
+    rz = y1[2] - c[dyn.C_HL]
+    return math.sqrt(rx * rx + rz * rz) - c[dyn.C_LT]
+
+
+@njit(cache=True)
 def _kink_step(y, ynew, t, h, c, stance, ksw, K, F, tmp, S, kcol, dK, dY, J, Jk, w, ys, grid, gi, tens, dtens, t_new):
-    """A step across the tugline's slack/taut kink: the discrete derivative of such a step is off by
-    O(h * jump of df/dy), so ``S`` is integrated instead along the dense output, split at the kink."""
+    """A step across the tugline's slack/taut kink. The discrete derivative of such a step is off by
+    O(h * jump of df/dy), so ``S`` is propagated instead through two sub-steps that end and start at
+    the kink (located on the RK sub-step map itself), each differentiated on its own smooth branch.
+    With grid times inside the step (or two kinks in it), ``S`` is integrated along the dense output."""
     dense_coefficients(y, ynew, t, h, c, stance, ksw, K, F, tmp)
+    ga = _kink_value(F, y, t, h, 0.0, c, tmp)
+    gb = _kink_value(F, y, t, h, 1.0, c, tmp)
+    if (ga > 0.0) != (gb > 0.0) and not (gi < grid.shape[0] and grid[gi] <= t_new):
+        K1 = np.empty((N_EXT, NY))
+        y1 = np.empty(NY)
+        sa, sb = 0.0, h
+        fa, fb = ga, gb
+        side = 0
+        for _ in range(100):
+            if sb - sa <= 1e-15 * max(1.0, abs(t)):
+                break
+            sm = (sa * fb - sb * fa) / (fb - fa)
+            if not (sa < sm < sb):
+                sm = 0.5 * (sa + sb)
+            fm = _sub_step(y, sm, c, stance, ksw, K1, y1, tmp)
+            if fm == 0.0:
+                sa = sb = sm
+                break
+            if (fm > 0.0) == (fa > 0.0):
+                sa, fa = sm, fm
+                if side == -1:
+                    fb *= 0.5
+                side = -1
+            else:
+                sb, fb = sm, fm
+                if side == 1:
+                    fa *= 0.5
+                side = 1
+        sk = 0.5 * (sa + sb)
+        m1 = 1 if ga > 0.0 else 0
+        _sub_step(y, sk, c, stance, ksw, K1, y1, tmp)
+        sens_step(y, y1, sk, c, stance, ksw, K1, S, kcol, dK, dY, J, Jk, w, ys, m1)
+        y2 = np.empty(NY)
+        _sub_step(y1, h - sk, c, stance, ksw, K1, y2, tmp)
+        sens_step(y1, y2, h - sk, c, stance, ksw, K1, S, kcol, dK, dY, J, Jk, w, ys, 1 - m1)
+        return gi
     x_prev = 0.0
     g = np.empty(NZ)
     row = np.empty(S.shape[1])
