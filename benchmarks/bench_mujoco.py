@@ -22,7 +22,7 @@ from mujoco import rollout
 
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.mujoco import MujocoEngine
-from sledmj.validation.validate import compare, pinned_gallop
+from sledmj.validation import compare, pinned_gallop
 
 DEFAULT = {}
 VARIANTS: list[tuple[str, dict]] = [
