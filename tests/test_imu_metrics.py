@@ -174,3 +174,53 @@ def test_binarise_takes_one_threshold_per_limb() -> None:
     for bad in ([0.5, 0.5], [0.5, 0.5, 0.5, 1.0], 0.0, [[0.5] * 4]):
         with pytest.raises(ValueError, match="threshold"):
             binarise(p, threshold=bad)
+
+
+def test_event_detection_precision_recall_f1_at_both_tolerances() -> None:
+    """Touchdowns and liftoffs as events: a shift of one sample passes +-1 sample, a shift of 3 (25 ms) fails both."""
+    from sledmj.imu.metrics import event_detection, match_events
+
+    syn = synthetic.standard()
+    n = syn.n_samples
+    t = 1000.0 * np.arange(n) / RATE
+    perfect = event_detection(syn.stance, syn.stance, start=0, stop=n, epoch_ms=t)
+    for tol in ("1_sample", "20_ms"):
+        assert perfect[tol]["all"]["f1"] == 1.0 and perfect[tol]["touchdown"]["precision"] == 1.0
+    one = np.roll(syn.stance, 1, axis=0)
+    out = event_detection(syn.stance, one, start=5, stop=n - 5, epoch_ms=t)  # no event crosses the block's ends
+    assert out["1_sample"]["all"]["f1"] == 1.0 and out["20_ms"]["all"]["f1"] == 1.0
+    three = np.roll(syn.stance, 3, axis=0)  # 25 ms at 120 Hz
+    out = event_detection(syn.stance, three, start=5, stop=n - 5, epoch_ms=t)
+    assert out["1_sample"]["all"]["f1"] == 0.0 and out["20_ms"]["all"]["f1"] == 0.0
+    # a spurious footfall costs precision, not recall; a missed one costs recall
+    extra = syn.stance.copy()
+    gap = np.flatnonzero(syn.stance[:, 1] == 0)
+    gap = gap[(gap > 5) & (gap < n - 5)]
+    run = next(g for g in gap if syn.stance[g - 3 : g + 6, 1].sum() == 0)
+    extra[run : run + 3, 1] = 1
+    out = event_detection(syn.stance, extra, start=0, stop=n, epoch_ms=t)["1_sample"]
+    assert out["touchdown"]["recall"] == 1.0 and out["touchdown"]["precision"] < 1.0
+    assert out["per_limb"]["LF"]["touchdown"]["inferred"] == out["per_limb"]["LF"]["touchdown"]["video"] + 1
+    # nearest first, one to one
+    assert match_events(np.array([10.0, 12.0]), np.array([11.0]), 1.0) == [(0, 0)]
+    assert match_events(np.array([10.0, 12.0]), np.array([11.5, 30.0]), 1.0) == [(1, 0)]
+
+
+def test_timing_bias_and_gait_confusion_in_the_json() -> None:
+    syn = synthetic.standard()
+    late = np.roll(syn.stance, 2, axis=0)
+    out = evaluate_stance(syn.stance, late, rate_hz=RATE).to_json()
+    bias = out["timing_bias_ms"]
+    for limb in ("LH", "LF", "RF", "RH", "all"):
+        for kind in ("touchdown", "liftoff"):
+            assert bias[limb][kind]["bias"] == pytest.approx(2000.0 / RATE)
+            assert bias[limb][kind]["sd"] == pytest.approx(0.0, abs=1e-9)
+    conf = out["gait_confusion"]
+    assert sum(conf[g][g] for g in conf) == out["strides_tested"]  # a uniform shift keeps every stride's gait
+    k = 0  # a RotL cycle whose hind order is swapped becomes TranR
+    swapped = syn.stance.copy()
+    a, b = syn.starts[k], syn.starts[k + 1]
+    swapped[a:b, [0, 3]] = syn.stance[a:b, [3, 0]]
+    conf = evaluate_stance(syn.stance, swapped, rate_hz=RATE).to_json()["gait_confusion"]
+    assert conf["RotL"]["TranR"] == 1
+    assert sum(sum(row.values()) for row in conf.values()) == len(syn.cycles)

@@ -1,18 +1,28 @@
-"""``python -m sledmj.imu {train,predict,evaluate,delay}``: stance from the harness IMU (see :mod:`sledmj.imu`).
+"""``python -m sledmj.imu {align,train,predict,evaluate,delay}``: stance from the harness IMU (see :mod:`sledmj.imu`).
 
-* ``train RECORDING.csv [...] --out MODEL`` -- train on each recording's training block; writes
-  MODEL and ``MODEL.json`` (settings, training time, held-out metrics of each recording).
-* ``predict RECORDING.csv --model MODEL --out LABELS.csv`` -- inferred stance in the recording
-  format (+ ``LABELS.toml`` metadata), so ``python -m sledmj.stats LABELS.csv`` runs on it.
-* ``evaluate RECORDING.csv [...] --model MODEL [--block START:STOP] [--json]`` -- metrics against
+* ``align RECORDING.csv [...] [--json] [--write]`` -- the recording's harness frame and label
+  clock (:mod:`sledmj.imu.frame`): ``lateral_axis``, ``mirrored``, ``label_offset_ms`` with its
+  standard error, and how each was found (numpy only); ``--write`` stores them in the
+  recording's TOML sidecar (``[imu]``; refused for the published recordings, whose alignment is
+  in :mod:`sledmj.imu.reference`).
+* ``train RECORDING.csv [...] --out MODEL`` -- train on each recording's training block (in the
+  canonical frame, with mirror augmentation); writes MODEL and ``MODEL.json`` (settings, training
+  time, held-out metrics of each recording).
+* ``predict RECORDING.csv [--model MODEL] --out LABELS.csv`` -- inferred stance in the recording
+  format (+ ``LABELS.toml`` metadata), so ``python -m sledmj.stats LABELS.csv`` runs on it; the
+  recording may have no stance columns (IMU and force only).
+* ``evaluate RECORDING.csv [...] [--model MODEL] [--block START:STOP] [--json]`` -- metrics against
   the video labels on the recording's held-out block (a recording the model never saw: all of
   it); ``--json`` prints ``iou_mean, iou_per_limb, order_accuracy, td_error_ms, lo_error_ms,
-  footfalls_tested`` and details (an object, or a list for several recordings).
+  footfalls_tested``, ``events`` (precision, recall, F1 at +-1 sample and +-20 ms),
+  ``timing_bias_ms``, ``gait_confusion`` and details (one object, or ``{"recordings": [...]}``).
 * ``delay RECORDING.csv [...] [--segments 6] [--model MODEL] [--json]`` -- how far the video labels
   sit from the IMU along the recording, per time segment, and their drift
   (:mod:`sledmj.imu.alignment`; numpy only, unless ``--model`` also profiles inferred labels).
 
-A bare published file name is looked up in the data folder (``--data DIR``, else ``$SLEDMJ_DATA``).
+Without ``--model``, ``predict`` and ``evaluate`` use ``$SLEDMJ_IMU_MODEL``, else the committed
+``models/imu/stance_both.pt`` (both dogs, canonical frame). A bare published file name is looked
+up in the data folder (``--data DIR``, else ``$SLEDMJ_DATA``).
 """
 
 from __future__ import annotations
@@ -31,6 +41,15 @@ from sledmj.errors import SledmjError
 def build_parser() -> argparse.ArgumentParser:
     parser = common.parser("python -m sledmj.imu", "Stance from the harness IMU alone.")
     sub = parser.add_subparsers(dest="command", required=True)
+
+    al = sub.add_parser("align", help="the recording's harness frame and label clock (no torch needed)")
+    al.add_argument("recordings", nargs="+", help="recording CSV files")
+    al.add_argument("--block", default=None, metavar="START:STOP", help="measure on these samples only")
+    al.add_argument("--bootstrap", type=int, default=200, help="bootstrap resamples for the standard errors (default 200)")
+    al.add_argument("--write", action="store_true", help="store the alignment in the recording's TOML sidecar ([imu])")
+    common.add_json(al, "the alignment (several recordings: {\"recordings\": [...]})")
+    common.add_recording_arguments(al)
+    al.set_defaults(runner=run_align)
 
     tr = sub.add_parser("train", help="train a stance model on the training blocks of recordings")
     tr.add_argument("recordings", nargs="+", help="recording CSV files")
@@ -51,6 +70,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--hidden", type=int, default=None, help="recurrent units per direction")
     tr.add_argument("--layers", type=int, default=None, help="recurrent layers")
     tr.add_argument("--kind", choices=("gru", "lstm"), default=None, help="recurrent cell")
+    tr.add_argument("--no-mirror", dest="mirror", action="store_false", default=None, help="no mirror augmentation")
+    tr.add_argument("--raw-frame", dest="canonical", action="store_false", default=None,
+                    help="train in each recording's own IMU frame and label clock (not the canonical ones)")
+    tr.add_argument("--mirror-tta", action="store_true", help="store mirror test-time averaging as the model's default")
     tr.add_argument("--quiet", action="store_true", help="no progress lines")
     common.add_json(tr, "the model's record (MODEL.json)")
     common.add_recording_arguments(tr)
@@ -58,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pr = sub.add_parser("predict", help="infer the stance of a recording; write it in the recording format")
     pr.add_argument("recording", help="recording CSV file")
-    pr.add_argument("--model", required=True, help="model file from `train`")
+    pr.add_argument("--model", default=None, help="model file from `train` (default: $SLEDMJ_IMU_MODEL, else models/imu/stance_both.pt)")
     pr.add_argument("--out", required=True, metavar="LABELS.csv", help="labels file to write (+ LABELS.toml)")
     common.add_json(pr, "the files written")
     common.add_recording_arguments(pr)
@@ -66,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="score a model against the video labels, without leakage")
     ev.add_argument("recordings", nargs="+", help="recording CSV files")
-    ev.add_argument("--model", required=True, help="model file from `train`")
+    ev.add_argument("--model", default=None, help="model file from `train` (default: $SLEDMJ_IMU_MODEL, else models/imu/stance_both.pt)")
     ev.add_argument("--block", default=None, metavar="START:STOP",
                     help="samples to score (default: the held-out block, or all of an unseen recording)")
     common.add_json(ev, "the metrics (several recordings: {\"recordings\": [...]})")
@@ -97,6 +120,36 @@ def _load(path: str, args: argparse.Namespace):
     return common.load_recording_arg(path, args)
 
 
+def _load_any(path: str, args: argparse.Namespace):
+    """``(recording, labelled)``: a recording with or without stance columns (:func:`sledmj.imu.labels.load_imu_recording`)."""
+    from sledmj.data.registry import parse_limbs_option, resolve_metadata
+    from sledmj.imu.labels import load_imu_recording
+
+    p = common.recording_paths([str(path)], all_published=False, data=args.data)[0]
+    meta = resolve_metadata(p, rate_hz=args.rate_hz, mass_kg=args.mass_kg, l0_m=args.l0_m,
+                            limb_mapping=parse_limbs_option(args.limbs))
+    return load_imu_recording(p, meta)
+
+
+def default_model_path() -> Path:
+    """``$SLEDMJ_IMU_MODEL``, else the checkout's ``models/imu/stance_both.pt``."""
+    import os
+
+    env = os.environ.get("SLEDMJ_IMU_MODEL")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "models" / "imu" / "stance_both.pt"
+
+
+def _model(args: argparse.Namespace):
+    from sledmj.imu.model import StanceModel
+
+    path = Path(args.model) if args.model else default_model_path()
+    if not args.model and not path.is_file():
+        raise SledmjError(f"no --model given and no default model at {path}; pass --model MODEL or set SLEDMJ_IMU_MODEL")
+    return StanceModel.load(path), path
+
+
 def _options(args: argparse.Namespace, names: Sequence[str]) -> dict[str, Any]:
     return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
 
@@ -107,10 +160,13 @@ def run_train(args: argparse.Namespace) -> int:
 
     recs = [_load(p, args) for p in args.recordings]
     config = TrainConfig(test_fraction=args.test_fraction, test_at=args.test_at, guard_s=args.guard_s,
-                         **_options(args, ("steps", "window_s", "batch", "lr", "seed", "members", "threads", "threshold", "max_minutes")))
+                         **_options(args, ("steps", "window_s", "batch", "lr", "seed", "members", "threads", "threshold", "max_minutes",
+                                            "mirror", "canonical")))
     model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind")))
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = train(recs, config, model_config, progress=progress)
+    if args.mirror_tta:
+        result.model.settings["mirror_tta"] = True
     out = Path(args.out)
     result.model.save(out)
     record = {"model": out.name, "size_bytes": out.stat().st_size, "model_config": model_config.to_json(),
@@ -132,24 +188,32 @@ def run_train(args: argparse.Namespace) -> int:
 
 def run_predict(args: argparse.Namespace) -> int:
     from sledmj.imu.labels import write_labels
-    from sledmj.imu.model import StanceModel
     from sledmj.imu.train import predict
 
-    model = StanceModel.load(args.model)
-    rec = _load(args.recording, args)
+    model, model_path = _model(args)
+    rec, labelled = _load_any(args.recording, args)
     pred = predict(model, rec)
-    written = write_labels(rec, pred.stance, args.out)
+    written = write_labels(rec, pred.stance, args.out, alignment=pred.alignment)
     seen = model.training_record(rec.path.name, rec.n_samples)
     note = f"; note: samples {seen.train_block[0]}-{seen.train_block[1]} were training data" if seen else ""
+    al = pred.alignment.to_json() if pred.alignment else None
+    if al:
+        al.pop("how", None)
     if args.json:
         common.print_json({"labels": str(written[0]), "metadata": str(written[1]), "samples": rec.n_samples,
-                           "seconds": pred.seconds, "training_block": list(seen.train_block) if seen else None})
+                           "seconds": pred.seconds, "model": str(model_path), "labelled_source": labelled,
+                           "alignment": al, "training_block": list(seen.train_block) if seen else None})
         return 0
-    print(f"wrote {written[0]} and {written[1]}: {rec.n_samples} samples inferred in {pred.seconds:.2f} s{note}")
+    frame = (f"; frame: lateral {al['lateral_axis']}, mirrored {al['mirrored']}, label clock {al['clock_offset_ms']:+.1f} ms "
+             f"from canonical ({al['source']})") if al else ""
+    print(f"wrote {written[0]} and {written[1]}: {rec.n_samples} samples inferred in {pred.seconds:.2f} s by "
+          f"{model_path.name}{frame}{note}")
     return 0
 
 
 def _evaluate(model, rec, block) -> dict[str, Any]:
+    from dataclasses import replace
+
     from sledmj.imu.metrics import evaluate_stance
     from sledmj.imu.train import evaluation_block, predict
 
@@ -159,22 +223,38 @@ def _evaluate(model, rec, block) -> dict[str, Any]:
                          stop=block.stop, epoch_ms=rec.epoch_ms)
     out = ev.to_json()
     out.update({"recording": rec.name, "file": rec.path.name, "block_kind": why, "predict_seconds": pred.seconds})
+    if pred.alignment is not None:
+        al = pred.alignment.to_json()
+        al.pop("how", None)
+        out["alignment"] = al | {"label_shift_samples": pred.alignment.label_shift(rec.measured_rate_hz)}
+        if pred.alignment.label_shift(rec.measured_rate_hz) != 0:
+            # the same prediction left on the canonical clock (what a recording without labels gets)
+            plain = replace(pred.alignment, label_offset_ms=pred.alignment.reference_offset_ms)
+            p2 = predict(model, rec, block=block, alignment=plain)
+            e2 = evaluate_stance(rec.stance, p2.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
+                                 stop=block.stop, epoch_ms=rec.epoch_ms).to_json()
+            out["canonical_clock_only"] = {"iou_mean": e2["iou_mean"], "order_accuracy": e2["order_accuracy"],
+                                           "events_f1_20ms": e2["events"]["20_ms"]["all"]["f1"],
+                                           "timing_bias_ms": e2["timing_bias_ms"]["all"]}
     return json_safe(out)
 
 
 def _one_line(ev: dict[str, Any]) -> str:
+    f1 = ev.get("events", {}).get("20_ms", {}).get("all", {}).get("f1")
+    extra = f", event F1 {f1:.3f} at +-20 ms" if f1 is not None else ""
     return (f"IoU {ev['iou_mean']:.3f} on {ev['footfalls_tested']} footfalls, order {100 * (ev['order_accuracy'] or 0):.1f} % "
-            f"of {ev['strides_tested']} strides, TD {ev['td_error_ms']} ms, LO {ev['lo_error_ms']} ms (median |error|)")
+            f"of {ev['strides_tested']} strides, TD {ev['td_error_ms']} ms, LO {ev['lo_error_ms']} ms (median |error|){extra}")
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from sledmj.imu.model import StanceModel
     from sledmj.imu.windows import Block
 
-    model = StanceModel.load(args.model)
+    model, _ = _model(args)
     results = []
     for path in args.recordings:
-        rec = _load(path, args)
+        rec, labelled = _load_any(path, args)
+        if not labelled:
+            raise SledmjError(f"{rec.path}: no stance columns; evaluate needs video labels (predict works without them)")
         block = Block.parse(args.block, rec.n_samples) if args.block else None
         results.append(_evaluate(model, rec, block))
     if args.json:
@@ -185,6 +265,60 @@ def run_evaluate(args: argparse.Namespace) -> int:
             g = ev["gait_comparison"]
             print(f"  gaits video {g['gaits']['video']}\n  gaits IMU   {g['gaits']['inferred']}\n"
                   f"  transition matrix |difference| {g['transition_abs_diff']} of {max(g['strides']['video'] - 1, 0)} pairs")
+    return 0
+
+
+def run_align(args: argparse.Namespace) -> int:
+    from sledmj.imu.frame import measure_alignment, recording_alignment, write_sidecar_alignment
+    from sledmj.imu.windows import Block
+
+    results = []
+    for path in args.recordings:
+        rec, labelled = _load_any(path, args)
+        if labelled:
+            block = Block.parse(args.block, rec.n_samples) if args.block else None
+            al = measure_alignment(rec, block=(block.start, block.stop) if block else None, bootstrap=args.bootstrap)
+        else:
+            al = recording_alignment(rec, labelled=False)
+        stored = None
+        try:
+            known = recording_alignment(rec, labelled=False)
+            if known.source in ("published", "sidecar"):
+                stored = known.to_json()
+                stored.pop("how", None)
+        except SledmjError:
+            stored = None
+        entry = {"recording": rec.name, "file": rec.path.name, "labelled": labelled, **al.to_json(), "stored": stored}
+        if args.write:
+            entry["sidecar"] = str(write_sidecar_alignment(rec.path, al))
+        results.append(json_safe(entry))
+    if args.json:
+        common.print_json(common.one_or_many(results, "recordings"))
+        return 0
+    for e in results:
+        se = e["label_offset_se_ms"]
+        how = e["how"]
+        print(f"{e['recording']} ({e['file']}, {e['source']}):")
+        print(f"  lateral_axis    {e['lateral_axis']}   ({how['lateral_axis']['method']})")
+        m = how.get("mirrored", {})
+        extra = ""
+        if m.get("correlation") is not None:
+            extra = f"; r {m['correlation']:+.3f} over {m['strides']} strides"
+            if m.get("sign_agreement") is not None:
+                extra += f", sign kept in {100 * m['sign_agreement']:.0f} % of resamples"
+        print(f"  mirrored        {str(e['mirrored']).lower()}   ({m.get('method', '')}{extra})")
+        lo = how.get("label_offset", {})
+        extra = (f"; {lo['touchdowns']} touchdowns, r {lo['correlation']:.3f}, own peak {lo['own_peak_ms']:.0f} ms"
+                 if "touchdowns" in lo else "")
+        se_text = f" +- {se:.2f}" if se is not None else ""
+        print(f"  label_offset_ms {e['label_offset_ms']:.2f}{se_text}   (canonical {e['reference_offset_ms']:.2f}: labels "
+              f"{e['clock_offset_ms']:+.2f} ms earlier than the canonical clock; {lo.get('method', '')}{extra})")
+        if e.get("stored"):
+            s = e["stored"]
+            print(f"  stored ({s['source']}): lateral {s['lateral_axis']}, mirrored {str(s['mirrored']).lower()}, "
+                  f"label_offset_ms {s['label_offset_ms']:.2f}")
+        if e.get("sidecar"):
+            print(f"  wrote {e['sidecar']}")
     return 0
 
 

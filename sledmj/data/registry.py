@@ -16,6 +16,11 @@ TOML sidecar next to it: ``run3.toml`` (or ``run3.csv.toml``) beside ``run3.csv`
     RF = "RF"
     RH = "RH"
 
+    [imu]                     # optional: harness frame and label clock (sledmj.imu.frame;
+    lateral_axis = "x"        #   written by `python -m sledmj.imu align RECORDING --write`)
+    mirrored = false
+    label_offset_ms = 28.5
+
 Explicit keyword options override the sidecar, which overrides the registry.
 """
 
@@ -170,7 +175,7 @@ def _read_sidecar(path: Path) -> dict[str, object]:
             table = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise RecordingError(f"{path}: not valid TOML ({exc})") from None
-    known = {"name", "rate_hz", "mass_kg", "l0_m", "limbs", "force_zero_percentile", "g"}
+    known = {"name", "rate_hz", "mass_kg", "l0_m", "limbs", "force_zero_percentile", "g", "imu"}
     unknown = sorted(set(table) - known)
     if unknown:
         raise RecordingError(f"{path}: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
@@ -204,6 +209,7 @@ def resolve_metadata(
     sidecar = sidecar_path(path)
     if sidecar is not None:
         table = _read_sidecar(sidecar)
+        table.pop("imu", None)  # the harness frame and label clock: read by sledmj.imu.frame
         if "limbs" in table:
             mapping_default = _limb_mapping(table.pop("limbs"), mapping_default, str(sidecar))  # type: ignore[arg-type]
         values.update(table)

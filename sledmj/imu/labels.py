@@ -9,6 +9,8 @@ published recordings have no stance under 7 samples and no swing under 24).
 (all other columns and the header kept as they are, trailing comma included), plus a TOML
 sidecar carrying the recording's metadata (rate, body size, limb mapping), so the file reads
 back with :func:`sledmj.data.load_recording` and ``python -m sledmj.stats LABELS.csv`` runs on it.
+A source without stance columns (IMU and force only, :func:`load_imu_recording`) gets the four
+columns appended, named by its limb mapping.
 """
 
 from __future__ import annotations
@@ -60,12 +62,60 @@ def binarise(prob: np.ndarray, *, threshold: float | Sequence[float] = 0.5, min_
     return out
 
 
-def write_labels(recording: Recording, stance: np.ndarray, out: str | Path, *, name: str | None = None) -> list[Path]:
+def has_stance_columns(path: str | Path, metadata) -> bool:
+    """Whether the CSV at ``path`` has all four stance columns of ``metadata``'s limb mapping.
+
+    Raises:
+        RecordingError: it has some of them but not all (a labelled file with a column missing).
+    """
+    from sledmj.data.recording import _read_csv
+
+    header, _ = _read_csv(Path(path))
+    wanted = [metadata.limb_mapping[limb] for limb in LIMBS]
+    present = [c for c in wanted if c in header]
+    if present and len(present) < 4:
+        missing = [c for c in wanted if c not in header]
+        raise RecordingError(f"{path}: stance column(s) {', '.join(missing)} missing (has {', '.join(present)}); "
+                             "give all four or none (an IMU-only recording)")
+    return len(present) == 4
+
+
+def load_imu_recording(path: str | Path, metadata) -> tuple[Recording, bool]:
+    """A recording for the IMU tools, with or without stance labels: ``(recording, labelled)``.
+
+    A file with its four stance columns is read by :func:`sledmj.data.load_recording`; one with
+    none of them (``epoch``, the IMU and ``force`` only) is read the same way with all-swing stance
+    (``labelled`` False), so that it can be predicted and its labels written.
+    """
+    from sledmj.data.recording import (IMU_COLUMNS, Recording, _check_epoch, _column, _read_csv, _require_columns,
+                                       load_recording)
+
+    path = Path(path)
+    if has_stance_columns(path, metadata):
+        return load_recording(path, metadata=metadata), True
+    header, rows = _read_csv(path)
+    _require_columns(path, header, ["epoch", "force", *IMU_COLUMNS])
+    columns = {name: i for i, name in enumerate(header) if name}
+    epoch = _column(path, header, rows, columns, "epoch")
+    _check_epoch(path, epoch)
+    force = _column(path, header, rows, columns, "force")
+    imu = np.stack([_column(path, header, rows, columns, c) for c in IMU_COLUMNS], axis=1)
+    frame = _column(path, header, rows, columns, "frame") if "frame" in columns else None
+    zero = float(np.percentile(force, metadata.force_zero_percentile))
+    rec = Recording(path=path, metadata=metadata, epoch_ms=epoch, stance=np.zeros((len(epoch), 4), np.int8),
+                    force_raw_n=force, force_zero_n=zero, accel_g=imu[:, :3], gyro_dps=imu[:, 3:], frame=frame)
+    return rec, False
+
+
+def write_labels(recording: Recording, stance: np.ndarray, out: str | Path, *, name: str | None = None,
+                 alignment=None) -> list[Path]:
     """Write ``recording`` with its stance replaced by ``stance`` to ``out`` (+ ``out.toml``).
 
     Args:
         stance: ``(n, 4)`` 0/1, ``LH, LF, RF, RH`` (the recording's own order).
         name: recording name in the sidecar (default: the source's name + " (IMU-inferred)").
+        alignment: the :class:`sledmj.imu.frame.Alignment` the labels were inferred with; written
+            as the sidecar's ``[imu]`` table (the labels are on its label clock).
 
     Returns:
         The CSV and sidecar paths.
@@ -84,7 +134,13 @@ def write_labels(recording: Recording, stance: np.ndarray, out: str | Path, *, n
     rows = lines[1:]
     if len(rows) != recording.n_samples:
         raise RecordingError(f"{recording.path}: has {len(rows)} rows but the recording read {recording.n_samples}")
-    cols = [header.index(recording.metadata.limb_mapping[limb]) for limb in LIMBS]
+    names = [recording.metadata.limb_mapping[limb] for limb in LIMBS]
+    if not any(c in header for c in names):  # an IMU-only source: append the stance columns
+        at = len(header) - 1 if header and not header[-1] else len(header)  # before a trailing empty column
+        lines[0] = [*lines[0][:at], *names, *lines[0][at:]]
+        rows = [[*row[:at], *([""] * 4), *row[at:]] for row in rows]
+        header = [h.strip() for h in lines[0]]
+    cols = [header.index(c) for c in names]
     values = stance.astype(int).tolist()
     for row, v in zip(rows, values):
         for j, x in zip(cols, v):
@@ -101,7 +157,14 @@ def write_labels(recording: Recording, stance: np.ndarray, out: str | Path, *, n
     sidecar.write_text(
         f"# metadata of {out.name}: stance inferred from the IMU of {Path(recording.path).name} by sledmj.imu\n"
         f"name = {json.dumps(label)}\nrate_hz = {meta.rate_hz!r}\nmass_kg = {meta.mass_kg!r}\nl0_m = {meta.l0_m!r}\n"
-        f"force_zero_percentile = {meta.force_zero_percentile!r}\ng = {meta.g!r}\n\n[limbs]\n{limbs}\n",
+        f"force_zero_percentile = {meta.force_zero_percentile!r}\ng = {meta.g!r}\n\n[limbs]\n{limbs}\n"
+        + ("" if alignment is None else "\n" + _alignment_table(alignment)),
         encoding="utf-8",
     )
     return [out, sidecar]
+
+
+def _alignment_table(alignment) -> str:
+    from sledmj.imu.frame import sidecar_text
+
+    return sidecar_text(alignment)

@@ -19,6 +19,14 @@ samples; nothing here needs torch.
   when the groups agree exactly; a leg with no inferred stance in the stride makes it wrong.
 * **Gaits** (:func:`gait_comparison`): both matrices segmented on their own over the block; gait
   counts and the transition-count matrix of each, and their differences.
+* **Events** (:func:`event_detection`): touchdowns and liftoffs as events (the first stance, or
+  swing, sample of a run), per limb and kind. Video and inferred events are paired one to one,
+  nearest first, within a tolerance (``+-1`` sample, and ``+-20`` ms on the epoch clock, both
+  inclusive); precision = pairs / inferred events, recall = pairs / video events, F1 their
+  harmonic mean. Events in the block's first or last sample are left out (a run cut by the edge).
+  Timing bias +- SD (ms, inferred minus video) per limb and kind comes from the footfall matches.
+* **Gait confusion** (:func:`order_accuracy`): for each video stride, its video gait against the
+  gait of the inferred touchdown order in the same samples (rows video, columns inferred).
 """
 
 from __future__ import annotations
@@ -189,11 +197,14 @@ class OrderResult:
         strides: number of video strides tested.
         correct: strides whose inferred touchdown order equals the video one.
         gait_agree: strides whose gait from the inferred order equals the video gait.
+        confusion: ``confusion[video_gait][inferred_gait]`` stride counts (every label of
+            :data:`sledmj.data.gaits.LABELS` on both axes).
     """
 
     strides: int
     correct: int
     gait_agree: int
+    confusion: dict[str, dict[str, int]] = field(default_factory=dict)
 
     @property
     def accuracy(self) -> float:
@@ -209,15 +220,91 @@ def order_accuracy(video: np.ndarray, inferred: np.ndarray, *, start: int, stop:
     try:
         seg = segment_stance(video[start:stop], rate_hz=rate_hz, source="video block")
     except RecordingError:
-        return OrderResult(0, 0, 0)
+        return OrderResult(0, 0, 0, _empty_confusion())
     correct = agree = 0
+    confusion = _empty_confusion()
     for s in seg.strides:
         a, b = start + s.start, start + s.end
         g_video = touchdown_groups(video, a, b)
         g_inf = touchdown_groups(inferred, a, b)
         correct += g_video == g_inf
-        agree += s.gait == gait_of_groups(g_inf)
-    return OrderResult(strides=len(seg.strides), correct=correct, gait_agree=agree)
+        inferred_gait = gait_of_groups(g_inf)
+        agree += s.gait == inferred_gait
+        confusion[s.gait][inferred_gait] += 1
+    return OrderResult(strides=len(seg.strides), correct=correct, gait_agree=agree, confusion=confusion)
+
+
+def _empty_confusion() -> dict[str, dict[str, int]]:
+    return {a: {b: 0 for b in LABELS} for a in LABELS}
+
+
+# ------------------------------------------------------------------------- events
+
+EVENT_KINDS = ("touchdown", "liftoff")
+TOLERANCES = {"1_sample": ("samples", 1.0), "20_ms": ("ms", 20.0)}
+"""Event-detection tolerances: name -> (unit, half-width), inclusive."""
+
+
+def event_samples(column: np.ndarray, kind: str) -> np.ndarray:
+    """Samples of one limb's touchdowns (first stance sample of a run) or liftoffs (first swing sample)."""
+    col = np.asarray(column).astype(np.int8)
+    d = np.diff(col)
+    return np.flatnonzero(d == (1 if kind == "touchdown" else -1)) + 1
+
+
+def match_events(video: np.ndarray, inferred: np.ndarray, tolerance: float) -> list[tuple[int, int]]:
+    """One-to-one pairs ``(i, j)`` of event positions with ``|inferred[j] - video[i]| <= tolerance``, nearest first."""
+    video = np.asarray(video, dtype=float)
+    inferred = np.asarray(inferred, dtype=float)
+    cand = []
+    for i, v in enumerate(video):
+        lo, hi = np.searchsorted(inferred, v - tolerance - 1e-9), np.searchsorted(inferred, v + tolerance + 1e-9, side="right")
+        cand.extend((abs(inferred[j] - v), i, j) for j in range(lo, hi))
+    cand.sort()
+    used_v, used_p, pairs = set(), set(), []
+    for _, i, j in cand:
+        if i not in used_v and j not in used_p:
+            used_v.add(i)
+            used_p.add(j)
+            pairs.append((i, j))
+    return sorted(pairs)
+
+
+def _prf(tp: int, n_video: int, n_inferred: int) -> dict[str, float | int]:
+    p = tp / n_inferred if n_inferred else float("nan")
+    r = tp / n_video if n_video else float("nan")
+    f1 = 2 * p * r / (p + r) if n_inferred and n_video and (p + r) > 0 else (0.0 if n_video or n_inferred else float("nan"))
+    return {"precision": p, "recall": r, "f1": f1, "matched": tp, "video": n_video, "inferred": n_inferred}
+
+
+def event_detection(video: np.ndarray, inferred: np.ndarray, *, start: int, stop: int,
+                    epoch_ms: np.ndarray) -> dict[str, Any]:
+    """Precision, recall and F1 of touchdown and liftoff events at each tolerance (module docstring).
+
+    Returns ``{tolerance: {"touchdown": {...}, "liftoff": {...}, "all": {...}, "per_limb": {limb: {kind: {...}}}}}``.
+    """
+    t = np.asarray(epoch_ms, dtype=float)
+    out: dict[str, Any] = {}
+    for name, (unit, tol) in TOLERANCES.items():
+        per_limb: dict[str, dict[str, Any]] = {}
+        totals = {k: [0, 0, 0] for k in EVENT_KINDS}
+        for k, limb in enumerate(LIMBS):
+            per_limb[limb] = {}
+            for kind in EVENT_KINDS:
+                v = start + event_samples(np.asarray(video)[start:stop, k], kind)
+                p = start + event_samples(np.asarray(inferred)[start:stop, k], kind)
+                v, p = v[(v > start) & (v < stop - 1)], p[(p > start) & (p < stop - 1)]
+                pv, pp = (v.astype(float), p.astype(float)) if unit == "samples" else (t[v], t[p])
+                tp = len(match_events(pv, pp, tol))
+                per_limb[limb][kind] = _prf(tp, len(v), len(p))
+                for i, val in enumerate((tp, len(v), len(p))):
+                    totals[kind][i] += val
+        entry = {kind: _prf(*totals[kind]) for kind in EVENT_KINDS}
+        entry["all"] = _prf(*(sum(totals[k][i] for k in EVENT_KINDS) for i in range(3)))
+        entry["per_limb"] = per_limb
+        entry["tolerance"] = {"unit": unit, "half_width": tol}
+        out[name] = entry
+    return out
 
 
 # -------------------------------------------------------------------------- gaits
@@ -261,7 +348,10 @@ class Evaluation:
 
     ``to_json()`` gives the ``evaluate --json`` object: ``iou_mean``, ``iou_per_limb``,
     ``order_accuracy``, ``td_error_ms``, ``lo_error_ms`` (medians of the absolute errors, ms),
-    ``footfalls_tested``, and the details behind them.
+    ``footfalls_tested``, and the details behind them: ``events`` (precision, recall and F1 of
+    touchdowns and liftoffs at +-1 sample and +-20 ms, :func:`event_detection`),
+    ``timing_bias_ms`` (bias +- SD per limb and event kind), ``gait_confusion`` (video gait ->
+    gait of the inferred order, per video stride).
     """
 
     limbs: tuple[LimbFootfalls, ...]
@@ -269,7 +359,18 @@ class Evaluation:
     gaits: dict[str, Any]
     block: tuple[int, int]
     mean_period_ms: float
+    events: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def timing_bias(self) -> dict[str, dict[str, dict[str, float | int]]]:
+        """Per limb and event kind (and pooled, ``"all"``): mean +- SD of inferred minus video time, ms, and n."""
+        def ms(v: np.ndarray) -> dict[str, float | int]:
+            return {"bias": float(v.mean()) if v.size else float("nan"),
+                    "sd": float(v.std(ddof=1)) if v.size > 1 else float("nan"), "n": int(v.size)}
+
+        out = {lf.limb: {"touchdown": ms(lf.td_error_ms), "liftoff": ms(lf.lo_error_ms)} for lf in self.limbs}
+        out["all"] = {"touchdown": ms(self._pooled("td_error_ms")), "liftoff": ms(self._pooled("lo_error_ms"))}
+        return out
 
     @property
     def footfalls_tested(self) -> int:
@@ -312,6 +413,9 @@ class Evaluation:
             "strides_tested": self.order.strides,
             "stride_gait_accuracy": self.order.gait_accuracy,
             "gait_comparison": self.gaits,
+            "gait_confusion": self.order.confusion,
+            "events": self.events,
+            "timing_bias_ms": self.timing_bias(),
             "block": list(self.block),
         }
         out.update(self.extra)
@@ -352,5 +456,5 @@ def evaluate_stance(
     return Evaluation(
         limbs=limbs, order=order_accuracy(video, inferred, start=start, stop=stop, rate_hz=rate_hz),
         gaits=gait_comparison(video, inferred, start=start, stop=stop, rate_hz=rate_hz), block=(start, stop),
-        mean_period_ms=period,
+        mean_period_ms=period, events=event_detection(video, inferred, start=start, stop=stop, epoch_ms=epoch_ms),
     )

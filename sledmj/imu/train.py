@@ -39,7 +39,9 @@ import torch
 
 from sledmj.imu.labels import binarise
 from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, TrainedRecording, n_parameters
-from sledmj.imu.windows import Block, features, samples_for, split_blocks
+from sledmj.imu.frame import (Alignment, canonical_imu, from_canonical_clock, mirror_features, mirror_stance,
+                              recording_alignment, to_canonical_clock)
+from sledmj.imu.windows import Block, Standardiser, features, imu_matrix, samples_for, split_blocks
 
 if TYPE_CHECKING:
     from sledmj.data.recording import Recording
@@ -72,6 +74,11 @@ class TrainConfig:
         members: networks in the ensemble (each trained from its own seed, probabilities
             averaged; trained in parallel processes when > 1).
         threads: torch CPU threads (per member).
+        mirror: mirror augmentation: a mirrored copy of every training recording (lateral IMU
+            channels negated, left and right limbs swapped; :mod:`sledmj.imu.frame`), drawn as
+            often as the original, so the model sees both leads of every gallop.
+        canonical: put every recording into the canonical harness frame and label clock
+            (:func:`sledmj.imu.frame.recording_alignment`) before training and prediction.
         threshold: stance when the probability is at least this (:func:`binarise`), or
             ``"calibrated"``: per limb ``w / (1 + w)`` with ``w`` that limb's ``pos_weight``.
             Weighted cross-entropy is minimised by ``p / (1 - p) = w q / (1 - q)`` (``q`` the
@@ -100,6 +107,8 @@ class TrainConfig:
     seed: int = 0
     members: int = 3
     threads: int = 1
+    mirror: bool = True
+    canonical: bool = True
     threshold: float | str = 0.5
     min_stance: int = 3
     min_swing: int = 3
@@ -171,9 +180,19 @@ def plan_split(recording: Recording, config: TrainConfig) -> tuple[Block, Block 
     return split_blocks(n, config.test_fraction, test_at=config.test_at, guard=guard)
 
 
-def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Callable[[Recording], int]) -> list[_Source]:
+def canonical_features(recording: Recording, alignment: Alignment | None) -> np.ndarray:
+    """``(n, 6)`` float32 features in the canonical frame (``alignment`` None: the raw frame, :func:`features`)."""
+    if alignment is None:
+        return features(recording)
+    raw = canonical_imu(imu_matrix(recording), alignment)
+    return Standardiser.fit(raw, source=str(recording.path)).apply(raw)
+
+
+def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Callable[[Recording], int],
+             alignments: Sequence[Alignment | None] | None = None) -> list[_Source]:
     out = []
-    for rec in recordings:
+    alignments = alignments or [None] * len(recordings)
+    for rec, al in zip(recordings, alignments):
         train_block, test_block = plan_split(rec, config)
         if len(train_block) < window(rec) * (1 + config.stretch) + 2:
             raise ValueError(
@@ -183,7 +202,19 @@ def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Calla
         record = TrainedRecording(file=Path(rec.path).name, name=rec.name, n_samples=rec.n_samples,
                                   train_block=(train_block.start, train_block.stop),
                                   test_block=(test_block.start, test_block.stop) if test_block else None)
-        out.append(_Source(x=features(rec), y=rec.stance.astype(np.float32), block=train_block, record=record))
+        x = canonical_features(rec, al)
+        y = rec.stance.astype(np.float32)
+        if al is not None:
+            shift = al.label_shift(rec.measured_rate_hz)
+            guard = samples_for(config.guard_s, rec.measured_rate_hz) if config.guard_s > 0 else 0
+            if test_block is not None and abs(shift) > guard:
+                raise ValueError(f"{rec.path}: the label clock shift of {shift} samples is larger than the guard gap "
+                                 f"({guard} samples); raise --guard-s")
+            y = to_canonical_clock(y, al, rec.measured_rate_hz)
+        out.append(_Source(x=x, y=y, block=train_block, record=record))
+        if config.mirror:
+            out.append(_Source(x=mirror_features(x), y=np.ascontiguousarray(mirror_stance(y)), block=train_block,
+                               record=record))
     return out
 
 
@@ -331,7 +362,8 @@ def train(
     def window(rec: Recording) -> int:
         return samples_for(config.window_s, rec.measured_rate_hz)
 
-    sources = _sources(recordings, config, window)
+    alignments = [recording_alignment(rec) for rec in recordings] if config.canonical else None
+    sources = _sources(recordings, config, window, alignments)
     lengths = [window(rec) for rec in recordings]
     length = min(lengths)  # one batch shape; the rates differ by a few per cent at most
     stance = np.concatenate([s.y[s.block.slice] for s in sources])
@@ -377,7 +409,11 @@ def train(
         "pos_weight": [float(v) for v in pos_weight], "seconds": seconds, "steps_done": steps_done, "message": message,
         "member_seeds": seeds, "member_seconds": [m.seconds for m in members], "torch": str(torch.__version__),
     }
-    model = StanceModel(nets=tuple(nets), trained_on=tuple(s.record for s in sources), settings=settings)
+    if alignments is not None:
+        settings["frame"] = "canonical"
+        settings["alignment"] = {Path(r.path).name: a.to_json() | {"how": None} for r, a in zip(recordings, alignments)}
+    records = tuple(dict.fromkeys(s.record for s in sources))  # a mirrored copy is the same recording
+    model = StanceModel(nets=tuple(nets), trained_on=records, settings=settings)
     return TrainResult(model=model, seconds=seconds, steps_done=steps_done,
                        loss_history=tuple(m.loss_history for m in members),
                        n_parameters=sum(n_parameters(n) for n in nets), message=message)
@@ -395,12 +431,14 @@ class Prediction:
         probability: ``(len(block), 4)`` stance probabilities, ``LH, LF, RF, RH``.
         stance: ``(len(block), 4)`` int8 labels after :func:`binarise`.
         seconds: wall-clock time of feature extraction + network + labels, s.
+        alignment: the recording's frame and clock the prediction used (None: raw frame, legacy model).
     """
 
     block: Block
     probability: np.ndarray
     stance: np.ndarray
     seconds: float
+    alignment: Alignment | None = None
 
     def full_stance(self, n: int) -> np.ndarray:
         """``(n, 4)`` stance with the predicted block filled in (zeros, i.e. swing, elsewhere)."""
@@ -409,15 +447,34 @@ class Prediction:
         return out
 
 
-def predict(model: StanceModel, recording: Recording, *, block: Block | None = None) -> Prediction:
-    """Infer the stance of ``recording`` (default: all of it) from its IMU alone."""
+def predict(model: StanceModel, recording: Recording, *, block: Block | None = None,
+            alignment: Alignment | None = None, mirror_tta: bool | None = None) -> Prediction:
+    """Infer the stance of ``recording`` (default: all of it) from its IMU alone.
+
+    A model trained in the canonical frame (``settings["frame"] == "canonical"``) sees the
+    recording in that frame (``alignment``, default :func:`sledmj.imu.frame.recording_alignment`),
+    and its output is moved from the canonical clock back onto the recording's label clock.
+    ``mirror_tta`` (default: the model's ``settings["mirror_tta"]``, else off) also runs the
+    network on the mirrored recording and averages its left/right-swapped probabilities in.
+    """
     t0 = time.perf_counter()
     torch.set_num_threads(int(model.settings.get("train", {}).get("threads", 2)))
     block = Block(0, recording.n_samples) if block is None else block
-    prob = model.predict_proba(features(recording), block=block)
     s = model.settings
+    canonical = s.get("frame") == "canonical"
+    if canonical and alignment is None:
+        alignment = recording_alignment(recording)
+    x = canonical_features(recording, alignment if canonical else None)
+    prob = model.predict_proba(x, block=block)
+    if mirror_tta is None:
+        mirror_tta = bool(s.get("mirror_tta", False))
+    if mirror_tta:
+        prob = 0.5 * (prob + mirror_stance(model.predict_proba(mirror_features(x), block=block)))
+    if canonical and alignment is not None:
+        prob = from_canonical_clock(prob, alignment, recording.measured_rate_hz)
     stance = binarise(prob, threshold=s["threshold"], min_stance=s["min_stance"], min_swing=s["min_swing"])
-    return Prediction(block=block, probability=prob, stance=stance, seconds=time.perf_counter() - t0)
+    return Prediction(block=block, probability=prob, stance=stance, seconds=time.perf_counter() - t0,
+                      alignment=alignment if canonical else None)
 
 
 def evaluation_block(model: StanceModel, recording: Recording, requested: Block | None = None) -> tuple[Block, str]:

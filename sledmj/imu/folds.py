@@ -1,0 +1,100 @@
+"""Validation folds inside a recording's training block (how recipes are chosen; ``docs/imu-experiments.md``).
+
+Fold A trains on the first 70 % of the training block and scores its last 30 %; fold B trains on
+the last 70 % and scores the first 30 % (0.5 s guard gaps). Nothing of the recording's test block
+(by default its last 45 %) is read, and no other recording is scored::
+
+    python -m sledmj.imu.folds Individual_1_GX010290_120_Hz.csv --fold A B [--members 1] [--steps 1200] \\
+        [--no-mirror] [--no-canonical] [--out DIR] [--json]
+
+Each fold prints the mean stance IoU with and without mirror test-time averaging
+(:func:`sledmj.imu.train.predict`, ``mirror_tta``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from sledmj.cli import common
+
+
+def training_block_only(recording, config) -> Any:
+    """The recording cut to its training block under ``config`` (a recording of that many samples)."""
+    from sledmj.imu.train import plan_split
+
+    train_block, _ = plan_split(recording, config)
+    n = train_block.stop
+    cut = lambda a: None if a is None else a[:n]  # noqa: E731
+    return dataclasses.replace(recording, epoch_ms=cut(recording.epoch_ms), stance=cut(recording.stance),
+                               force_raw_n=cut(recording.force_raw_n), accel_g=cut(recording.accel_g),
+                               gyro_dps=cut(recording.gyro_dps), frame=cut(recording.frame))
+
+
+def run_fold(recording, fold: str, config, model_config, out: Path | None = None) -> dict[str, Any]:
+    from sledmj.imu.metrics import evaluate_stance
+    from sledmj.imu.train import TrainConfig, evaluation_block, predict, train
+
+    inner = training_block_only(recording, TrainConfig())
+    cfg = dataclasses.replace(config, test_fraction=0.3, test_at="end" if fold == "A" else "start")
+    t0 = time.perf_counter()
+    result = train([inner], cfg, model_config)
+    block, _ = evaluation_block(result.model, inner)
+    scores = {}
+    for tta in (False, True):
+        pred = predict(result.model, inner, block=block, mirror_tta=tta)
+        ev = evaluate_stance(inner.stance, pred.full_stance(inner.n_samples), rate_hz=inner.rate_hz, start=block.start,
+                             stop=block.stop, epoch_ms=inner.epoch_ms)
+        scores["mirror_tta" if tta else "plain"] = {"iou_mean": ev.iou_mean, "footfalls": ev.footfalls_tested}
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        result.model.save(out / f"{recording.metadata.key}_fold_{fold}.pt")
+    return {"recording": recording.name, "fold": fold, "block": block.to_json(), "seconds": time.perf_counter() - t0,
+            "members": cfg.members, "steps": cfg.steps, "mirror": cfg.mirror, "canonical": cfg.canonical, **scores}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = common.parser("python -m sledmj.imu.folds", "Validation folds inside a recording's training block.")
+    p.add_argument("recordings", nargs="+")
+    p.add_argument("--fold", nargs="+", choices=("A", "B"), default=["A", "B"])
+    p.add_argument("--members", type=int, default=1)
+    p.add_argument("--steps", type=int, default=None)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-mirror", action="store_true")
+    p.add_argument("--no-canonical", action="store_true")
+    p.add_argument("--out", default=None, help="also save each fold's model here")
+    common.add_json(p, "the fold scores")
+    common.add_recording_arguments(p)
+
+    def run(args: argparse.Namespace) -> int:
+        from sledmj.imu.model import ModelConfig
+        from sledmj.imu.train import TrainConfig
+
+        config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
+                             canonical=not args.no_canonical, **({"steps": args.steps} if args.steps else {}))
+        rows = []
+        for path in args.recordings:
+            rec = common.load_recording_arg(path, args)
+            for fold in args.fold:
+                row = run_fold(rec, fold, config, ModelConfig(), Path(args.out) if args.out else None)
+                rows.append(row)
+                print(json.dumps(row), file=sys.stderr, flush=True)
+        if args.json:
+            common.print_json({"folds": rows})
+        else:
+            for r in rows:
+                print(f"{r['recording']} fold {r['fold']}: IoU {r['plain']['iou_mean']:.3f} (mirror TTA "
+                      f"{r['mirror_tta']['iou_mean']:.3f}) on {r['plain']['footfalls']} footfalls, {r['seconds']:.0f} s")
+        return 0
+
+    return common.run(lambda: p, argv, runner=run)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
