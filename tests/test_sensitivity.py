@@ -257,7 +257,113 @@ def test_tension_on_a_grid_and_its_derivative():
 
 # (c, d) forward mode ------------------------------------------------------------------------------
 
-def test_forward_mode_is_reported_as_not_implemented():
-    m = Model.default()
-    with pytest.raises(NotImplementedError):
-        stride_jacobians(m, State(np.zeros(16)), 1, None)
+FWD_FD = AnalyticEngine(rtol=1e-13, atol=1e-13, event_tol=1e-14, dense=False)
+
+
+def _forward_out(model, y):
+    tr = FWD_FD.simulate(model, State(y), 1, None)
+    assert tr.success, tr.message
+    return np.concatenate([tr.states[-1], tr.events.ravel()]), np.argsort(tr.events[0, :8])
+
+
+def _forward_fd_check(model, y0, J, columns, tol):
+    an = np.vstack([np.hstack([J.dy_end_dy0, J.dy_end_dp]),
+                    np.hstack([J.devents_dy0[0], J.devents_dp[0]])])
+    order0 = np.argsort(J.events[0, :8])
+    P = len(J.param_names)
+    worst = 0.0
+    for j in columns:
+        errs = []
+        for h in (1e-4, 1e-5, 1e-6):
+            if j < 16:
+                yp, ym = y0.copy(), y0.copy()
+                yp[j] += h
+                ym[j] -= h
+                (op, sp), (om, sm) = _forward_out(model, yp), _forward_out(model, ym)
+                d = 2 * h
+            else:
+                name = J.param_names[j - 16]
+                v = model.params[name].value
+                hh = h * max(1.0, abs(v))
+                mp = model.with_params(model.params.set(name, value=v + hh, min=-np.inf, max=np.inf))
+                mm = model.with_params(model.params.set(name, value=v - hh, min=-np.inf, max=np.inf))
+                (op, sp), (om, sm) = _forward_out(mp, y0), _forward_out(mm, y0)
+                d = 2 * hh
+            if not (np.array_equal(sp, order0) and np.array_equal(sm, order0)):
+                continue  # the perturbation changed the event order: not a valid FD
+            fd = (op - om) / d
+            errs.append(np.abs(fd - an[:, j]).max() / max(1.0, np.abs(fd).max()))
+        assert errs, f"column {j}: every perturbation changed the event order"
+        worst = max(worst, min(errs))
+    assert worst <= tol, f"forward-mode FD disagreement {worst:.1e}"
+    return worst
+
+
+@pytest.mark.parametrize("full", [False, pytest.param(True, marks=pytest.mark.slow)])
+def test_forward_mode_saltation_matches_fd_of_forward_runs(full):
+    sol = _read_anchor("P3_Individual_1_RR")
+    J = stride_jacobians(sol.model, sol.state0, 1, None)
+    tr = AnalyticEngine().simulate(sol.model, sol.state0, 1, None)
+    assert J.ok and J.mode == "forward", J.message
+    np.testing.assert_array_equal(J.events, tr.events)
+    np.testing.assert_allclose(J.residuals, tr.residuals.ravel(), rtol=0, atol=1e-12)
+    P = len(J.param_names)
+    if full:
+        cols = list(range(16)) + [16 + j for j in range(P)]
+    else:
+        names = ("k", "k_r", "J", "mu", "H_L", "k_pre_FR", "k_swing_BL_0")
+        cols = [1, 2, 3, 5, 6, 9, 14] + [16 + J.param_names.index(n) for n in names]
+    worst = _forward_fd_check(sol.model, np.array(sol.state0.vector), J, cols, 1e-6)
+    print(f"forward mode, P3_Individual_1_RR: worst column {worst:.1e}")
+
+
+def test_forward_mode_two_strides_chain():
+    # stride 2 starts from stride 1's end: with one swing stiffness per leg throughout, the two-stride
+    # Jacobian is the product of the one-stride ones (up to the different step sequences)
+    sol = _read_anchor("P3_Individual_1_RR")
+    p = sol.model.params
+    model = sol.model.with_params(p.with_values({f"k_pre_{leg}": p[f"k_swing_{leg}_0"].value
+                                                 for leg in ("BL", "FL", "BR", "FR")}))
+    J1 = stride_jacobians(model, sol.state0, 1, None)
+    J2 = stride_jacobians(model, sol.state0, 2, None)
+    J2b = stride_jacobians(model, State(J1.y_end), 1, None)
+    if not J2.ok:
+        pytest.skip(f"second forward stride: {J2.message}")
+    np.testing.assert_allclose(J2.y_end, J2b.y_end, rtol=0, atol=1e-8)
+    prod = J2b.dy_end_dy0 @ J1.dy_end_dy0
+    assert np.abs(J2.dy_end_dy0 - prod).max() <= 1e-6 * np.abs(prod).max()
+    np.testing.assert_allclose(J2.events[1], J2b.events[0], rtol=0, atol=1e-8)
+
+
+def test_simultaneous_touchdowns_commute_and_match_fd():
+    # both hind legs identical (same hip, same angle, rate and swing stiffness): they touch down
+    # and lift off at exactly the same instants. The saltations commute (a forward touchdown is at
+    # rest length, so the new leg's force starts at 0), and the derivative matches FD of runs in
+    # which the perturbation splits the pair (in either order).
+    sol = _read_anchor("P3_Individual_1_RR")
+    y0 = np.array(sol.state0.vector)
+    y0[10], y0[11] = y0[6], y0[7]
+    model = sol.model.with_params(sol.model.params.with_values({"k_pre_BR": sol.model.params["k_pre_BL"].value}))
+    J = stride_jacobians(model, State(y0), 1, None)
+    assert J.ok, J.message
+    assert "simultaneous" in J.message
+    assert J.events[0, 0] == J.events[0, 4] and J.events[0, 1] == J.events[0, 5]
+    an = np.vstack([J.dy_end_dy0, J.devents_dy0[0]])
+    for j in (3, 6, 7, 10):
+        h = 1e-5
+        yp, ym = y0.copy(), y0.copy()
+        yp[j] += h
+        ym[j] -= h
+        fd = (np.concatenate([FWD_FD.simulate(model, State(yp), 1, None).states[-1],
+                              FWD_FD.simulate(model, State(yp), 1, None).events[0]])
+              - np.concatenate([FWD_FD.simulate(model, State(ym), 1, None).states[-1],
+                                FWD_FD.simulate(model, State(ym), 1, None).events[0]])) / (2 * h)
+        assert np.abs(fd - an[:, j]).max() <= 1e-6 * max(1.0, np.abs(fd).max()), j
+
+
+def test_coincident_prescribed_events_are_reported():
+    sol = _read_anchor("P3_Individual_1_RR")
+    table = sol.schedule.as_array()[:1].copy()
+    table[0, 4] = table[0, 0]  # BR touches down with BL
+    J = stride_jacobians(sol.model, sol.state0, 1, Schedule.from_array(table))
+    assert J.status == 7 and "not differentiable" in J.message

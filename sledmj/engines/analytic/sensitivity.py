@@ -17,6 +17,7 @@ import numpy as np
 from sledmj.engines.analytic import dynamics as dyn
 from sledmj.engines.analytic import jacobians as jac
 from sledmj.engines.analytic import sensitivity_core as sc
+from sledmj.engines.analytic import sensitivity_forward as sf
 from sledmj.engines.analytic.residuals import stride_residuals
 from sledmj.model import LEGS, SCHEDULE_COLUMNS, STATE_NAMES, Model, Schedule, State
 from sledmj.model.parameters import k_pre_name, k_swing_name, n_strides_of
@@ -176,9 +177,6 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
     dcdp = _dc_dp(model, names)
     kcols = _swing_columns(model, names, strides)
     prescribed = schedule is not None
-    if not prescribed:
-        raise NotImplementedError("stride_jacobians: forward (event-driven) mode is not implemented yet; "
-                                  "pass the schedule (prescribed mode)")
     if prescribed and schedule.n_strides < strides:
         raise ValueError(f"schedule holds {schedule.n_strides} strides, {strides} requested")
     n_tau = 9 * strides if prescribed else 0
@@ -229,9 +227,10 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
             else:
                 ev = np.zeros(8)
                 dev_loc = np.zeros((9, ncl))
-                h, st, gi, fl, T = sc.forward_stride_sens(y, t, c, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
+                h, st, gi, fl, T = sf.forward_stride_sens(y, t, c, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
                                                           max_stride_time, event_tol, S_loc, ev, dev_loc, foot, dfoot,
                                                           g_arr, gi, tens, dtens_loc)
+                T = float(T)
                 M = _local_to_global(S_glob, dcdp, kcols, n, ncl, G, P)
                 events[n, :8], events[n, 8] = ev, T
                 dev[n] = dev_loc @ M

@@ -7,13 +7,9 @@ Runge-Kutta stages of that step::
 
     dY_s = S + h sum_r a_sr dK_r,   dK_s = df/dy(Y_s) dY_s + df/dtheta(Y_s),   S+ = S + h sum_r b_r dK_r
 
-(the exact derivative of the discrete step map at fixed ``h``: the variational equation
-integrated by the same method). Jumps are applied at the events (docs/derivatives.md).
-
-Columns of ``S`` for one stride (local; the Python layer chains strides):
-``0:16`` the stride's start state, ``16:28`` the constants ``c``, ``28:32`` ``k_pre``,
-``32:36`` ``k_post`` per leg, and in prescribed mode ``36:45`` the 8 (wrapped) event times and
-the stride time ``T``.
+(the exact derivative of the step map at fixed ``h``; jumps at the events: docs/derivatives.md).
+Local columns of ``S`` (the Python layer chains strides): ``0:16`` start state, ``16:28`` ``c``,
+``28:32`` ``k_pre``, ``32:36`` ``k_post``; prescribed mode: ``36:45`` the 8 event times and ``T``.
 """
 
 from __future__ import annotations
@@ -25,7 +21,7 @@ from numba import njit
 
 from sledmj.engines.analytic import dynamics as dyn
 from sledmj.engines.analytic import jacobians as jac
-from sledmj.engines.analytic.core import EV_APEX, EV_LO, EV_TD, _degenerate, _event_value, _locate
+from sledmj.engines.analytic.core import EV_LO, EV_TD, _degenerate
 from sledmj.engines.analytic.integrator import (
     A, B, C, D, N_EXT, N_POW, N_STAGES, NY, attempt_step, dense_coefficients, dense_eval, rk_stages,
 )
@@ -49,23 +45,6 @@ MESSAGES = {
     GRID_OUTSIDE: "a grid time lies outside the simulated strides",
 }
 GRAZING_TOL = 1e-8
-N_SPLIT = 1
-
-
-class Work:
-    """Workspace arrays of the sensitivity loops (allocated once per call)."""
-
-    def __init__(self, ncol: int):
-        self.dK = np.zeros((N_EXT, NY, ncol))
-        self.dY = np.zeros((NY, ncol))
-        self.Sold = np.zeros((NY, ncol))
-        self.dF = np.zeros((N_POW, NY, ncol))
-        self.J = np.zeros((NY, NZ))
-        self.Jk = np.zeros((NY, 4))
-        self.w = np.zeros((jac.N_WORK, NZ))
-
-    def args(self):
-        return self.dK, self.dY, self.Sold, self.dF, self.J, self.Jk, self.w
 
 
 @njit(cache=True)
@@ -261,14 +240,10 @@ def _var_advance(F, y, t0, h, xa, xb, c, stance, ksw, S, kcol, dK, dY, J, Jk, w,
                 else:
                     hi = mid
             xr = 0.5 * (lo + hi)
-            for u in range(N_SPLIT):
-                _var_piece(F, y, t0, h, x_prev + (xr - x_prev) * u / N_SPLIT, x_prev + (xr - x_prev) * (u + 1) / N_SPLIT,
-                           c, stance, ksw, S, kcol, dK, dY, J, Jk, w, ys)
+            _var_piece(F, y, t0, h, x_prev, xr, c, stance, ksw, S, kcol, dK, dY, J, Jk, w, ys)
             x_prev = xr
         va = vm
-    for u in range(N_SPLIT):
-        _var_piece(F, y, t0, h, x_prev + (xb - x_prev) * u / N_SPLIT, x_prev + (xb - x_prev) * (u + 1) / N_SPLIT,
-                   c, stance, ksw, S, kcol, dK, dY, J, Jk, w, ys)
+    _var_piece(F, y, t0, h, x_prev, xb, c, stance, ksw, S, kcol, dK, dY, J, Jk, w, ys)
 
 
 @njit(cache=True)
@@ -413,10 +388,7 @@ def _touchdown(y, c, i, S, g):
 def _reset_of_f(fm, g, i, out):
     """``dR/dy f-`` of the touchdown of leg i (``g`` from :func:`.jacobians.stance_rate_grad`)."""
     out[:] = fm
-    acc = 0.0
-    for k in range(NY):
-        acc += g[k] * fm[k]
-    out[7 + 2 * i] = acc
+    out[7 + 2 * i] = np.dot(g[:NY], fm)
 
 
 @njit(cache=True)
