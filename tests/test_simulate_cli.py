@@ -60,3 +60,36 @@ def test_bad_input_is_one_clear_line(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "bad.json" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_json_names_the_two_kinds_of_residual(reference_dir, tmp_path, capsys):
+    """A transition's start-minus-end residuals are its change of gait, reported apart from the
+    event consistency (the solution's error), each by name."""
+    from sledmj.model.layout import ACTIVE_RESIDUALS, EVENT_CONSISTENCY
+
+    out = tmp_path / "tr.npz"
+    assert main(["--anchor-solution", str(reference_dir / "anchor-solutions/P4_TR_RL_Individual_1.mat"),
+                 "--out", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    r = np.load(out)["residuals"]
+    periodic = [k for k in ACTIVE_RESIDUALS if k not in EVENT_CONSISTENCY]
+    assert info["event_consistency_norm"] == pytest.approx(np.linalg.norm(r[:, EVENT_CONSISTENCY]))
+    assert info["periodicity_norm"] == pytest.approx(np.linalg.norm(r[:, periodic]))
+    assert info["residual_norm"] == pytest.approx(np.linalg.norm(r))
+    assert info["event_consistency_norm"] < info["periodicity_norm"]  # the gait change dominates
+    assert "change of gait" in info["residuals"] and "not an error" in info["residuals"]
+
+
+def test_out_equal_to_the_solution_is_refused_and_the_solution_kept(tmp_path, capsys):
+    from sledmj.model import Model, State
+    from sledmj.io.solution import Solution
+
+    path = tmp_path / "s.json"
+    Solution(Model.default(1), State.from_mapping({}, default=0.0), 1, name="s").save(path)
+    before = path.read_bytes()
+    for argv in (["--out", str(path)], ["--out", str(tmp_path / "." / "s.json")], ["--strides", "0", "--out", "o.npz"],
+                 ["--strides", "-2", "--out", "o.npz"], ["--repeat", "-1", "--out", "o.npz"]):
+        assert main(["--solution", str(path), *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ")
+    assert path.read_bytes() == before

@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -61,6 +63,79 @@ def parser(prog: str, description: str) -> Parser:
     return Parser(prog=prog, description=description)
 
 
+# -- typed values --------------------------------------------------------------------------------
+
+def positive_int(text: str) -> int:
+    """An argparse ``type``: a whole number >= 1 (``--strides``, ``--frames``, ``--width``, ...)."""
+    return _int_at_least(text, 1)
+
+
+def non_negative_int(text: str) -> int:
+    """An argparse ``type``: a whole number >= 0 (``--repeat``)."""
+    return _int_at_least(text, 0)
+
+
+def _int_at_least(text: str, low: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < low:
+        raise argparse.ArgumentTypeError(f"must be {'positive' if low == 1 else f'>= {low}'}, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """An argparse ``type``: a finite number > 0 (NaN and infinities refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+# -- outputs -------------------------------------------------------------------------------------
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+def refuse_overwrite(out: str | Path | None, inputs: Iterable[tuple[str, "str | Path | None"]], *, flag: str = "--out") -> None:
+    """Refuse (:class:`UsageError`) an output path that is one of the command's inputs.
+
+    ``inputs`` are ``(what, path)`` pairs (``("the recording", path)``); a ``None`` path is skipped.
+    Checked before anything is computed or written, so the input is never touched.
+    """
+    if out is None:
+        return
+    o = Path(out).expanduser()
+    for what, path in inputs:
+        if path is not None and _same_file(o, Path(path).expanduser()):
+            raise UsageError(f"{flag} {out} is {what} this command reads: it would be overwritten; choose another file")
+
+
+def refuse_overwrite_in(out: str | Path | None, folders: Iterable[tuple[str, "str | Path | None"]], *,
+                        flag: str) -> None:
+    """Refuse an output path that is an existing file inside one of the input ``folders``
+    (``(what, folder)`` pairs), which the command reads."""
+    if out is None:
+        return
+    o = Path(out).expanduser()
+    if not o.is_file():
+        return
+    for what, folder in folders:
+        if folder is not None and Path(folder).is_dir() and o.resolve().is_relative_to(Path(folder).resolve()):
+            raise UsageError(f"{flag} {out} is a file of {what} ({folder}) this command reads: it would be "
+                             "overwritten; choose another file")
+
+
 # -- JSON ----------------------------------------------------------------------------------------
 
 def add_json(p: argparse.ArgumentParser, what: str = "the result") -> None:
@@ -92,18 +167,22 @@ def add_solution_source(p: argparse.ArgumentParser) -> None:
 
 
 def load_solution_file(*, anchor: str | Path | None = None, solution: str | Path | None = None) -> "Solution":
-    """The solution in an authors' ``.mat`` file (``anchor``) or a sledmj JSON file (``solution``)."""
+    """The solution in an authors' ``.mat`` file (``anchor``) or a sledmj JSON file (``solution``),
+    refused by name when its model is not physical (:meth:`sledmj.model.Model.validate`)."""
     if (anchor is None) == (solution is None):
         raise UsageError("give one of --anchor-solution FILE.mat or --solution FILE.json")
     if anchor is not None:
         from sledmj.io.anchor import load_anchor
 
-        return load_anchor(anchor)
-    if Path(solution).suffix.lower() == ".mat":  # type: ignore[arg-type]
-        raise SolutionFileError(f"{solution}: a .mat file is one of the authors' solutions: give it with --anchor-solution")
-    from sledmj.io.solution import load_solution
+        sol = load_anchor(anchor)
+    else:
+        if Path(solution).suffix.lower() == ".mat":  # type: ignore[arg-type]
+            raise SolutionFileError(f"{solution}: a .mat file is one of the authors' solutions: give it with --anchor-solution")
+        from sledmj.io.solution import load_solution
 
-    return load_solution(solution)  # type: ignore[arg-type]
+        sol = load_solution(solution)  # type: ignore[arg-type]
+    sol.model.validate(str(anchor if anchor is not None else solution))
+    return sol
 
 
 def load_solution_source(args: argparse.Namespace) -> "Solution":

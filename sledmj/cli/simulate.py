@@ -11,9 +11,17 @@ stride's starting ``x``, as in the authors' runs), ``state_names``, ``tug_force`
 ``leg_force`` (N x 4, legs ``BL, FL, BR, FR``), ``grf`` (N x 4 x 2, ground reaction on the body),
 ``stride`` (N, from 0), ``events`` (strides x 9, ``BL_TD ... FR_LO, t_stride``, each from its own
 stride's start), ``event_names`` and ``residuals`` (strides x 27). ``--json`` prints
-``{"solution", "engine", "mode", "strides", "success", "residual_norm", "out"}``, with
-``--repeat N`` also ``"seconds_per_stride"`` (median) and ``"rhs_evaluations_per_stride"``.
-Exit status 1 when the simulation failed (the trajectory up to the failure is still written).
+``{"solution", "engine", "mode", "strides", "success", "event_consistency_norm",
+"periodicity_norm", "residual_norm", "residuals", "out"}``, with ``--repeat N`` also
+``"seconds_per_stride"`` (median) and ``"rhs_evaluations_per_stride"``. The residuals
+(docs/model.md section 6) are reported in two named parts: ``event_consistency_norm``, the norm
+of every stride's 9 event residuals (each foot on the ground at its prescribed touchdown and
+liftoff, ``dz = 0`` at the final apex), an error of the solution; and ``periodicity_norm``, the
+norm of every stride's start-minus-end residuals (tension, load, tugline distance, torso and leg
+states), which is zero for a periodic stride but, for a transition, measures the change of gait
+from one stride to the next, not an error. ``residual_norm`` is the norm of all of them
+(``"residuals"`` says so in words). Exit status 1 when the simulation failed (the trajectory up
+to the failure is still written).
 """
 
 from __future__ import annotations
@@ -21,11 +29,13 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from sledmj.cli import common
 from sledmj.io.run import default_mode, run_solution, save_npz
+from sledmj.model.layout import ACTIVE_RESIDUALS, EVENT_CONSISTENCY, N_RESIDUALS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,9 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("prescribed", "forward"), default=None,
                    help="prescribed event times (default when the solution has a schedule) or event-driven")
     p.add_argument("--engine", choices=("analytic", "mujoco"), default="analytic")
-    p.add_argument("--strides", type=int, default=None, help="number of strides (default: the solution's)")
+    p.add_argument("--strides", type=common.positive_int, default=None, help="number of strides (default: the solution's)")
     p.add_argument("--out", required=True, metavar="FILE.npz")
-    p.add_argument("--repeat", type=int, default=0, metavar="N", help="time N repetitions")
+    p.add_argument("--repeat", type=common.non_negative_int, default=0, metavar="N", help="time N repetitions")
     common.add_json(p, "a summary")
     p.add_argument("--plot", metavar="DIR", default=None,
                    help="also write the stride figure (body, forces, tension, swing rates, stick figures) to DIR")
@@ -57,15 +67,38 @@ def _plot(sol, traj, mode: str, engine: str, anchor: str | None, out_dir: str) -
     save(stride_figure(sol.model, traj, target, title=f"{sol.name}: {mode} on {engine}"), out_dir, f"stride_{sol.name}")
 
 
+def residual_summary(traj, *, transition: bool) -> dict[str, Any]:
+    """The residuals of a trajectory in two named parts (module docstring) and their meaning."""
+    r = np.asarray(traj.residuals, dtype=float).reshape(-1, N_RESIDUALS)
+    periodic = [k for k in ACTIVE_RESIDUALS if k not in EVENT_CONSISTENCY]
+    meaning = ("event_consistency_norm: feet on the ground at their prescribed events and dz = 0 at each apex "
+               "(an error of the solution); periodicity_norm: each stride's start minus end ")
+    meaning += ("(for a transition the change of gait between strides, not an error)" if transition
+                else "(zero for a periodic stride)")
+    return {"event_consistency_norm": float(np.linalg.norm(r[:, EVENT_CONSISTENCY])),
+            "periodicity_norm": float(np.linalg.norm(r[:, periodic])),
+            "residual_norm": traj.residual_norm(),
+            "residuals": meaning + "; residual_norm: all 27 residuals of every stride together"}
+
+
+def _is_transition(sol) -> bool:
+    kind = sol.meta.get("kind")
+    return kind == "transition" if kind in ("gait", "transition") else sol.n_strides > 1
+
+
 def run(args: argparse.Namespace) -> int:
+    common.refuse_overwrite(args.out, [("the solution", args.solution), ("the solution", args.anchor_solution)])
     sol = common.load_solution_source(args)
     mode = args.mode or default_mode(sol)
     traj = run_solution(sol, engine=args.engine, mode=mode, strides=args.strides)
-    save_npz(traj, args.out)
+    try:
+        save_npz(traj, args.out)
+    except OSError as exc:
+        raise common.cannot_write(args.out, exc) from None
     if args.plot:
         _plot(sol, traj, mode, args.engine, args.anchor_solution, args.plot)
     summary = {"solution": sol.name, "engine": args.engine, "mode": mode, "strides": traj.n_strides,
-               "success": traj.success, "residual_norm": traj.residual_norm(), "out": str(args.out)}
+               "success": traj.success, **residual_summary(traj, transition=_is_transition(sol)), "out": str(args.out)}
     if args.repeat > 0:
         times = []
         for _ in range(args.repeat):
@@ -77,7 +110,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         common.print_json(summary)
     else:
-        print(f"{sol.name}: {traj.n_strides} stride(s), {mode} on {args.engine}, |R| = {summary['residual_norm']:.3e} -> {args.out}")
+        kind = "change of gait" if _is_transition(sol) else "periodicity"
+        print(f"{sol.name}: {traj.n_strides} stride(s), {mode} on {args.engine}, event consistency "
+              f"{summary['event_consistency_norm']:.3e}, {kind} {summary['periodicity_norm']:.3e} -> {args.out}")
     if not traj.success:
         raise common.Failed(f"{sol.name}: the simulation failed: {traj.message}")
     return 0

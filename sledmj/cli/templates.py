@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", help="CSV file (a bare published file name is looked up in the data folder)")
     p.add_argument("--out", help="write the templates JSON to this file")
     common.add_json(p, "the templates")
-    p.add_argument("--grid-points", type=int, default=DEFAULT_GRID_POINTS, help="normalised-time grid size (default 101)")
+    p.add_argument("--grid-points", type=common.positive_int, default=DEFAULT_GRID_POINTS, help="normalised-time grid size (default 101)")
     p.add_argument("--event-convention", choices=("model", "authors"), default="model",
                    help="'authors' puts touchdowns one sample later, as in the authors' templates")
     p.add_argument("--include-self", action="store_true", help="also build A->A transition templates")
@@ -55,7 +55,10 @@ def summary_text(templates: TemplateSet) -> str:
 def run(args: argparse.Namespace) -> int:
     if args.grid_points < 2:
         raise common.UsageError("--grid-points must be at least 2")
-    rec = common.load_recording_arg(args.recording, args)
+    path = common.recording_paths([args.recording], all_published=False, data=args.data)[0]
+    common.refuse_overwrite(args.out, [("the recording", path), ("the recording's sidecar", path.with_suffix(".toml")),
+                                       ("the recording's sidecar", path.with_name(path.name + ".toml"))])
+    rec = common.load_recording_arg(path, args)
     seg = segment(rec, event_convention=args.event_convention)
     templates = build_templates(rec, seg, grid_points=args.grid_points, event_convention=args.event_convention,
                                 include_self=args.include_self)

@@ -40,6 +40,15 @@ def extend_model(model: Model, strides: int) -> Model:
     return Model(widen(default_parameters(strides), values), model.options)
 
 
+def stride_count(solution: Solution, strides: int | None) -> int:
+    """``strides``, else the solution's own number of strides; at least 1 (never 0 read as "default")."""
+    if strides is None:
+        return solution.n_strides
+    if isinstance(strides, bool) or int(strides) != strides or strides < 1:
+        raise SledmjError(f"the number of strides must be a whole number >= 1, got {strides!r}")
+    return int(strides)
+
+
 def default_mode(solution: Solution) -> str:
     """``prescribed`` when the solution has a schedule, else ``forward``."""
     return "prescribed" if solution.schedule is not None else "forward"
@@ -47,10 +56,13 @@ def default_mode(solution: Solution) -> str:
 
 def run_solution(solution: Solution, *, engine: str = "analytic", mode: str = "prescribed",
                  strides: int | None = None) -> Trajectory:
-    """Simulate ``solution`` on ``engine`` in ``mode`` (prescribed needs the solution's schedule)."""
+    """Simulate ``solution`` on ``engine`` in ``mode`` (prescribed needs the solution's schedule)
+    for ``strides`` strides (default: the solution's own); an unphysical model is refused by name
+    (:meth:`sledmj.model.Model.validate`)."""
     from sledmj.engines import get_engine
 
-    n = strides or solution.n_strides
+    n = stride_count(solution, strides)
+    solution.model.validate(solution.name)
     eng = get_engine(engine)
     if mode == "prescribed":
         if solution.schedule is None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -12,6 +13,40 @@ from sledmj.model.parameters import Parameters, default_parameters, n_strides_of
 
 #: The authors' code clamps the CoM-to-hip distance into this range before use.
 L_B_CLAMP = (0.1, 0.9)
+
+#: What makes a parameter value physical, whatever its optimiser bounds (those live in
+#: :mod:`sledmj.model.parameters` and may be widened): name -> (lowest, highest, lowest allowed,
+#: highest allowed, what the parameter is). ``(0, inf, False, False)`` reads "must be positive".
+PHYSICAL: dict[str, tuple[float, float, bool, bool, str]] = {
+    "k": (0.0, math.inf, False, False, "mean leg stiffness"),
+    "k_r": (0.0, math.inf, False, False, "hind/fore leg stiffness ratio"),
+    "J": (0.0, math.inf, False, False, "torso pitch inertia"),
+    "l": (0.0, math.inf, False, False, "rest leg length"),
+    "l_b": (0.0, 1.0, True, True, "CoM-to-hip distance, a fraction of the torso length"),
+    "M_L": (0.0, math.inf, False, False, "load mass"),
+    "k_t": (0.0, math.inf, True, False, "tugline stiffness"),
+    "l_t": (0.0, math.inf, False, False, "tugline rest length"),
+    "mu": (0.0, math.inf, True, False, "load friction coefficient"),
+    "theta_s": (-math.pi / 2, math.pi / 2, False, False, "slope angle"),
+    "H_L": (-math.inf, math.inf, False, False, "height of the tugline's load end"),
+}
+#: Every swing stiffness (``k_pre_<leg>``, ``k_swing_<leg>_<n>``): ``k_swing / l^2`` is the squared
+#: natural frequency of the swinging leg, so it must be positive.
+SWING_PHYSICAL = (0.0, math.inf, False, False, "swing stiffness")
+
+
+def _physical_rule(name: str) -> tuple[float, float, bool, bool, str] | None:
+    if name in PHYSICAL:
+        return PHYSICAL[name]
+    if name.startswith(("k_pre_", "k_swing_")):
+        return SWING_PHYSICAL
+    return None
+
+
+def _describe(lo: float, hi: float, lo_ok: bool, hi_ok: bool) -> str:
+    if hi == math.inf:
+        return "non-negative" if lo == 0 and lo_ok else "positive" if lo == 0 else f"{'>=' if lo_ok else '>'} {lo:g}"
+    return f"in {'[' if lo_ok else '('}{lo:g}, {hi:g}{']' if hi_ok else ')'}"
 
 
 @dataclass(frozen=True)
@@ -37,6 +72,38 @@ class Model:
 
     def with_params(self, params: Parameters) -> "Model":
         return Model(params, self.options)
+
+    def validate(self, name: str = "") -> "Model":
+        """Refuse a model that is not physical, naming the parameter; return the model itself.
+
+        Every parameter of section 4 must be present and physical by :data:`PHYSICAL` (masses,
+        inertia, lengths, leg and swing stiffnesses positive; tugline stiffness and friction
+        non-negative; ``l_b`` in [0, 1]; the slope within +-90 degrees), whatever its bounds say:
+        bounds are the optimiser's, and a solution file may widen them. Run by the command lines
+        and :func:`sledmj.io.run.run_solution` before anything is simulated.
+
+        Raises:
+            ParameterError: the first missing or unphysical parameter, by name and meaning,
+                with its value and what it must be (``name`` prefixes the message).
+        """
+        where = f"{name}: " if name else ""
+        missing = [p for p in PHYSICAL if p not in self.params]
+        if missing:
+            raise ParameterError(f"{where}missing parameter(s) {', '.join(missing)} "
+                                 f"({'; '.join(PHYSICAL[p][4] for p in missing)})")
+        if self.n_strides < 1:
+            raise ParameterError(f"{where}missing swing stiffnesses: no k_swing_<leg>_0 for every leg")
+        for pname, p in self.params.items():
+            rule = _physical_rule(pname)
+            if rule is None:
+                continue
+            lo, hi, lo_ok, hi_ok, what = rule
+            v = p.value
+            ok = math.isfinite(v) and (v > lo or (lo_ok and v == lo)) and (v < hi or (hi_ok and v == hi))
+            if not ok:
+                raise ParameterError(f"{where}parameter {pname!r} ({what}) must be {_describe(lo, hi, lo_ok, hi_ok)}, "
+                                     f"got {v:g}: not a physical model")
+        return self
 
     # Derived quantities shared by every engine --------------------------------------------
     def leg_stiffness(self) -> tuple[float, float]:
