@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import functools
 import http.server
+import json
 import shutil
 import subprocess
 import sys
 import threading
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -38,8 +40,42 @@ def test_where(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert str(tmp_path) in out.out and out.out.count("missing") == 2 and "fetch" in out.err
     for p in PUBLISHED:
         (tmp_path / p.filename).write_text("x")
+    assert data_main(["where", "--data", str(tmp_path)]) == 1  # there, but not the published files
+    out = capsys.readouterr()
+    assert out.out.count("corrupted") == 2 and "found" not in out.out
+    assert "SHA-256 not the pinned one" in out.err and "replaces a corrupted file" in out.err
+    assert data_main(["where", "--data", str(tmp_path), "--json"]) == 1
+    rows = json.loads(capsys.readouterr().out)["recordings"]
+    assert [(r["status"], r["present"]) for r in rows] == [("corrupted", False)] * 2
+
+
+def test_where_found_and_fetch_names_a_corrupted_file(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    import hashlib
+
+    import pooch
+
+    from sledmj.data import registry
+    from sledmj.data.fetch import fetch as fetch_files
+
+    pinned = [replace(p, sha256=hashlib.sha256(f"{p.filename}\n".encode()).hexdigest()) for p in PUBLISHED]
+    monkeypatch.setattr(registry, "PUBLISHED", tuple(pinned))
+    monkeypatch.setattr(sys.modules["sledmj.data.fetch"], "PUBLISHED", tuple(pinned))
+    for p in pinned:
+        (tmp_path / p.filename).write_text(f"{p.filename}\n")
     assert data_main(["where", "--data", str(tmp_path)]) == 0
-    assert capsys.readouterr().out.count("found") == 2
+    assert capsys.readouterr().out.count("  found ") == 2
+    (tmp_path / pinned[1].filename).write_text("truncated")
+    notes: list[str] = []
+
+    def retrieve(url, known_hash, fname, path, progressbar):  # a download that restores the file
+        (Path(path) / fname).write_text(f"{fname}\n")
+        return str(Path(path) / fname)
+
+    monkeypatch.setattr(pooch, "retrieve", retrieve)
+    fetch_files(tmp_path, log=notes.append)
+    assert len(notes) == 1 and pinned[1].filename in notes[0] and "corrupted" in notes[0] and "replacing" in notes[0]
+    assert data_main(["where", "--data", str(tmp_path)]) == 0
 
 
 def test_fetch_help_says_where_it_downloads(capsys: pytest.CaptureFixture[str]) -> None:

@@ -43,7 +43,7 @@ def test_no_trailing_comma_and_registry_by_name(tmp_path: Path) -> None:
 
 
 def test_individual_2_is_read_mirrored_by_default(tmp_path: Path) -> None:
-    syn = synthetic.standard()
+    syn = synthetic.standard(rate_hz=125.0)  # the rate of the file it stands in for
     path = syn.write(tmp_path / IND2, mirrored_header=True, trailing_comma=False)
     rec = load_recording(path)
     assert rec.metadata.mirrored and rec.rate_hz == 125.0 and rec.metadata.mass_kg == 25.0
@@ -149,3 +149,15 @@ def test_published_recordings(data_dir: Path) -> None:
     raw = np.genfromtxt(data_dir / IND2, delimiter=",", skip_header=1)
     np.testing.assert_array_equal(r2.stance[:, 0], raw[:, 14])  # 15th column, header "RH", published order "LH"
     assert r1.tension.max() == pytest.approx((128.75145511 + 16.08341847) / (30 * 9.81), rel=1e-9)
+
+
+def test_a_rate_the_time_column_contradicts_is_refused_naming_both(tmp_path: Path, capsys) -> None:
+    _, path = synthetic.write_standard(tmp_path)  # 120 Hz, by its sidecar and by its epoch column
+    with pytest.raises(RecordingError, match=r"read as 1000 Hz, but its time column 'epoch' .* 120\.0 Hz"):
+        load_recording(path, metadata=resolve_metadata(path, rate_hz=1000.0))
+    before = path.read_bytes()
+    assert stats_main([str(path), "--rate-hz", "1000"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "1000 Hz" in err[0] and "120.0 Hz" in err[0] and "--rate-hz 120" in err[0]
+    assert path.read_bytes() == before
+    assert load_recording(path, metadata=resolve_metadata(path, rate_hz=121.0)).rate_hz == 121.0  # within 2 %

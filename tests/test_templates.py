@@ -240,3 +240,18 @@ def test_against_the_authors_templates(data_dir: Path, reference_dir: Path, name
             assert scale == pytest.approx(0.982, abs=0.003) and abs(offset) < 0.001
         else:  # same slope; their zero is 1.06 N (0.0046 m g) above our 5th-percentile slack level
             assert scale == pytest.approx(1.0, abs=0.005) and offset == pytest.approx(-0.0046, abs=0.001)
+
+
+def test_out_equal_to_the_recording_is_refused_and_the_recording_kept(tmp_path, capsys):
+    import synthetic
+
+    from sledmj.cli.templates import main as templates_main
+
+    _, path = synthetic.write_standard(tmp_path)
+    sidecar = next(p for p in (path.with_suffix(".toml"), path.with_name(path.name + ".toml")) if p.exists())
+    before = {p: p.read_bytes() for p in (path, sidecar)}
+    for out in (path, tmp_path / "." / path.name, sidecar):
+        assert templates_main([str(path), "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: --out") and "would be overwritten" in err[0]
+    assert {p: p.read_bytes() for p in before} == before

@@ -5,9 +5,11 @@
     python -m sledmj.data fetch [--dest DIR] [--base-url URL] [--json]
     python -m sledmj.data where [--data DIR] [--json]
 
-``--json`` prints ``{"folder", "source", "recordings": [{"file", "path", "present", "sha256"}]}``
-(``sha256``: the pinned checksum, which ``fetch`` verifies). ``where`` exits with status 1 when a
-recording is missing.
+``--json`` prints ``{"folder", "source", "recordings": [{"file", "path", "present", "status",
+"sha256"}]}`` (``sha256``: the pinned checksum, which ``fetch`` verifies; ``status``: ``found``,
+``missing`` or ``corrupted``, a file there whose checksum is not the pinned one; ``present``: found).
+``where`` exits with status 1 when a recording is missing or corrupted; ``fetch`` replaces a
+corrupted file and says so.
 """
 
 from __future__ import annotations
@@ -36,11 +38,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _listing(folder: Path, source: str) -> dict:
+    from sledmj.data.fetch import file_status
     from sledmj.data.registry import PUBLISHED
 
-    return {"folder": str(folder), "source": source,
-            "recordings": [{"file": e.filename, "path": str(folder / e.filename), "present": (folder / e.filename).is_file(),
-                            "sha256": e.sha256} for e in PUBLISHED]}
+    rows = []
+    for e in PUBLISHED:
+        status = file_status(folder / e.filename, e.sha256)
+        rows.append({"file": e.filename, "path": str(folder / e.filename), "present": status == "found",
+                     "status": status, "sha256": e.sha256})
+    return {"folder": str(folder), "source": source, "recordings": rows}
 
 
 def run_fetch(args: argparse.Namespace) -> int:
@@ -66,10 +72,17 @@ def run_where(args: argparse.Namespace) -> int:
     else:
         print(f"{info['folder']}  (from {info['source']})")
         for r in info["recordings"]:
-            print(f"  {'found  ' if r['present'] else 'missing'}  {r['file']}")
-    missing = [r["file"] for r in info["recordings"] if not r["present"]]
+            print(f"  {r['status']:<9}  {r['file']}")
+    missing = [r["file"] for r in info["recordings"] if r["status"] == "missing"]
+    corrupted = [r["file"] for r in info["recordings"] if r["status"] == "corrupted"]
+    why = []
     if missing:
-        raise common.Failed(f"{', '.join(missing)} missing in {info['folder']}: run `python -m sledmj.data fetch` to download")
+        why.append(f"{', '.join(missing)} missing")
+    if corrupted:
+        why.append(f"{', '.join(corrupted)} corrupted (SHA-256 not the pinned one)")
+    if why:
+        raise common.Failed(f"{'; '.join(why)} in {info['folder']}: run `python -m sledmj.data fetch` to download"
+                            + (" (it replaces a corrupted file)" if corrupted else ""))
     return 0
 
 

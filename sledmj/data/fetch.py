@@ -6,6 +6,9 @@ the copies the project was developed on), so a changed upstream file is refused,
 
 from __future__ import annotations
 
+import hashlib
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from sledmj.data.locate import data_dir
@@ -18,10 +21,38 @@ REF = "main"
 BASE_URL = f"https://raw.githubusercontent.com/{REPOSITORY}/{REF}/{FOLDER}/"
 
 
-def fetch(dest: str | Path | None = None, *, base_url: str = BASE_URL, progress: bool = False) -> list[Path]:
+def sha256_of(path: str | Path) -> str:
+    """The SHA-256 of a file, as hex."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def file_status(path: str | Path, sha256: str) -> str:
+    """``"found"`` (the file, with the pinned checksum), ``"missing"`` or ``"corrupted"`` (there,
+    but its SHA-256 is not the pinned one: a truncated download, an edited copy)."""
+    path = Path(path)
+    if not path.is_file():
+        return "missing"
+    try:
+        return "found" if sha256_of(path) == sha256 else "corrupted"
+    except OSError:
+        return "corrupted"
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
+def fetch(dest: str | Path | None = None, *, base_url: str = BASE_URL, progress: bool = False,
+          log: Callable[[str], None] = _stderr) -> list[Path]:
     """Download both published CSV files into ``dest`` (default: the data folder) and verify them.
 
-    Files already there with the right checksum are not downloaded again.
+    Files already there with the right checksum are not downloaded again; a file there whose
+    checksum does not match (:func:`file_status` ``"corrupted"``) is replaced, and ``log`` says so
+    by name.
 
     Raises:
         NoDataError: a download failed (no network, server error) or a checksum did not match;
@@ -40,6 +71,9 @@ def fetch(dest: str | Path | None = None, *, base_url: str = BASE_URL, progress:
     paths = []
     for entry in PUBLISHED:
         url = base_url + entry.filename
+        if file_status(folder / entry.filename, entry.sha256) == "corrupted":
+            log(f"note: {folder / entry.filename} is corrupted (its SHA-256 is not the pinned "
+                f"{entry.sha256[:12]}...): replacing it with a fresh download")
         try:
             path = pooch.retrieve(
                 url, known_hash=f"sha256:{entry.sha256}", fname=entry.filename, path=folder, progressbar=progress

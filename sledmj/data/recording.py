@@ -6,6 +6,10 @@ the ground). Required: ``epoch``, ``force`` and the four stance columns named by
 the IMU channels and ``frame`` are read when present. A trailing comma on every line (an empty,
 nameless last column, as in Individual 1) is accepted.
 
+The nominal rate (the registry's, the sidecar's or ``--rate-hz``) must agree with the ``epoch``
+column's mean rate to :data:`RATE_TOLERANCE` (2 %; the published files agree to 0.003 %), else
+the file is refused naming both rates.
+
 Force zero: the tugline rests at a slack level that is not zero. The slack level is estimated as
 a low percentile of the whole ``force`` column, the 5th by default: the line goes slack in every
 aerial phase (~15-25 % of the samples), so the 5th percentile lies inside that slack band, while
@@ -147,6 +151,7 @@ def load_recording(
                 f"{path}: column {col!r}, line {bad[0] + 2}: stance must be 0 or 1, got {_fmt(stance[bad[0], j])}"
             )
     _check_epoch(path, epoch)
+    _check_rate(path, epoch, metadata.rate_hz)
     force = _column(path, header, rows, columns, "force")
     accel = gyro = frame = None
     if all(c in columns for c in IMU_COLUMNS):
@@ -237,6 +242,22 @@ def _check_epoch(path: Path, epoch: np.ndarray) -> None:
         k = back[0]
         raise RecordingError(
             f"{path}: column 'epoch', line {k + 3}: time goes backwards ({_fmt(epoch[k + 1])} after {_fmt(epoch[k])})"
+        )
+
+
+#: Largest relative difference between the nominal rate and the rate of the ``epoch`` column.
+RATE_TOLERANCE = 0.02
+
+
+def _check_rate(path: Path, epoch: np.ndarray, rate_hz: float) -> None:
+    """Refuse a nominal rate the file's own time column contradicts (a 120 Hz file read as 1000 Hz)."""
+    span_ms = float(epoch[-1] - epoch[0])
+    measured = 1000.0 * (epoch.size - 1) / span_ms
+    if abs(measured - rate_hz) > RATE_TOLERANCE * rate_hz:
+        raise RecordingError(
+            f"{path}: read as {rate_hz:g} Hz, but its time column 'epoch' holds {epoch.size} samples over "
+            f"{span_ms / 1000.0:.3f} s, {measured:.1f} Hz; give the file's own rate (--rate-hz {measured:.4g} "
+            f"or rate_hz in its sidecar)"
         )
 
 
