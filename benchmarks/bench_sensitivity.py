@@ -1,7 +1,8 @@
 """Time of a plain prescribed stride and of the same stride with its full Jacobian.
 
 Both are measured in the same run, on the authors' 11 anchor solutions (``../shared/reference``),
-per stride (a two-stride file counts as two), median over solutions and repeats.
+per stride (a two-stride file counts as two), median over solutions and repeats, in CPU time of
+this process (``time.process_time``: the machine may be shared).
 
     python benchmarks/bench_sensitivity.py [--repeats 20]
 """
@@ -17,6 +18,9 @@ import numpy as np
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.analytic.dynamics import pack_constants
 from sledmj.engines.analytic.sensitivity import stride_jacobians
+
+#: CPU time of this process: on a shared machine, less disturbed by other processes than wall time
+_clock = time.process_time
 
 ANCHORS = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "anchor-solutions"
 
@@ -48,12 +52,12 @@ def main() -> None:
         engine.run(c, ksw, y0, n, table)  # compile / warm
         stride_jacobians(sol.model, sol.state0, n, sol.schedule)
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0 = _clock()
             engine.run(c, ksw, y0, n, table)
-            plain.append((time.perf_counter() - t0) / n)
-            t0 = time.perf_counter()
+            plain.append((_clock() - t0) / n)
+            t0 = _clock()
             stride_jacobians(sol.model, sol.state0, n, sol.schedule)
-            full.append((time.perf_counter() - t0) / n)
+            full.append((_clock() - t0) / n)
     p, j = np.median(plain) * 1e3, np.median(full) * 1e3
     print(f"plain prescribed stride (AnalyticEngine.run, dense=False): {p:.3f} ms")
     print(f"stride with its full Jacobian (stride_jacobians):          {j:.3f} ms")
