@@ -98,6 +98,11 @@ def load_imu_recording(path: str | Path, metadata) -> tuple[Recording, bool]:
     columns = {name: i for i, name in enumerate(header) if name}
     epoch = _column(path, header, rows, columns, "epoch")
     _check_epoch(path, epoch)
+    import sledmj.data.recording as _recording
+
+    check_rate = getattr(_recording, "_check_rate", None)  # the nominal rate against the epoch column, where the loader has it
+    if check_rate is not None:
+        check_rate(path, epoch, metadata.rate_hz)
     force = _column(path, header, rows, columns, "force")
     imu = np.stack([_column(path, header, rows, columns, c) for c in IMU_COLUMNS], axis=1)
     frame = _column(path, header, rows, columns, "frame") if "frame" in columns else None
