@@ -12,6 +12,7 @@ import pytest
 
 from sledmj.cli import render as cli_render
 from sledmj.cli.common import UsageError
+from sledmj.errors import SledmjError
 from sledmj.render import backend, output
 from sledmj.render import painter as paint
 from sledmj.validation import pinned_gallop
@@ -229,3 +230,55 @@ def test_a_stance_at_the_start_is_refused_naming_the_leg():
 
     with pytest.raises(StanceAtStartError, match=r"gallop: leg FR in stance at the start"):
         run(Solution(case.model, case.state0, 1, sch, name="gallop"), engine="mujoco", mode="forward")
+
+
+def test_strip_has_a_legend_row_with_every_limb_colour(painter_and_traj, tmp_path):
+    import imageio.v2 as imageio
+
+    from sledmj.figures.style import LIMB_COLORS
+
+    painter, traj = painter_and_traj
+    frames = paint.frames_at(painter, traj, output.strip_times(traj, 2))
+    img = imageio.imread(output.write_strip(frames, tmp_path / "strip.png", ["a", "b"]))[..., :3].astype(int)
+    assert img.shape[0] == H + 22 + output.LEGEND_PX
+    key = img[-output.LEGEND_PX:]
+    for limb, hexcol in LIMB_COLORS.items():
+        rgb = np.array([int(hexcol[i:i + 2], 16) for i in (1, 3, 5)])
+        assert (np.abs(key - rgb).max(axis=2) < 12).sum() > 20, limb
+
+
+def test_bad_render_requests_are_one_line_before_simulating(tmp_path, capsys, monkeypatch):
+    """Zero or negative sizes and counts, an unknown extension, an unwritable output and the
+    solution itself as --out are refused by name (exit 2), before anything is simulated."""
+    from sledmj.io.solution import Solution
+
+    case = pinned_gallop("individual_1_RotR")
+    sol = tmp_path / "gallop.json"
+    Solution(case.model, case.state0, 1, name=case.name).save(sol)
+    before = sol.read_bytes()
+    monkeypatch.setattr(output, "simulate_for_render", lambda *a, **k: pytest.fail("simulated"))
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    cases = {
+        ("--frames", "0"): "--frames", ("--width", "0"): "--width", ("--height", "-3"): "--height",
+        ("--fps", "0"): "--fps", ("--strides", "0"): "--strides",
+        ("--out", str(tmp_path / "a.xyz")): "not a file type", ("--video", "--out", str(tmp_path / "a.png")): "not a file type",
+        ("--out", str(blocked / "a.png")): "cannot write", ("--video", "--out", str(blocked / "a.mp4")): "cannot write",
+        ("--out", str(sol)): "would be overwritten",
+    }
+    for extra, says in cases.items():
+        argv = ["--solution", str(sol), *extra] + ([] if "--out" in extra else ["--out", str(tmp_path / "o.png")])
+        assert cli_render.main(argv) == 2, extra
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and says in err[0], (extra, err)
+        assert "MP4 encoder" not in err[0]
+    assert sol.read_bytes() == before
+
+
+def test_an_unwritable_video_is_an_error_not_a_missing_encoder(tmp_path, capsys):
+    frames = [np.zeros((16, 16, 3), np.uint8)] * 3
+    if output.mp4_encoder() is not None:
+        pytest.skip("no MP4 encoder here")
+    with pytest.raises(SledmjError, match="cannot write the video"):
+        output.write_video(frames, "/proc/sledmj-test.mp4")
+    assert "MP4 encoder" not in capsys.readouterr().err

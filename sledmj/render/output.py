@@ -7,7 +7,9 @@ video (:func:`write_video`, MP4, or GIF without an encoder).
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +17,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sledmj.atomic import atomic_write
+from sledmj.errors import SledmjError
 from sledmj.model.layout import T_STRIDE
 from sledmj.render.backend import select_gl_backend
 from sledmj.render.painter import Painter, frames_at
@@ -31,8 +35,11 @@ def simulate_for_render(solution: "Solution", strides: int | None = None, *, sam
     """
     from sledmj.engines.mujoco import MujocoEngine, check_start
 
+    from sledmj.io.run import stride_count
+
+    solution.model.validate(solution.name)
     check_start(solution.schedule, solution.name)
-    n = strides or solution.n_strides
+    n = stride_count(solution, strides)
     model = solution.model
     if model.n_strides < n:
         from sledmj.io.run import extend_model
@@ -48,48 +55,131 @@ def strip_times(traj: "Trajectory", k: int) -> np.ndarray:
     return np.linspace(0.0, t_end, k, endpoint=False)
 
 
-def write_strip(frames: Sequence[np.ndarray], path: str | Path, labels: Sequence[str] | None = None, *, columns: int = 6) -> Path:
-    """Frames side by side (rows of ``columns``), with a label under each, as one PNG."""
+#: Suffixes of a strip (matplotlib's raster and vector formats) and of a video.
+STRIP_SUFFIXES: tuple[str, ...] = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".pdf", ".svg")
+VIDEO_SUFFIXES: tuple[str, ...] = (".mp4", ".mov", ".mkv", ".gif")
+LEGEND_PX = 26
+
+
+def check_output(path: str | Path, *, video: bool) -> Path:
+    """Refuse, before anything is simulated, an output whose suffix is not a strip's (or, with
+    ``video``, a video's) or whose folder cannot be written; creates the folder.
+
+    Raises:
+        SledmjError: the suffix (with the ones that work) or the folder and the system's reason.
+    """
+    path = Path(path)
+    allowed = VIDEO_SUFFIXES if video else STRIP_SUFFIXES
+    if path.suffix.lower() not in allowed:
+        what = "a video" if video else "a strip of frames (or use --video for a video)"
+        raise SledmjError(f"{path}: {path.suffix or 'no suffix'} is not a file type for {what}: use one of {', '.join(allowed)}")
+    if path.is_dir():
+        raise SledmjError(f"{path}: cannot write (it is a folder)")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SledmjError(f"{path}: cannot write ({exc.strerror or exc}: {exc.filename or path.parent})") from None
+    try:  # the real test: a file can be created there (permission bits say nothing to root, /proc, ...)
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=path.parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise SledmjError(f"{path}: cannot write ({exc.strerror or exc}: {path.parent})") from None
+    if path.exists() and not os.access(path, os.W_OK):
+        raise SledmjError(f"{path}: cannot write (permission denied)")
+    return path
+
+
+def _legend(fig, bottom: float, height: float) -> None:
+    """One row under the frames: each limb's foot colour and name (:data:`sledmj.figures.style.LIMB_COLORS`)."""
+    from sledmj.figures.style import LIMB_COLORS
+
+    names = {"LH": "left hind", "LF": "left fore", "RF": "right fore", "RH": "right hind"}
+    width_px = fig.get_figwidth() * fig.dpi
+    ax = fig.add_axes((0.0, bottom, 1.0, height))
+    ax.set_axis_off()
+    ax.set_xlim(0, width_px)
+    ax.set_ylim(0, 1)
+    wide = width_px >= 50 + 4 * 130
+    step = 130 if wide else (width_px - 40) / 4  # a narrow strip gets the limb names only
+    ax.text(8, 0.5, "feet:" if wide else "", ha="left", va="center", fontsize=9)
+    for i, (limb, color) in enumerate(LIMB_COLORS.items()):
+        x = (50 if wide else 12) + step * i
+        ax.plot([x], [0.5], "o", color=color, markersize=9 if wide else 7, clip_on=False)
+        ax.text(x + 9, 0.5, f"{limb} ({names[limb]})" if wide else limb, ha="left", va="center", fontsize=9 if wide else 8)
+    if width_px >= 50 + 4 * 130 + 230:
+        ax.text(width_px - 8, 0.5, "left legs drawn nearer the camera", ha="right", va="center", fontsize=8, color="0.35")
+
+
+def write_strip(frames: Sequence[np.ndarray], path: str | Path, labels: Sequence[str] | None = None, *, columns: int = 6,
+                legend: bool = True) -> Path:
+    """Frames side by side (rows of ``columns``), with a label under each and (``legend``) a key
+    to the feet's limb colours along the bottom, as one image (written atomically)."""
     from matplotlib.figure import Figure
 
     n = len(frames)
+    if n < 1:
+        raise SledmjError(f"{path}: a strip needs at least one frame")
     cols = min(columns, n)
     rows = int(np.ceil(n / cols))
     h, w = frames[0].shape[:2]
     label_px = 22 if labels else 0
+    legend_px = LEGEND_PX if legend else 0
     dpi = 100
-    fig = Figure(figsize=(cols * w / dpi, rows * (h + label_px) / dpi), dpi=dpi)
-    cell_h = 1.0 / rows
+    total_h = rows * (h + label_px) + legend_px
+    fig = Figure(figsize=(cols * w / dpi, total_h / dpi), dpi=dpi)
+    cell = (h + label_px) / total_h  # one row of frames and labels, as a fraction of the figure
+    base = legend_px / total_h
     for i, img in enumerate(frames):
         r, c = divmod(i, cols)
-        bottom = 1.0 - (r + 1) * cell_h + cell_h * label_px / (h + label_px)
-        ax = fig.add_axes((c / cols, bottom, 1.0 / cols, cell_h * h / (h + label_px)))
+        bottom = base + (rows - 1 - r) * cell + label_px / total_h
+        ax = fig.add_axes((c / cols, bottom, 1.0 / cols, h / total_h))
         ax.imshow(img, interpolation="nearest")
         ax.set_axis_off()
         if labels:
-            fig.text((c + 0.5) / cols, bottom - 0.5 * cell_h * label_px / (h + label_px), labels[i],
+            fig.text((c + 0.5) / cols, bottom - 0.5 * label_px / total_h, labels[i],
                      ha="center", va="center", fontsize=9)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, metadata={"Creator": "sledmj.render"})
-    return path
+    if legend:
+        _legend(fig, 0.0, base)
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt,
+                                                      metadata={"Creator": "sledmj.render"} if fmt == "png" else None))
+
+
+def mp4_encoder() -> str | None:
+    """Why no MP4 can be written here (no ffmpeg executable for imageio), or None when one can."""
+    try:
+        import imageio_ffmpeg
+
+        imageio_ffmpeg.get_ffmpeg_exe()
+    except Exception as exc:  # ImportError, RuntimeError("No ffmpeg exe could be found"), ...
+        return str(exc) or type(exc).__name__
+    return None
 
 
 def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 30) -> Path:
-    """An MP4 (H.264 via imageio-ffmpeg), or a GIF where no encoder is available."""
+    """An MP4 (H.264 via imageio-ffmpeg), or a GIF where no encoder is available.
+
+    Only a missing encoder falls back to the GIF; a file that cannot be written is an error.
+    """
     import imageio.v2 as imageio
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() != ".gif":
-        try:
-            with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=2) as w:
-                for f in frames:
-                    w.append_data(f)
+        missing = mp4_encoder()
+        if missing is None:
+            try:
+                with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=2) as w:
+                    for f in frames:
+                        w.append_data(f)
+            except (OSError, RuntimeError) as exc:  # ffmpeg reports a refused output as a broken pipe
+                raise SledmjError(f"{path}: cannot write the video ({str(exc).splitlines()[0] if str(exc) else exc})") from None
+            if not path.is_file() or path.stat().st_size == 0:  # ffmpeg may fail after taking every frame
+                raise SledmjError(f"{path}: cannot write the video (ffmpeg wrote no file there)")
             return path
-        except Exception as exc:  # no ffmpeg backend: fall back to a GIF beside it
-            print(f"no MP4 encoder ({exc}); writing a GIF instead", file=sys.stderr)
-            path = path.with_suffix(".gif")
+        print(f"no MP4 encoder ({missing}); writing a GIF instead", file=sys.stderr)
+        path = path.with_suffix(".gif")
     imageio.mimsave(path, list(frames), duration=1.0 / fps, loop=0)
     return path
 
@@ -110,6 +200,10 @@ def render(solution: "Solution", out: str | Path, *, strides: int | None = None,
 
     A simulation that fails is drawn up to its failure; :attr:`Rendered.success` says so.
     """
+    for name, value in (("frames", frames), ("width", width), ("height", height), ("fps", fps)):
+        if isinstance(value, bool) or int(value) != value or value < 1:
+            raise SledmjError(f"render: {name} must be a whole number >= 1, got {value!r}")
+    check_output(out, video=video)
     select_gl_backend()  # before the engine imports MuJoCo, which reads MUJOCO_GL
     traj = simulate_for_render(solution, strides)
     done = (traj.success, "" if traj.success else str(traj.message))
