@@ -154,3 +154,18 @@ def test_command_line_json_and_plot(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "sledmj.stability", "--solution", str(tmp_path / "none.json")],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and bad.stderr.startswith("error:") and "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize("case", ["ind1-rotl", "ind1-rotr", "ind1-tranl", "ind1-tranr", "ind2-rotl", "ind2-tranr"])
+def test_exact_monodromy_matches_the_finite_difference_return_map(case):
+    """Forward-mode sensitivities (saltation at every event, the apex end moving) against central
+    differences of the return map: agreement to the finite differences' own accuracy (the step study
+    above puts it near 1e-6 of max |M|)."""
+    from sledmj.stability.exact import forward_state_jacobian
+
+    sol = load_solution(RESULTS / f"{case}.json")
+    fe = floquet(sol.model, sol.state0, method="exact", jacobian=forward_state_jacobian)
+    ff = floquet(sol.model, sol.state0, method="fd", step=1e-5)
+    assert np.abs(fe.monodromy - ff.monodromy).max() / np.abs(ff.monodromy).max() < 1e-5
+    assert fe.spectral_radius == pytest.approx(ff.spectral_radius, rel=1e-5)
+    assert fe.neutral >= 0 and abs(fe.multipliers[fe.neutral] - 1.0) < 1e-8  # the family direction, exactly
