@@ -61,7 +61,7 @@ def test_r2():
 def test_json_contract(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(validate, "convergence", lambda case, **kw: [
         {"foot_mass": 1e-3, "timestep": 5e-4, "event_error_max": 1e-3, "force_r2": 0.999}])
-    code = validate_main(["--json", "--pinned", "--reference", str(tmp_path), "--plot", str(tmp_path / "c.png")])
+    code = validate_main(["--json", "--pinned", "--no-reference", "--plot", str(tmp_path / "c.png")])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(out) >= {"cases", "convergence"}
@@ -102,7 +102,7 @@ def test_an_unsolved_template_is_a_failing_case(tmp_path, monkeypatch):
 
 
 def test_unknown_convergence_case_is_an_error(capsys, tmp_path):
-    assert validate_main(["--pinned", "--reference", str(tmp_path), "--convergence-case", "nope"]) == 2
+    assert validate_main(["--pinned", "--no-reference", "--convergence-case", "nope"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: no gallop 'nope'") and "individual_1_RotR" in err
 
@@ -157,3 +157,61 @@ def test_full_validation_meets_every_target():
     assert not bad, bad
     assert report.ok()
     assert report.settings["unsolved_templates"] == []
+
+
+def test_missing_folders_are_errors_never_fewer_cases(tmp_path, monkeypatch, capsys):
+    """Without its templates or reference folder validate fails naming it (before any work);
+    --no-reference asks for the cases that need none."""
+    monkeypatch.setattr(validate, "validate", lambda **kw: pytest.fail("ran with a missing folder"))
+    monkeypatch.delenv("SLEDMJ_REFERENCE", raising=False)
+    monkeypatch.delenv("SLEDMJ_TEMPLATES", raising=False)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    runs = {
+        ("--reference", str(tmp_path / "nope")): "nope: no such reference folder (given by --reference)",
+        ("--reference", str(empty)): "no anchor-solutions/ in it",
+        ("--templates", str(tmp_path / "nope")): "nope: no such templates folder (given by --templates)",
+        ("--templates", str(empty)): "no template files (*.json) in it",
+        ("--reference", str(tmp_path), "--no-reference"): "not allowed with argument",
+    }
+    for argv, says in runs.items():
+        assert validate_main(list(argv)) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and says in err[0], (argv, err)
+    monkeypatch.setattr(config, "_default", lambda kind: tmp_path / "no-shared" / kind)  # a checkout without ../shared
+    assert validate_main(["--templates", str(config.checkout_root() / "fitting" / "templates")]) == 2
+    err = capsys.readouterr().err
+    assert "no-shared/reference: no such folder" in err and "--no-reference" in err
+
+
+def test_no_reference_leaves_out_only_the_reference_cases(monkeypatch):
+    seen = {}
+
+    def fake_solved(templates_dir, **kw):
+        seen.update(kw)
+        return [pinned_gallop("individual_1_RotR")]
+
+    class Stop(Exception):
+        pass
+
+    def stop(case, **kw):
+        raise Stop(case.name)
+
+    monkeypatch.setattr(validate, "solved_gallops", fake_solved)
+    monkeypatch.setattr(validate, "transition_cases", lambda *a: pytest.fail("transitions without reference files"))
+    monkeypatch.setattr(validate, "run_case", stop)  # the case list is built: stop before the MuJoCo runs
+    with pytest.raises(Stop, match="individual_1_RotR x1"):
+        validate.validate(templates_dir=config.templates_dir(), with_reference=False, with_convergence=False)
+    assert seen["with_reference"] is False
+
+
+def test_plot_or_table_may_not_overwrite_an_input(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(validate, "validate", lambda **kw: pytest.fail("ran"))
+    tpl = tmp_path / "templates"
+    tpl.mkdir()
+    (tpl / "individual_1.json").write_text("{}")
+    before = (tpl / "individual_1.json").read_bytes()
+    for flag in ("--plot", "--table"):
+        assert validate_main(["--templates", str(tpl), "--no-reference", flag, str(tpl / "individual_1.json")]) == 2
+        assert "would be overwritten" in capsys.readouterr().err
+    assert (tpl / "individual_1.json").read_bytes() == before

@@ -4,7 +4,12 @@
 
     python -m sledmj.validate [--pinned] [--no-convergence] [--convergence-case NAME]
         [--plot FILE.png] [--table FILE.md] [--foot-mass M] [--timestep DT]
-        [--templates DIR] [--reference DIR] [--results-dir DIR] [--json]
+        [--templates DIR] [--reference DIR | --no-reference] [--results-dir DIR] [--json]
+
+Every case needs its inputs: the templates folder (its gallops; not with ``--pinned``) and the
+authors' reference files (the transitions and the anchor starts). A folder that is missing is an
+error naming it, never a shorter report; ``--no-reference`` asks, explicitly, for the cases that
+need no reference files. ``--plot`` and ``--table`` may not name a file of those folders.
 
 ``--json`` prints the report (:meth:`sledmj.validation.Report.to_json`: ``cases``,
 ``convergence``, ``swing_option_gap``, ``settings``, ``summary``); the progress goes to stderr.
@@ -30,12 +35,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--convergence-case", default=None, help="gallop of the convergence study (default: the first)")
     p.add_argument("--plot", type=Path, default=None, help="write the convergence plot (PNG) here")
     p.add_argument("--table", type=Path, default=None, help="write the convergence table (Markdown) here")
-    p.add_argument("--foot-mass", type=float, default=None, help="MuJoCo foot mass (default: the engine's)")
-    p.add_argument("--timestep", type=float, default=None, help="MuJoCo timestep (default: the engine's)")
+    p.add_argument("--foot-mass", type=common.positive_float, default=None, help="MuJoCo foot mass (default: the engine's)")
+    p.add_argument("--timestep", type=common.positive_float, default=None, help="MuJoCo timestep (default: the engine's)")
     p.add_argument("--templates", type=Path, default=None,
                    help="folder of template JSON files (else $SLEDMJ_TEMPLATES, else fitting/templates)")
-    p.add_argument("--reference", type=Path, default=None,
-                   help="the authors' reference files (else $SLEDMJ_REFERENCE, else ../shared/reference)")
+    ref = p.add_mutually_exclusive_group()
+    ref.add_argument("--reference", type=Path, default=None,
+                     help="the authors' reference files (else $SLEDMJ_REFERENCE, else ../shared/reference)")
+    ref.add_argument("--no-reference", action="store_true",
+                     help="run only the cases that need no reference files (no transitions, no anchor starts)")
     p.add_argument("--results-dir", type=Path, default=None,
                    help="committed fits, a start for the gallops (else $SLEDMJ_RESULTS, else fitting/results)")
     p.set_defaults(runner=run)
@@ -52,13 +60,37 @@ def _write_plot(rows, path: Path, case: str) -> None:
     axes[0].figure.savefig(path, dpi=120)
 
 
+def input_folders(args: argparse.Namespace) -> tuple[Path, Path | None, Path]:
+    """The templates, reference (None with ``--no-reference``) and results folders, each
+    required to be there (module docstring)."""
+    templates = config.templates_dir(args.templates)
+    if not args.pinned and not any(Path(templates).glob("*.json")):
+        why = "no such folder" if not Path(templates).is_dir() else "no template files (*.json) in it"
+        raise common.UsageError(f"{templates}: {why} (templates folder, {config.source('templates', args.templates)}); "
+                                "give --templates DIR or $SLEDMJ_TEMPLATES, or use --pinned")
+    if args.no_reference:
+        reference = None
+    else:
+        reference = config.reference_dir(args.reference)
+        if not (Path(reference) / "anchor-solutions").is_dir():
+            why = "no such folder" if not Path(reference).is_dir() else "no anchor-solutions/ in it"
+            raise common.UsageError(
+                f"{reference}: {why} (the authors' reference files, {config.source('reference', args.reference)}); "
+                "give --reference DIR or $SLEDMJ_REFERENCE, or --no-reference to run only the cases that need none")
+    return templates, reference, config.results_dir(args.results_dir)
+
+
 def run(args: argparse.Namespace) -> int:
     from sledmj.validation import convergence_markdown, validate
 
     log = (lambda s: print(s, file=sys.stderr)) if args.json else print
     settings = {k: v for k, v in (("foot_mass", args.foot_mass), ("timestep", args.timestep)) if v is not None}
-    report = validate(pinned=args.pinned, templates_dir=config.templates_dir(args.templates),
-                      reference_dir=config.reference_dir(args.reference), results_dir=config.results_dir(args.results_dir),
+    templates, reference, results = input_folders(args)
+    for flag, out in (("--plot", args.plot), ("--table", args.table)):
+        common.refuse_overwrite_in(out, [("the templates", templates), ("the reference files", reference),
+                                         ("the results", results)], flag=flag)
+    report = validate(pinned=args.pinned, templates_dir=templates,
+                      reference_dir=reference, results_dir=results, with_reference=reference is not None,
                       with_convergence=not args.no_convergence, convergence_case=args.convergence_case,
                       mujoco_settings=settings, log=log)
     if report.convergence:

@@ -177,7 +177,8 @@ def _fit_starts(results_dir: Path, templates_path: Path, gait: str) -> list[tupl
 
 
 def solved_gallops(templates_dir: Path | None = None, *, reference_dir: Path | None = None,
-                   results_dir: Path | None = None, friction: float | None = None, log=None) -> list[Case | Unsolved]:
+                   results_dir: Path | None = None, friction: float | None = None, log=None,
+                   with_reference: bool = True) -> list[Case | Unsolved]:
     """An admissible periodic gallop (consistent swing) for every single-stride template.
 
     For each template, :func:`sledmj.solvers.periodic.solve_periodic` is started in turn from
@@ -185,7 +186,7 @@ def solved_gallops(templates_dir: Path | None = None, *, reference_dir: Path | N
     1. its physics-built guess (Table-I parameters), continued from the authors' swing option
        if the consistent one does not converge from there;
     2. the authors' P3 anchor solution of that individual and gallop (its parameters and
-       state; ``reference_dir``, when present);
+       state; ``reference_dir``, when present; not with ``with_reference=False``);
     3. the committed analytic fit of that template (``results_dir``);
 
     and the first converged orbit that is admissible (:func:`inadmissible`: the analytic
@@ -221,7 +222,8 @@ def solved_gallops(templates_dir: Path | None = None, *, reference_dir: Path | N
                                               guess=(sol.state0, sol.schedule), name=name)
 
             starts = [("the built guess", built)]
-            starts += [(who, from_solution(sol)) for who, sol in _anchor_starts(reference_dir, path.stem, gait)]
+            if with_reference:
+                starts += [(who, from_solution(sol)) for who, sol in _anchor_starts(reference_dir, path.stem, gait)]
             starts += [(who, from_solution(sol)) for who, sol in _fit_starts(results_dir, path, gait)]
             tried = []
             found = None

@@ -91,9 +91,12 @@ class Report:
 def validate(*, pinned: bool = False, templates_dir: Path | None = None, reference_dir: Path | None = None,
              results_dir: Path | None = None,
              with_convergence: bool = True, convergence_case: str | None = None,
-             mujoco_settings: dict[str, Any] | None = None, log=None) -> Report:
+             mujoco_settings: dict[str, Any] | None = None, log=None, with_reference: bool = True) -> Report:
     """Run the cross-validation (and the convergence study); the MuJoCo engine's defaults unless
-    ``mujoco_settings`` (keywords of :class:`~sledmj.engines.mujoco.MujocoEngine`) say otherwise."""
+    ``mujoco_settings`` (keywords of :class:`~sledmj.engines.mujoco.MujocoEngine`) say otherwise.
+
+    ``with_reference=False`` leaves out, on request, what needs the authors' reference files
+    (the transitions and the anchor starts); the command line refuses a missing folder otherwise."""
     from sledmj.engines.mujoco import MujocoEngine
 
     log = log or (lambda s: None)
@@ -103,7 +106,7 @@ def validate(*, pinned: bool = False, templates_dir: Path | None = None, referen
     if not pinned and any(Path(templates_dir).glob("*.json")):
         log("periodic gallops (analytic solver, consistent swing):")
         found = solved_gallops(templates_dir, reference_dir=reference_dir, results_dir=results_dir,
-                               friction=(mujoco_settings or {}).get("friction"), log=log)
+                               friction=(mujoco_settings or {}).get("friction"), log=log, with_reference=with_reference)
     else:
         log("using the pinned gallops")
         found = [pinned_gallop(n) for n in PINNED_GALLOPS]
@@ -118,7 +121,7 @@ def validate(*, pinned: bool = False, templates_dir: Path | None = None, referen
     cases: list[Case | Comparison] = []
     for strides in (1, 2):  # every template once per stride count, in template order
         cases += [g.with_strides(strides) if isinstance(g, Case) else g.comparison(strides) for g in found]
-    if (Path(reference_dir) / "anchor-solutions").is_dir():
+    if with_reference and (Path(reference_dir) / "anchor-solutions").is_dir():
         cases += transition_cases(reference_dir)
     settings = dict(mujoco_settings or {})
     eng = MujocoEngine(**settings)
