@@ -9,7 +9,7 @@ from sledmj.engines import get_engine
 from sledmj.engines.mujoco import MujocoEngine
 from sledmj.engines.mujoco.events import ARMED, GATED, STANCE, GaitTracker, Signals, crossing
 from sledmj.engines.mujoco.measures import foot_heights, tug_tension
-from sledmj.model import RESIDUAL_NAMES, STATE_INDEX, Model, Schedule, State
+from sledmj.model import RESIDUAL_NAMES, STATE_INDEX, Model, ModelOptions, Schedule, State
 from sledmj.model.layout import FOOT_RESIDUALS, LO, N_EVENT_COLUMNS, R_APEX_DZ, T_STRIDE, TD
 from sledmj.model.legs import IS_HIND
 from sledmj.errors import UnsupportedError
@@ -254,10 +254,12 @@ def _model_from_x_accum(x: np.ndarray) -> tuple[Model, State]:
 
 
 def test_against_the_authors_octave_run(reference_dir):
-    """P3_Individual_2_TR: hind-leg events as the authors' run; fore-leg events a little late.
+    """P3_Individual_2_TR: every event as the authors' run with their swing option; fore legs late without it.
 
     The authors' swing equation leaves the tugline's pull on the hip out; a real foot feels it.
-    MODEL.md section 9 measured hind legs within 6e-4 and fore legs 1.5-3.7e-3 of a stride late.
+    With ``swing="authors"`` (the model's default options) the engine gives each foot the
+    tugline's acceleration of the torso, so the feet swing as in the authors' equation; with
+    ``swing="consistent"`` the fore legs are late (MODEL.md section 9: 1.5-3.7e-3 of a stride).
     """
     from scipy.io import loadmat
 
@@ -266,11 +268,15 @@ def test_against_the_authors_octave_run(reference_dir):
     octave = np.load(reference_dir / "octave-runs" / "P3_Individual_2_TR.npz")
     ref = octave["P"][0, :N_EVENT_COLUMNS]
     np.testing.assert_allclose(octave["Y"][0, [1, 2, 3, 4, 5]], state0.vector[[1, 2, 3, 4, 5]])
+    assert model.options.swing == "authors"
     tr = MujocoEngine().simulate(model, state0, 1)
     assert tr.success, tr.message
     err = (tr.events[0] - ref) / ref[T_STRIDE]
+    assert np.abs(err).max() < 1e-3
     hind = [c for i in range(4) if IS_HIND[i] for c in (TD[i], LO[i])]  # BL_TD, BL_LO, BR_TD, BR_LO
     fore = [c for i in range(4) if not IS_HIND[i] for c in (TD[i], LO[i])]
+    physical = Model(model.params, ModelOptions(swing="consistent", friction=model.options.friction))
+    tr = MujocoEngine().simulate(physical, state0, 1)
+    err = (tr.events[0] - ref) / ref[T_STRIDE]
     assert np.abs(err[hind]).max() < 1e-3
     assert np.all(err[fore] > 0.0) and err[fore].max() < 5e-3
-    assert abs(err[T_STRIDE]) < 5e-3

@@ -38,12 +38,15 @@ from sledmj.errors import SledmjError
 from sledmj.model import LEGS, Model, Schedule, State, Trajectory
 from sledmj.model.kinematics import Geometry, tug_tension
 from sledmj.model.schedule import legs_in_stance_at_start
-from sledmj.model.layout import ALPHA, DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, PITCH, T_STRIDE, TD
+from sledmj.model.layout import ALPHA, DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, PITCH, T_STRIDE, TD, X, X_LOAD, Z
 from sledmj.engines.mujoco.events import STANCE, Event, GaitTracker, Signals
 from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
 from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings, compile_model
 
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_XFRC = mujoco.mjtState.mjSTATE_XFRC_APPLIED
+#: One rollout object (no thread pool) reused by every call: no set-up per block.
+_ROLLOUT = rollout.Rollout(nthread=0)
 _ALPHA = np.array(ALPHA)
 _TD, _LO = list(TD), list(LO)
 #: Parameters the compiled model does not depend on (the swing stiffnesses are set at each run's start).
@@ -180,15 +183,13 @@ class _Run:
                  sample_interval: float, block_steps: int, max_stride_time: float):
         self.model, self.m, self.settings, self.strides = model, m, settings, strides
         self.d = mujoco.MjData(m)
-        self.probe = mujoco.MjData(m)
         self.idx = ModelIndex(m)
         self.dt = settings.timestep
-        self.sample_every = max(1, int(round(sample_interval / self.dt)))
+        self.sample_interval = sample_interval
         self.block = block_steps
         self.max_stride_time = max_stride_time
         p = model.params
         self.l = p.value("l")
-        self.k_t, self.l_t = p.value("k_t"), p.value("l_t")
         self.geom = Geometry.of(model)
         k_h, k_f = model.leg_stiffness()
         self.k_leg = np.array([k_h, k_f, k_h, k_f])
@@ -202,11 +203,21 @@ class _Run:
         self.q0, self.v0 = 1, 1 + m.nq  # qpos and qvel offsets inside a state row
         self.state_cols = 1 + self.idx.state_columns
         self.spring_cols = self.q0 + self.idx.q_spring
-        self.steps = 0  # steps kept
-        self.cols: dict[str, list] = {k: [] for k in ("t", "state", "tug", "leg", "grf", "stance", "stride")}
+        # The authors' swing option: the swing equation leaves the tugline's pull on the hip out.
+        # Each foot is given the tugline's acceleration of the torso (m_foot times it, a force
+        # applied at the foot), so that it swings as if the hip were not pulled (feed-forward,
+        # extrapolated linearly over each block from the block's start).
+        self.authors_swing = model.options.swing == "authors"
+        if self.authors_swing:
+            self.nctrl = mujoco.mj_stateSize(m, _XFRC)
+            self.ctrl = np.zeros((1, block_steps, self.nctrl))
+            self.foot_cols = np.array([6 * int(b) for b in self.idx.b_feet])
+            self.last_pull: tuple[float, np.ndarray] | None = None
+        self.steps = 0  # steps taken (whole steps; a sub-step to an event counts as one)
         self.events: list[np.ndarray] = []
         self.residuals: list[np.ndarray] = []
         self.stride_start: list[float] = []
+        self.samples: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, int]] = []
         self.n = 0
         self.failure = ""
         self.done = False
@@ -233,20 +244,107 @@ class _Run:
     def set_swing_stiffness(self, leg: int, k_swing: float) -> None:
         self.m.jnt_stiffness[self.idx.j_swing[leg]] = k_swing * self.settings.foot_mass
 
+    # -- the authors' swing option ---------------------------------------------------------
+    def pull(self, row: np.ndarray) -> np.ndarray:
+        """(2) the tugline's acceleration of the torso (x, z) at a state row (unit body mass)."""
+        s = row[self.state_cols]
+        rx, rz = s[X] - s[X_LOAD], s[Z] - self.geom.H_L
+        d = math.hypot(rx, rz)
+        if d <= self.geom.l_t:
+            return np.zeros(2)
+        f = self.geom.k_t * (d - self.geom.l_t) / d
+        return np.array([-f * rx, -f * rz])
+
+    def feed_forward(self, row: np.ndarray, nstep: int) -> None:
+        """Fill the per-step foot forces of the next ``nstep`` steps from ``row`` (authors' swing)."""
+        t = float(row[0])
+        a = self.pull(row)
+        slope = np.zeros(2)
+        if self.last_pull is not None and t - self.last_pull[0] > 0.25 * self.dt:
+            slope = (a - self.last_pull[1]) / (t - self.last_pull[0])
+        self.last_pull = (t, a)
+        tk = self.dt * np.arange(nstep)
+        f = self.settings.foot_mass * (a[None, :] + tk[:, None] * slope[None, :])  # (nstep x 2)
+        c = self.ctrl[0, :nstep]
+        for col in self.foot_cols:
+            c[:, col] = f[:, 0]
+            c[:, col + 2] = f[:, 1]
+
+    # -- stepping --------------------------------------------------------------------------
+    def roll(self, cur: np.ndarray) -> np.ndarray:
+        """``block`` native steps from the state row ``cur``; the (block x nstate) rows after each step."""
+        if self.authors_swing:
+            self.feed_forward(cur, self.block)
+            _ROLLOUT.rollout([self.m], [self.d], cur[None], self.ctrl, control_spec=_XFRC, nstep=self.block,
+                             state=self.rows, sensordata=self.sens, skip_checks=True)
+        else:
+            _ROLLOUT.rollout([self.m], [self.d], cur[None], nstep=self.block, state=self.rows,
+                             sensordata=self.sens, skip_checks=True)
+        return self.rows[0]
+
+    def substep(self, base: np.ndarray, h: float) -> np.ndarray:
+        """One step of length ``h`` (< dt) from the state row ``base``: the state at an event instant."""
+        if h <= 0.0:
+            return base.copy()
+        m, d = self.m, self.d
+        mujoco.mj_setState(m, d, base, _SPEC)
+        d.xfrc_applied[:] = 0.0
+        if self.authors_swing:
+            a = self.settings.foot_mass * self.pull(base)
+            for b in self.idx.b_feet:
+                d.xfrc_applied[b, 0], d.xfrc_applied[b, 2] = a[0], a[1]
+        m.opt.timestep = h
+        try:
+            mujoco.mj_step(m, d)
+        finally:
+            m.opt.timestep = self.dt
+        out = np.empty(self.nstate)
+        mujoco.mj_getState(m, d, out, _SPEC)
+        return out
+
+    def locate(self, ev: Event, base: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The state row at ``ev``: a sub-step from ``base`` (the row before the event's step) to the
+        crossing of its signal, refined by one secant step on the signal at that state."""
+        h = ev.fraction * self.dt
+        row = self.substep(base, h)
+        g0 = self.signal_of(ev, base)
+        g1 = self.signal_of(ev, rows[ev.row])
+        gh = self.signal_of(ev, row)
+        if abs(gh) > 1e-12 and 0.0 < h < self.dt:
+            # the crossing lies between (0, g0), (h, gh), (dt, g1): quadratic through the three
+            x = np.array([0.0, h, self.dt])
+            c = np.polyfit(x, [g0, gh, g1], 2)
+            roots = [r.real for r in np.roots(c) if abs(r.imag) < 1e-14 and -1e-12 <= r.real <= self.dt * (1 + 1e-12)]
+            if roots:
+                h2 = min(roots, key=lambda r: abs(r - h))
+                if abs(h2 - h) > 1e-3 * self.dt:
+                    row = self.substep(base, min(max(h2, 0.0), self.dt))
+        return row
+
+    def signal_of(self, ev: Event, row: np.ndarray) -> float:
+        """The gating function of ``ev`` at a state row (0 at the event)."""
+        sig = self.signals(row[None])
+        if ev.kind == "TD":
+            return float(sig.height[0, ev.leg])
+        if ev.kind == "LO":
+            return float(sig.spring[0, ev.leg])
+        return float(sig.dz[0])
+
     # -- events ----------------------------------------------------------------------------
-    def apply(self, ev: Event, row0: np.ndarray, row1: np.ndarray) -> None:
+    def apply(self, ev: Event, row: np.ndarray) -> None:
+        """Apply the event ``ev`` at the state row ``row`` (the state at the event instant; changed
+        in place by the resets)."""
         leg, g = ev.leg, self.gait
         if ev.kind == "ON":
             g.enable(leg)
             self.set_contact(leg, True)
             return
-        f = ev.fraction
-        row = (1.0 - f) * row0 + f * row1
-        t, state = float(row[0]), self.model_state(row)
+        t, state = float(row[0]), self.model_state(row).copy()
         if ev.kind == "APEX":
-            self.end_stride(t, state)
+            self.end_stride(t, state, row)
             return
         before = g.stance().copy()
+        spring = row[self.spring_cols].copy()
         # A stride reports each leg's first touchdown and liftoff (a leg may step twice in a
         # stride that is waiting for its apex; the analytic engine does the same).
         if ev.kind == "TD":
@@ -255,7 +353,7 @@ class _Run:
             g.touchdown(leg)
             self.set_swing_stiffness(leg, 0.0)
             if self.reset_feet:
-                self.stop_foot(leg, row1)
+                self.stop_foot(leg, row)
         else:
             if g.liftoffs[leg] == 0:
                 self.lo_time[leg], self.event_states[leg, 1] = t, state
@@ -263,19 +361,14 @@ class _Run:
             self.set_swing_stiffness(leg, self.k_table[self.n, 1, leg])
             self.set_contact(leg, False)
             if self.reset_feet:
-                row1[self.spring_cols[leg]] = 0.0
-                row1[self.v0 + self.idx.v_spring[leg]] = 0.0
+                row[self.spring_cols[leg]] = 0.0
+                row[self.v0 + self.idx.v_spring[leg]] = 0.0
             if g.stride_complete() and state[DZ] <= 0.0:
                 self.failure = (f"stride {self.n}: no apex after the last liftoff ({LEGS[leg]} at t = {t:.4f}): "
                                 "the torso is already descending")
-        # between steps there are no solved contact forces: a stance leg's ground reaction is
-        # its spring force along the leg (exact for a massless foot, O(m_foot) here)
-        force = -self.k_leg * row[self.spring_cols]
-        psi = state[PITCH] + state[_ALPHA]
-        along = np.column_stack([-np.sin(psi), np.cos(psi)])
-        for stance in (before, g.stance().copy()):
-            f = force * stance
-            self.record(t, state, self.tension(state), f, f[:, None] * along, stance)
+        # the event is a sample twice: the stance before it and after it
+        self.record(t, state, spring, before)
+        self.record(t, state, spring, g.stance().copy())
 
     def stop_foot(self, leg: int, row: np.ndarray) -> None:
         """Touchdown reset: give the foot zero velocity by setting its leg's rates, as the model does.
@@ -295,22 +388,23 @@ class _Run:
         row[v0 + i.v_swing[leg]] = -(vx * c + vz * s) / length - dpitch
         row[v0 + i.v_spring[leg]] = -(vx * s - vz * c)
 
-    def end_stride(self, t: float, state: np.ndarray) -> None:
+    def end_stride(self, t: float, state: np.ndarray, row: np.ndarray) -> None:
         start = self.stride_start[self.n]
-        row = np.empty(N_EVENT_COLUMNS)
-        row[_TD] = self.td_time - start
-        row[_LO] = self.lo_time - start
-        row[T_STRIDE] = t - start
-        self.events.append(row)
+        ev = np.empty(N_EVENT_COLUMNS)
+        ev[_TD] = self.td_time - start
+        ev[_LO] = self.lo_time - start
+        ev[T_STRIDE] = t - start
+        self.events.append(ev)
         self.residuals.append(stride_residuals(self.model, self.stride_state0, state, self.event_states))
         none = np.zeros(4, dtype=bool)
-        self.record(t, state, self.tension(state), np.zeros(4), np.zeros((4, 2)), none)
+        spring = row[self.spring_cols].copy()
+        self.record(t, state, spring, none)
         self.n += 1
         if self.n == self.strides:
             self.done = True
             return
         self.begin_stride(t, state)
-        self.record(t, state, self.tension(state), np.zeros(4), np.zeros((4, 2)), none)
+        self.record(t, state, spring, none)
 
     def begin_stride(self, t: float, state: np.ndarray) -> None:
         self.stride_start.append(t)
@@ -321,55 +415,25 @@ class _Run:
         self.gait.new_stride()
 
     # -- output ----------------------------------------------------------------------------
-    def tension(self, state: np.ndarray) -> float:
-        """Tugline tension of a model state (:func:`sledmj.model.kinematics.tug_tension`)."""
-        return float(tug_tension(state, self.geom))
+    def record(self, t: float, state: np.ndarray, spring: np.ndarray, stance: np.ndarray) -> None:
+        self.samples.append((t, state, spring, stance, self.n))
 
-    def record(self, t, state, tug, leg_force, grf, stance) -> None:
-        c = self.cols
-        c["t"].append(t)
-        c["state"].append(state)
-        c["tug"].append(tug)
-        c["leg"].append(leg_force)
-        c["grf"].append(grf)
-        c["stance"].append(stance)
-        c["stride"].append(self.n)
-
-    def record_row(self, row: np.ndarray) -> None:
-        """A regular sample: tension from the tendon, leg forces from the springs, contact forces."""
-        m, p = self.m, self.probe
-        mujoco.mj_setState(m, p, row, _SPEC)
-        mujoco.mj_forward(m, p)
-        stance = self.gait.phase == STANCE
-        tug = self.k_t * max(float(p.ten_length[self.idx.tendon]) - self.l_t, 0.0)
-        leg_force = -self.k_leg * row[self.spring_cols] * stance
-        self.record(float(row[0]), row[self.state_cols], tug, leg_force, self.contact_grf(), stance)
-
-    def contact_grf(self) -> np.ndarray:
-        """(4 x 2): ground reaction (x, z) on each foot from the probe's solved contact forces."""
-        m, p = self.m, self.probe
-        out = np.zeros((4, 2))
-        if p.ncon == 0:
-            return out
-        f6 = np.zeros(6)
-        feet = self.idx.g_foot.tolist()
-        for c in range(p.ncon):
-            con = p.contact[c]
-            g1, g2 = int(con.geom[0]), int(con.geom[1])
-            if g2 in feet:
-                leg, sign = feet.index(g2), 1.0
-            elif g1 in feet:
-                leg, sign = feet.index(g1), -1.0
-            else:
-                continue
-            mujoco.mj_contactForce(m, p, c, f6)
-            fw = con.frame.reshape(3, 3).T @ f6[:3]
-            out[leg] += sign * fw[[0, 2]]
-        return out
+    def record_rows(self, rows: np.ndarray, t_before: float) -> None:
+        """Regular samples: the rows of ``rows`` (consecutive, after ``t_before``) that are the first
+        at or past a multiple of ``sample_interval``."""
+        if rows.shape[0] == 0:
+            return
+        bins = np.floor(rows[:, 0] / self.sample_interval + 1e-9)
+        prev = np.concatenate([[math.floor(t_before / self.sample_interval + 1e-9)], bins[:-1]])
+        stance = self.gait.stance().copy()
+        for k in np.flatnonzero(bins > prev):
+            r = rows[k]
+            self.record(float(r[0]), r[self.state_cols].copy(), r[self.spring_cols].copy(), stance)
 
     # -- the run ---------------------------------------------------------------------------
     def start(self, state0: State) -> np.ndarray:
         m, d, i = self.m, self.d, self.idx
+        mujoco.mj_resetData(m, d)
         qpos, qvel = i.from_state(state0)
         d.qpos[:], d.qvel[:] = qpos, qvel
         d.time = 0.0
@@ -401,34 +465,46 @@ class _Run:
             self.failure = f"stride {self.n}: not finished after {self.max_stride_time:g} time units ({why})"
 
     def execute(self, state0: State) -> Trajectory:
-        m, d = self.m, self.d
         cur = self.start(state0)
-        self.record_row(cur)
+        self.record(0.0, self.model_state(cur).copy(), cur[self.spring_cols].copy(), self.gait.stance().copy())
         prev = self.signals(cur[None])
         while not (self.done or self.failure):
-            rollout.rollout([m], [d], cur[None], nstep=self.block, state=self.rows, sensordata=self.sens, skip_checks=True)
-            rows = self.rows[0]
+            rows = self.roll(cur)
             sig = self.signals(rows)
             events = self.gait.scan(prev, sig)
-            last = events[0].row if events else self.block - 1
-            self.check(rows, sig, last)
+            k = events[0].row if events else self.block - 1
+            self.check(rows, sig, k)
             if self.failure:
                 break
-            self.gait.observe(sig, last)
-            # regular samples strictly before the event row, then the events, then the row itself
-            first = self.sample_every - 1 - self.steps % self.sample_every
-            for k in range(first, last, self.sample_every):  # rows whose step count is a multiple
-                self.record_row(rows[k])
-            row0 = rows[last - 1] if last > 0 else cur
-            cur = rows[last].copy()
-            for ev in events:
-                self.apply(ev, row0, cur)
-                if self.done or self.failure:
-                    break
-            self.steps += last + 1
-            prev = sig.row(last)
-            if not (self.done or self.failure) and self.steps % self.sample_every == 0:
-                self.record_row(cur)
+            if not events:
+                self.gait.observe(sig, k)
+                self.record_rows(rows, float(cur[0]))
+                self.steps += self.block
+                cur, prev = rows[-1].copy(), sig.row(-1)
+                continue
+            switches = [e for e in events if e.kind != "ON"]
+            if not switches:
+                # contact switched on at row k (the foot is above the ground: nothing to locate)
+                self.gait.observe(sig, k)
+                self.record_rows(rows[: k + 1], float(cur[0]))
+                cur = rows[k].copy()
+                for ev in events:
+                    self.apply(ev, cur)
+                self.steps += k + 1
+                prev = sig.row(k)
+                continue
+            # the first touchdown, liftoff or apex: restart from the row before its step with a
+            # sub-step to its instant; the rest of the block is discarded (a later event of the same
+            # step is found again from the new state)
+            ev = switches[0]
+            if k > 0:
+                self.gait.observe(sig, k - 1)
+                self.record_rows(rows[:k], float(cur[0]))
+            base = rows[k - 1] if k > 0 else cur
+            cur = self.locate(ev, base, rows)
+            self.steps += k + 1
+            self.apply(ev, cur)
+            prev = self.signals(cur[None])
         return self.trajectory()
 
     def trajectory(self) -> Trajectory:
@@ -440,15 +516,23 @@ class _Run:
             row[_LO] = self.lo_time - start
             events.append(row)
             residuals.append(np.full(N_RESIDUALS, np.nan))
-        c = self.cols
+        t = np.array([s[0] for s in self.samples])
+        states = np.array([s[1] for s in self.samples]).reshape(-1, N_STATE)
+        spring = np.array([s[2] for s in self.samples]).reshape(-1, 4)
+        stance = np.array([s[3] for s in self.samples], dtype=bool).reshape(-1, 4)
+        # a stance leg's ground reaction is its spring force along the leg (exact for a massless
+        # foot, O(m_foot) here); a swinging leg carries none
+        leg_force = -self.k_leg * spring * stance
+        psi = states[:, [PITCH]] + states[:, _ALPHA]
+        grf = leg_force[..., None] * np.stack([-np.sin(psi), np.cos(psi)], axis=-1)
         return Trajectory(
-            t=np.array(c["t"]),
-            states=np.array(c["state"]),
-            tug_force=np.array(c["tug"]),
-            leg_force=np.array(c["leg"]),
-            grf=np.array(c["grf"]),
-            stance=np.array(c["stance"], dtype=bool),
-            stride=np.array(c["stride"], dtype=int),
+            t=t,
+            states=states,
+            tug_force=tug_tension(states, self.geom),
+            leg_force=leg_force,
+            grf=grf,
+            stance=stance,
+            stride=np.array([s[4] for s in self.samples], dtype=int),
             events=np.array(events).reshape(-1, N_EVENT_COLUMNS),
             residuals=np.array(residuals).reshape(-1, N_RESIDUALS),
             stride_start=np.array(self.stride_start),

@@ -236,6 +236,7 @@ class ModelIndex:
         self.g_ground = m.geom("ground").id
         self.s_foot = np.array([m.site(f"{leg}_foot").id for leg in LEGS])
         self.b_torso = m.body("torso").id
+        self.b_feet = np.array([m.body(f"{leg}_foot").id for leg in LEGS])
         self.tendon = m.tendon("tugline").id
         self.foot_contype = int(m.geom_contype[self.g_foot[0]])
 
