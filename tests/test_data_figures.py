@@ -105,3 +105,16 @@ def test_stats_cli_plots_both_recordings(data_dir: Path, tmp_path: Path, capsys:
     assert "Individual 1" in capsys.readouterr().out
     arr = np.asarray(__import__("matplotlib.image", fromlist=["imread"]).imread(tmp_path / "network_individual_1.png"))
     assert arr.ndim == 3 and arr.shape[0] > 400
+
+
+def test_saved_raster_figures_are_at_least_1200_px_wide(tmp_path):
+    from PIL import Image
+
+    from sledmj.figures.style import MIN_WIDTH_PX, new_figure, save
+
+    fig, ax = new_figure(6.4, 3.0)
+    ax.plot([0, 1], [0, 1])
+    png, = save(fig, tmp_path, "small", formats=("png",), dpi=80)  # 512 px at the asked dpi
+    assert Image.open(png).size[0] >= MIN_WIDTH_PX
+    wide, = save(new_figure(12.0, 3.0)[0], tmp_path, "wide", formats=("png",), dpi=150)
+    assert Image.open(wide).size[0] == 1800  # a figure already wide enough keeps its dpi

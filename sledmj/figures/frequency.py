@@ -16,7 +16,8 @@ if TYPE_CHECKING:
 
 
 def plot_stride_frequency(stats: RecordingStats, segmentation: Segmentation, *, ax: Axes | None = None) -> Axes:
-    """Hind-limb stride frequency (points per limb) over time; a gait ribbon on top, transitions dashed."""
+    """Hind-limb stride frequency (points per limb) over time; a gait ribbon on top, each gait change a
+    tick under it (a recording can change gait 67 times: lines across the data would hide it)."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
     from matplotlib.transforms import blended_transform_factory
@@ -38,8 +39,10 @@ def plot_stride_frequency(stats: RecordingStats, segmentation: Segmentation, *, 
     for s, nxt in zip(strides, (*strides[1:], None)):
         width = (nxt.start_s - s.start_s) if nxt is not None else s.duration_s  # epoch times jitter
         ax.add_patch(_rect(s.start_s, width, GAIT_COLORS[s.gait], strip))
-    for t, _, _ in series.transitions:
-        ax.axvline(t, color="0.55", lw=0.5, ls="--", zorder=0)
+    changes = np.array([t for t, _, _ in series.transitions], dtype=float)
+    if changes.size:  # one small tick under the gait band per change, not a line across the data
+        ax.plot(changes, np.full(changes.size, 0.905), ls="none", marker="v", ms=4.0, color="0.2",
+                transform=strip, clip_on=False, zorder=3)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("stride frequency (Hz)")
     if segmentation.strides:
@@ -48,7 +51,8 @@ def plot_stride_frequency(stats: RecordingStats, segmentation: Segmentation, *, 
     handles = [Line2D([], [], ls="none", marker="o", color=LIMB_COLORS[l], label=f"{l} touchdown interval") for l in ("LH", "RH")]
     handles.append(Line2D([], [], color="0.1", lw=1.0, label="running mean of 9"))
     handles += [Patch(color=GAIT_COLORS[g], label=g) for g in used]
-    handles.append(Line2D([], [], color="0.55", lw=0.8, ls="--", label=f"gait change ({len(series.transitions)})"))
+    handles.append(Line2D([], [], ls="none", marker="v", ms=4.0, color="0.2",
+                          label=f"gait change ({len(series.transitions)}), under the band"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     ax.set_title(f"{stats.recording}: stride frequency {stats.stride_frequency_hz:.2f} ± "
                  f"{stats.stride_frequency_sd_hz:.2f} Hz; gait of each stride in the top band", fontsize=10)

@@ -67,13 +67,30 @@ def new_axes(width: float = 6.0, height: float = 4.0) -> Axes:
     return ax  # type: ignore[return-value]
 
 
-def save(fig: Figure, out_dir: str | Path, stem: str, formats: Iterable[str] = FORMATS, dpi: int = DPI) -> list[Path]:
-    """Save ``fig`` as ``out_dir/stem.<fmt>`` for each format; return the paths."""
+#: The narrowest raster figure :func:`save` writes, pixels (a report's figures stay readable).
+MIN_WIDTH_PX = 1200
+
+
+def raster_dpi(fig: Figure, dpi: float, min_width_px: int = MIN_WIDTH_PX) -> float:
+    """``dpi``, raised where needed so that ``fig`` is at least ``min_width_px`` pixels wide."""
+    import math
+
+    return max(float(dpi), math.ceil(min_width_px / fig.get_figwidth()))
+
+
+def save(fig: Figure, out_dir: str | Path, stem: str, formats: Iterable[str] = FORMATS, dpi: int = DPI,
+         min_width_px: int = MIN_WIDTH_PX) -> list[Path]:
+    """Save ``fig`` as ``out_dir/stem.<fmt>`` for each format; return the paths.
+
+    Raster files are at least ``min_width_px`` wide: ``dpi`` is raised for a figure too small
+    for it (:func:`raster_dpi`); vector formats are unaffected.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for fmt in formats:
         path = out / f"{stem}.{fmt}"
-        fig.savefig(path, dpi=dpi, metadata={"Creator": "sledmj"} if fmt == "png" else None)
+        d = raster_dpi(fig, dpi, min_width_px) if fmt in ("png", "jpg", "jpeg", "tif", "tiff", "webp") else dpi
+        fig.savefig(path, dpi=d, metadata={"Creator": "sledmj"} if fmt == "png" else None)
         paths.append(path)
     return paths
