@@ -13,6 +13,9 @@ Each folder is resolved, in this order, from
    results in ``./fitting/results`` and the reference files in ``./reference`` under the current
    directory.
 
+Fits write elsewhere by default (:func:`runs_dir`: ``fitting/runs``, git-ignored), so that the
+main job leaves a checkout clean; ``--results-dir fitting/results`` regenerates the committed results.
+
 A folder given by a flag or a variable must exist: :class:`~sledmj.errors.ConfigError` names it
 and where it came from (never a silently empty list). A default folder may be absent (results
 are created when written; without reference files the checks that need them are skipped). The
@@ -108,6 +111,19 @@ def results_dir(given: str | Path | None = None) -> Path:
 
 def reference_dir(given: str | Path | None = None) -> Path:
     return folder("reference", given)
+
+
+def runs_dir(given: str | Path | None = None) -> Path:
+    """Where fits *write* their results: the flag (``--results-dir``), else ``$SLEDMJ_RESULTS``,
+    else ``fitting/runs`` of the checkout (git-ignored), or ``./fitting/runs`` when installed.
+
+    Unlike :func:`results_dir` (the committed results that the report, the validation and the
+    tests read, ``fitting/results``), a default fit never touches a tracked file; the committed
+    results are regenerated with ``--results-dir fitting/results``."""
+    if given is not None or os.environ.get(ENV["results"]):
+        return folder("results", given)
+    root = checkout_root()
+    return (root if root is not None else Path.cwd()) / "fitting" / "runs"
 
 
 def resolve_templates(name: str | Path) -> Path:

@@ -62,6 +62,9 @@ def test_tiny_fit_json_and_report(tmp_path):
     cases.mkdir()
     (cases / "tiny-rotl.toml").write_text(TINY.format(templates=ROOT / "fitting/templates/individual_1.json"))
     results = tmp_path / "results"
+    results.mkdir()
+    stale = results / "tiny-rotl.partial.json"  # of an earlier stopped run: a finished fit supersedes it
+    stale.write_text("{}")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     out = subprocess.run([sys.executable, "-m", "sledmj.fit", "tiny-rotl", "--cases-dir", str(cases), "--results",
                           str(results), "--json", "--quiet"], capture_output=True, text=True, env=env, cwd=ROOT,
@@ -73,6 +76,9 @@ def test_tiny_fit_json_and_report(tmp_path):
     assert row["case"] == "tiny-rotl" and row["engine"] == "analytic"
     path = results / "tiny-rotl.json"
     assert path.is_file() and not (results / "tiny-rotl.ckpt.json").exists()
+    assert row["stop"] in ("completed", "max_evaluations") and row["written"] == [str(path)]
+    assert row["result_path"] == str(path) and not stale.exists() and not (results / "tiny-rotl.lock").exists()
+    assert row["targets"] == {"R2_T": 0.5} and set(row["targets_met"]) == {"R2_T"}
     from sledmj.io.solution import load_solution
 
     sol = load_solution(path)

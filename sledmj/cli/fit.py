@@ -6,16 +6,34 @@
                          [--report DIR] [--no-fit] [--sensitivity] [--json] [--seed N]
                          [--fresh] [--quiet] [--cases-dir DIR] [--results-dir DIR]
 
-With no case it fits ``ind1-rotl`` and prints its score row. ``--all`` fits every case of the
-cases folder. ``--no-fit --sensitivity`` recomputes the Delta k_swing scans of the transition
-results. ``--report DIR`` writes the Markdown report of every result in the results folder
-after the fits (``--no-fit``: from the results already there). Folders (:mod:`sledmj.config`):
-``--cases-dir`` / ``$SLEDMJ_CASES``, ``--results-dir`` / ``$SLEDMJ_RESULTS``, else the
-checkout's (or the installed) ``fitting/cases`` and ``fitting/results``. ``--json`` prints
-``{"case", "engine", "R2_T", "R2_F", "R2_D", "R2_w", "residual_norm", "evaluations", "seconds",
-"result_path"}`` (``{"cases": [...]}`` for several; transitions add ``"delta_k_swing"``).
+With no case it fits ``ind1-rotl`` and prints its score row, then a line saying which of its
+targets (the paper's floors, ``[targets]`` of the case file) it met. ``--all`` fits every case
+of the cases folder. ``--no-fit --sensitivity`` recomputes the Delta k_swing scans of the
+transition results. ``--report DIR`` writes the Markdown report of every result in the results
+folder after the fits (``--no-fit``: from the results already there).
 
-Exit status: 0 when every fitted case meets its targets, 1 when one misses some, 2 on an error.
+Folders (:mod:`sledmj.config`): ``--cases-dir`` / ``$SLEDMJ_CASES``, else the checkout's (or the
+installed) ``fitting/cases``. Fits write into ``--results-dir`` / ``$SLEDMJ_RESULTS``, else the
+git-ignored ``fitting/runs`` (:func:`sledmj.config.runs_dir`), so a default run leaves a checkout
+clean; ``--results-dir fitting/results`` regenerates the committed results. ``--no-fit`` reads
+the committed ``fitting/results`` by default.
+
+What a fit writes (:mod:`sledmj.fit.output`): a finished fit writes ``<case>.json``; a fit
+stopped early (Ctrl-C, ``--max-time``, the case's time limit) writes ``<case>.partial.json``,
+says so on stderr, and replaces ``<case>.json`` only when it is better (residual within the
+case's tolerance first, then the higher R2_w). A rerun resumes the checkpoint of a stopped fit
+and says so; ``--fresh`` starts over. Two fits of the same result at once: the second is
+refused (``<case>.lock``). ``--max-time 0`` stops the optimiser at once (after the cold start and
+pre-fit that build its start) and writes a partial result; NaN or a negative time is an error.
+
+``--json`` prints ``{"case", "engine", "R2_T", "R2_F", "R2_D", "R2_w", "residual_norm",
+"evaluations", "seconds", "result_path", "stop", "written", "targets", "targets_met"}``
+(``{"cases": [...]}`` for several; transitions add ``"delta_k_swing"``): ``stop`` is
+``completed``, ``max_evaluations``, ``max_time`` or ``interrupted``; ``written`` the files
+written; ``result_path`` the file holding this fit's result.
+
+Exit status: 0 when every fitted case meets its targets, 1 when one misses some, 2 on an error,
+130 on Ctrl-C (after writing the stopped fit's partial result).
 """
 
 from __future__ import annotations
@@ -34,7 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--all", action="store_true", help="fit every case of the cases folder")
     p.add_argument("--engine", choices=("analytic", "mujoco"), default=None,
                    help="engine (default: the case's; mujoco fits run in the forward mode)")
-    p.add_argument("--max-time", type=float, default=None, metavar="S", help="wall-time limit per case, seconds")
+    p.add_argument("--max-time", type=float, default=None, metavar="S",
+                   help="the optimiser's wall-time limit per case, seconds, overriding the case's (0: stop at once "
+                        "and write a partial result)")
     p.add_argument("--report", metavar="DIR", default=None, help="write the Markdown report and figures to DIR")
     p.add_argument("--no-fit", action="store_true",
                    help="with --report / --sensitivity: use the existing results, fit nothing")
@@ -42,11 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensitivity", action="store_true",
                    help="with --no-fit: recompute the Delta k_swing sensitivity scans of the transition results")
     p.add_argument("--seed", type=int, default=None, help="override the cases' seeds")
-    p.add_argument("--fresh", action="store_true", help="ignore (and overwrite) checkpoints of interrupted fits")
+    p.add_argument("--fresh", action="store_true", help="ignore (and overwrite) the checkpoints of stopped fits")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--cases-dir", default=None, help="folder of case files (else $SLEDMJ_CASES, else fitting/cases)")
     p.add_argument("--results-dir", "--results", dest="results", default=None,
-                   help="results folder (else $SLEDMJ_RESULTS, else fitting/results)")
+                   help="results folder (else $SLEDMJ_RESULTS, else fitting/runs for fits and the committed "
+                        "fitting/results for --no-fit; --results-dir fitting/results regenerates the committed results)")
     p.set_defaults(runner=run)
     return p
 
@@ -68,8 +89,14 @@ def run(args: argparse.Namespace) -> int:
     if args.sensitivity and not args.no_fit:
         raise common.UsageError("--sensitivity recomputes the scans of existing results: use it with --no-fit "
                                 "(a fit computes them anyway)")
+    from sledmj.fit.pipeline import check_max_time
+
+    try:
+        check_max_time(args.max_time)
+    except ValueError as exc:
+        raise common.UsageError(str(exc)) from None
     cases_dir = config.cases_dir(args.cases_dir)
-    results = config.results_dir(args.results)
+    results = config.results_dir(args.results) if args.no_fit else config.runs_dir(args.results)
     rows: list[dict[str, Any]] = []
     missed: list[str] = []
     if not args.no_fit:
@@ -77,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
         cases = [load_case(n, cases_dir) for n in names]  # validate every file before fitting any
         if args.engine:
             cases = [c.with_engine(args.engine) for c in cases]
-        from sledmj.fit.pipeline import fit_case
+        from sledmj.fit.pipeline import fit_case, targets_line
 
         for case in cases:
             res = fit_case(case, results_dir=results, max_time=args.max_time, progress=not args.quiet,
@@ -86,10 +113,15 @@ def run(args: argparse.Namespace) -> int:
             met = res.solution.meta.get("targets_met", {})
             if not all(met.values()):
                 missed.append(f"{case.name}: {', '.join(k for k, v in met.items() if not v)}")
-            if res.fit.stop != "completed":
-                print(f"warning: {case.name}: stopped early ({res.fit.stop_message}); best point saved", file=sys.stderr)
+            if res.message:
+                print(f"note: {res.message}", file=sys.stderr, flush=True)
             if not args.json:
                 print(format_row(res.row), flush=True)
+                print(targets_line(res), flush=True)
+            if res.stop == "interrupted":
+                if args.json:
+                    common.print_json(common.one_or_many(rows, "cases"))
+                raise KeyboardInterrupt  # the partial result is written; exit 130, no further case
     if args.sensitivity:
         from sledmj.fit.pipeline import rescan_sensitivity
 

@@ -70,6 +70,9 @@ from sledmj.model.state import STATE_NAMES
 ROOT = config.data_root()
 CASES_DIR = config.folder("cases", check=False)
 RESULTS_DIR = config.folder("results", check=False)
+#: Where a fit writes by default (:func:`sledmj.config.runs_dir`: the git-ignored ``fitting/runs``;
+#: ``RESULTS_DIR`` holds the committed results, regenerated with ``--results-dir fitting/results``).
+RUNS_DIR = config.runs_dir()
 DEFAULT_CASE = "ind1-rotl"
 LIMBS = ("LH", "LF", "RF", "RH")
 SCORE_KEYS = ("R2_T", "R2_F", "R2_D", "R2_w")
@@ -416,4 +419,4 @@ def case_parameters(case: FitCase):
 
 
 __all__ = ["BODY_PARAMETERS", "CASES_DIR", "CaseError", "DEFAULT_CASE", "FitCase", "ParameterSpec", "RESULTS_DIR",
-           "case_parameters", "case_path", "list_cases", "load_case", "parse_case"]
+           "RUNS_DIR", "case_parameters", "case_path", "list_cases", "load_case", "parse_case"]

@@ -14,25 +14,41 @@
    MuJoCo engine) as a :class:`sledmj.io.solution.Solution` whose extra keys carry the scores, the
    engine and mode, the algorithm, evaluations, wall time, seed, code version and the
    re-simulation on the other engine (:mod:`sledmj.fit.crossengine`).
+
+What is written where, and when (:mod:`sledmj.fit.output`): a finished fit writes
+``<case>.json``; a fit stopped early (Ctrl-C, the time limit) writes ``<case>.partial.json`` and
+replaces ``<case>.json`` only when it is better (residual within the case's tolerance first,
+then the higher R2_w). The default results folder is the git-ignored ``fitting/runs``
+(:func:`sledmj.config.runs_dir`); ``results_dir=fitting/results`` regenerates the committed
+results. A fit holds ``<case>.lock`` while it runs, so a second fit of the same result is
+refused; a resumed checkpoint is announced (``note``).
 """
 
 from __future__ import annotations
 
+import math
+import signal
+import sys
+import threading
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
+
+import numpy as np
 
 from sledmj._version import __version__, git_commit
 from sledmj.atomic import json_safe
 from sledmj.engines import get_engine
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.fit.cases import RESULTS_DIR, ROOT, FitCase, case_ties
-from sledmj.fit.checkpoint import Checkpoint
+from sledmj.fit.cases import RESULTS_DIR, ROOT, RUNS_DIR, FitCase, case_ties
+from sledmj.fit.checkpoint import Checkpoint, CheckpointError
 from sledmj.fit.coldstart import STEADY_FREE, cold_start, prefit, with_case_vary
 from sledmj.fit.crossengine import cross_engine
 from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
 from sledmj.fit.hop import RELEASE_EVALUATIONS, hop, imposed_problem
+from sledmj.fit.output import FINISHED, ResultLock, better, describe, existing_scores, partial_path, tolerance
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.scores import Target
 from sledmj.fit.sensitivity import sensitivity_scans
@@ -44,7 +60,7 @@ from sledmj.data.templates import load_templates
 # names of the pieces, importable from here as before
 __all__ = ["CaseResult", "MUJOCO_OPTIMIZER", "RELEASE_EVALUATIONS", "STEADY_FREE", "build_target", "case_ties",
            "cold_start", "cross_engine", "fit_case", "hop", "imposed_problem", "mujoco_settings", "prefit",
-           "rescan_sensitivity", "result_path", "sensitivity_scans"]
+           "rescan_sensitivity", "result_path", "sensitivity_scans", "targets_line"]
 
 #: Optimiser settings a MuJoCo fit uses unless the case's ``[optimizer.mujoco]`` says otherwise:
 #: a forward-mode stride costs ~30 ms there, so the budget is in hundreds, and the finite
@@ -55,16 +71,29 @@ MUJOCO_OPTIMIZER = dict(penalties=(1e2, 1e4), restarts=1, max_evaluations=2500, 
 
 @dataclass(frozen=True)
 class CaseResult:
-    """What one fitted case produced."""
+    """What one fitted case produced.
+
+    ``path``: the file that holds this fit's result (``<case>.json``, or ``<case>.partial.json``
+    when a stopped fit did not replace the result there); ``stop``: why the fit ended
+    (``completed``, ``max_evaluations``, ``max_time``, ``interrupted``); ``written``: the files
+    written; ``message``: what happened to them, in words (empty for a finished fit).
+    """
 
     case: FitCase
     solution: Solution
     fit: FitResult
     row: dict[str, Any]
     path: Path
+    stop: str = "completed"
+    written: tuple[Path, ...] = ()
+    message: str = ""
+
+    @property
+    def finished(self) -> bool:
+        return self.stop in FINISHED
 
 
-def result_path(case: FitCase, results_dir: str | Path = RESULTS_DIR) -> Path:
+def result_path(case: FitCase, results_dir: str | Path = RUNS_DIR) -> Path:
     suffix = "" if case.engine == "analytic" else f"-{case.engine}"
     return Path(results_dir) / f"{case.name}{suffix}.json"
 
@@ -90,59 +119,258 @@ def mujoco_settings(case: FitCase, doc_overrides: dict[str, Any] | None = None) 
     return replace(case.optimizer, **over)
 
 
-def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: float | None = None,
+def _stderr_note(text: str) -> None:
+    print(f"note: {text}", file=sys.stderr, flush=True)
+
+
+def _shown(path: Path) -> str:
+    return str(path.relative_to(ROOT) if path.is_absolute() and path.is_relative_to(ROOT) else path)
+
+
+def check_max_time(max_time: float | None) -> None:
+    """``None`` (the case's limit) or seconds ``>= 0`` (0: stop at once); NaN and negatives are refused."""
+    if max_time is not None and not (isinstance(max_time, (int, float)) and max_time >= 0):
+        raise ValueError(f"--max-time: expected seconds >= 0 (0 stops at once and writes a partial result), "
+                         f"got {max_time!r}")
+
+
+class _Interrupts:
+    """Remembers a Ctrl-C even where a sub-fit (pre-fit, Delta k hops) catches it and goes on."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._old: Any = None
+
+    def __enter__(self) -> "_Interrupts":
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._old = signal.default_int_handler
+
+            def handler(signum: int, frame: Any) -> None:
+                self.seen = True
+                raise KeyboardInterrupt
+
+            signal.signal(signal.SIGINT, handler)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+
+
+class _BudgetBar:
+    """The main fit's progress bar: seconds of its time budget (total = the time limit), so the
+    bar ends where the fit must and its estimate is an upper bound; without a time limit, a
+    counter (no total, no estimate). Shows simulations and the best cost (from the fitter's
+    callback); updated by a daemon thread twice a second."""
+
+    def __init__(self, enabled: bool, label: str, limit: float | None, spent: float, problem: FitProblem):
+        self.bar = None
+        self.best = math.nan
+        self._stop = threading.Event()
+        if not enabled:
+            return
+        from tqdm import tqdm
+
+        self.limit = limit
+        self.spent = spent
+        self.problem = problem
+        self.t0 = time.perf_counter()
+        total = None if limit is None or not math.isfinite(limit) else max(float(limit), 1e-9)
+        self.bar = tqdm(total=total, initial=min(spent, total) if total else 0, desc=f"{label} fit",
+                        unit="s", dynamic_ncols=True, leave=True, mininterval=0.5,
+                        bar_format=("{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s of the time limit "
+                                    "[{elapsed}<{remaining} at most{postfix}]") if total else
+                        "{desc}: {n:.0f} s [{elapsed}{postfix}]")
+        self._thread = threading.Thread(target=self._tick, daemon=True)
+        self._thread.start()
+
+    def callback(self, evals: int, cost: float) -> None:
+        self.best = cost
+
+    def _tick(self) -> None:
+        while not self._stop.wait(0.5):
+            self._draw()
+
+    def _draw(self, refresh: bool = True) -> None:
+        if self.bar is None:
+            return
+        n = self.spent + time.perf_counter() - self.t0
+        if self.bar.total:
+            n = min(n, self.bar.total)
+        self.bar.n = n
+        post = f"{int(getattr(self.problem, 'evaluations', 0))} sims"
+        if math.isfinite(self.best):
+            post += f", cost {self.best:.4g}"
+        self.bar.set_postfix_str(post, refresh=False)
+        if refresh:
+            self.bar.refresh()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self.bar is not None:
+            self._thread.join(timeout=2.0)
+            self._draw(refresh=False)
+            self.bar.close()
+
+
+def _resume_note(ckpt: Checkpoint, fitter: Fitter, x0: np.ndarray, resume: bool, limit: float | None,
+                 label: str, note: Callable[[str], None]) -> None:
+    """Say which checkpoint a fit resumes and how far it had got (or that ``--fresh`` ignores it)."""
+    if not ckpt.path.is_file():
+        return
+    try:
+        plan = fitter.plan()
+        fp = fitter.fingerprint(np.clip(np.asarray(x0, dtype=float), fitter.problem.lower, fitter.problem.upper))
+    except Exception:  # the fitter's internals changed: the fitter itself still checks the fingerprint
+        plan, fp = [], None
+    try:
+        state = ckpt.load()
+    except CheckpointError as exc:
+        if resume:
+            raise CheckpointError(f"{exc}; delete it or run with --fresh") from None
+        note(f"{label}: --fresh: ignoring the unreadable checkpoint {_shown(ckpt.path)}")
+        return
+    if state is None:
+        return
+    n_stages = len(fitter.settings.penalties)
+    where = f"run {min(state.run + 1, len(plan) or state.run + 1)} of {len(plan)}" if plan else f"run {state.run + 1}"
+    if plan and state.run < len(plan):
+        where += f" (penalty stage {plan[state.run][0] + 1} of {n_stages})"
+    elif plan:
+        where = f"all {len(plan)} runs done (projection left)"
+    far = f"{where}, {state.evaluations} simulations and {state.seconds:.1f} s done"
+    if not resume:
+        note(f"{label}: --fresh: ignoring the checkpoint {_shown(ckpt.path)} ({far}); starting over")
+        return
+    if fp is not None and state.fingerprint != fp:
+        return  # the fitter refuses it with its own message (another case, space or settings)
+    text = f"{label}: resuming from the checkpoint {_shown(ckpt.path)}: {far}; --fresh starts over"
+    if limit is not None and state.seconds >= limit:
+        text += (f". Its time limit ({limit:g} s) is already spent, so it stops at once: give a larger "
+                 "--max-time (the total, seconds) or --fresh")
+    note(text)
+
+
+def fit_case(case: FitCase, *, results_dir: str | Path = RUNS_DIR, max_time: float | None = None,
              progress: bool = True, resume: bool = True, seed: int | None = None, write: bool = True,
-             settings: OptimizerSettings | None = None, cross_check: bool = True) -> CaseResult:
-    """Fit one case and write its result file (see the module docstring)."""
+             settings: OptimizerSettings | None = None, cross_check: bool = True,
+             note: Callable[[str], None] | None = None) -> CaseResult:
+    """Fit one case and write its result file (see the module docstring and :mod:`sledmj.fit.output`).
+
+    ``max_time``: the optimiser's wall-time limit in seconds, overriding the case's ``[optimizer]
+    max_time`` (0: the optimiser stops at once, after the cold start and pre-fit that build its
+    start, and a partial result is written; NaN or negative:
+    ``ValueError``). ``note(text)`` receives the notes (resumed checkpoint, stale lock, what a
+    stopped fit wrote); default: stderr. With ``write`` the result's lock is held throughout
+    (:class:`sledmj.fit.output.ResultLock`).
+    """
+    check_max_time(max_time)
+    note = note or _stderr_note
+    path = result_path(case, results_dir)
+    with (ResultLock(path, note=note) if write else nullcontext()), _Interrupts() as intr:
+        return _fit_case(case, path, intr, results_dir=results_dir, max_time=max_time, progress=progress,
+                         resume=resume, seed=seed, write=write, settings=settings, cross_check=cross_check, note=note)
+
+
+def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str | Path, max_time: float | None,
+              progress: bool, resume: bool, seed: int | None, write: bool, settings: OptimizerSettings | None,
+              cross_check: bool, note: Callable[[str], None]) -> CaseResult:
     t0 = time.perf_counter()
     commit = git_commit()  # the code this fit runs, read before it starts (the tree may change meanwhile)
     target = build_target(case)
     st = settings or (case.optimizer if case.engine == "analytic" else mujoco_settings(case, case.mujoco_optimizer))
     if seed is not None:
         st = replace(st, seed=seed)
-    path = result_path(case, results_dir)
+
+    def phase(text: str) -> None:
+        if progress:
+            print(f"{case.name}: {text}", file=sys.stderr, flush=True)
+
     start_info: dict[str, Any]
     if case.engine == "analytic" and case.mode == "prescribed":
+        phase("cold start (Table-I defaults, periodic-orbit solve on the template's timing)")
         start, start_info = cold_start(case, target)
         engine = AnalyticEngine(dense=True)
     else:
-        base = result_path(replace(case, engine="analytic", mode="prescribed"), results_dir)
+        analytic = replace(case, engine="analytic", mode="prescribed")
+        base = result_path(analytic, results_dir)
+        committed = result_path(analytic, RESULTS_DIR)
+        if not base.is_file() and committed.is_file():
+            base = committed  # the committed analytic result of the same case
         if base.is_file():
             start = load_solution(base)
-            start_info = {"from": str(base.relative_to(ROOT) if base.is_relative_to(ROOT) else base)}
+            start_info = {"from": _shown(base)}
         else:
-            start = fit_case(replace(case, engine="analytic", mode="prescribed"), results_dir=results_dir,
-                             progress=progress, seed=seed, write=write, cross_check=False).solution
+            phase("no analytic result to start from: fitting the analytic case first")
+            start = fit_case(analytic, results_dir=results_dir, progress=progress, seed=seed, write=write,
+                             cross_check=False, note=note).solution
+            if intr.seen:
+                raise KeyboardInterrupt  # the analytic fit was stopped (and wrote its partial result)
             start_info = {"from": "analytic fit of the same case (run first)"}
         start = Solution(Model(with_case_vary(start.model.params, case)), start.state0, start.n_strides,
                          start.schedule, name=case.name)
         engine = get_engine(case.engine, **case.engine_settings) if case.engine == "mujoco" else AnalyticEngine(dense=True)
     prefit_info = None
     if case.mode == "prescribed" and case.prefit:
+        phase(f"load-side pre-fit (up to {case.prefit_evaluations} simulations)")
         start, prefit_info = prefit(start, target, case, st, engine)
         start_info["prefit"] = prefit_info
+        if intr.seen:
+            raise KeyboardInterrupt  # stopped before the fit proper: nothing worth writing yet
     problem = FitProblem.from_solution(start, target, replace(case.weights, residual=st.penalties[-1]),
                                        kind=case.kind, mode=case.mode, engine=engine, free_state=case.free_state,
                                        ties=case_ties(case))
     ckpt = Checkpoint(path.with_suffix(".ckpt.json")) if write else None
-    fitter = Fitter(problem, st, progress=progress, checkpoint=ckpt, max_time=max_time, label=case.name)
-    fit = fitter.run(problem.x0(), resume=resume)
-    if case.mode == "prescribed" and case.screen_starts and fit.stop in ("completed", "max_evaluations"):
-        problem, fit, start_info["hops"] = hop(problem, fit, target, case, st, engine, progress=progress)
+    limit = max_time if max_time is not None else st.max_time
+    x0 = problem.x0()
+    spent = 0.0
+    bars: list[_BudgetBar] = []
+    fitter = Fitter(problem, st, progress=False, checkpoint=ckpt, max_time=max_time, label=case.name,
+                    callback=lambda evals, cost: bars[0].callback(evals, cost) if bars else None)
+    if ckpt is not None:
+        _resume_note(ckpt, fitter, x0, resume, limit, case.name, note)
+        if resume:
+            try:
+                got = ckpt.load()
+                spent = got.seconds if got is not None else 0.0
+            except CheckpointError:
+                pass
+    n_runs = len(st.penalties) * (st.restarts + 1)
+    phase(f"fit: {len(st.penalties)} penalty stages x {st.restarts + 1} runs, up to {st.max_evaluations} simulations"
+          + (f", time limit {limit:g} s" if limit is not None else ", no time limit") + f" ({n_runs} runs)")
+    bar = _BudgetBar(progress, case.name, limit, spent, problem)
+    bars.append(bar)
+    try:
+        fit = fitter.run(x0, resume=resume)
+    finally:
+        bar.close()
+    if case.mode == "prescribed" and case.screen_starts and fit.stop in FINISHED and not intr.seen:
+        phase(f"basin hopping over {len(case.screen_starts) + bool(case.screen_paper_evaluations)} Delta k_swing "
+              "patterns (no time limit)")
+        problem, fit, start_info["hops"] = hop(problem, fit, target, case, st, engine, progress=False)
+    stop = "interrupted" if intr.seen else fit.stop
+    finished = stop in FINISHED
     seconds = time.perf_counter() - t0
     ev = fit.evaluation
     scores = ev.scores.as_dict()
+    tol = tolerance(case.targets)
+    partial = partial_path(path)
+    old, why = existing_scores(path, case=case.name, engine=case.engine, mode=case.mode) if write else (None, "")
+    replaces = write and (finished or (old is not None and better(scores, old, tol)))
+    holder = path if (replaces or not write) else partial
     row: dict[str, Any] = {"case": case.name, "engine": case.engine,
                            **{k: scores[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm")},
                            "evaluations": fit.evaluations + _extra_evaluations(start_info), "seconds": round(seconds, 2),
-                           "result_path": str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)}
+                           "result_path": _shown(holder), "stop": stop}
     values = problem.decision_values(fit.x)
     full = {**{n: p.value for n, p in problem.space.items()}, **values}
     if case.kind == "transition":
         row["delta_k_swing"] = delta_k_swing(full)
         row["delta_k_swing_next"] = delta_k_swing_next(full)
+    met = case.check(scores)
     meta: dict[str, Any] = {
-        "case": case.name, "case_file": str(case.path.relative_to(ROOT) if case.path.is_relative_to(ROOT) else case.path),
+        "case": case.name, "case_file": _shown(case.path),
         "description": case.description, "kind": case.kind, "template": case.template_name,
         "occurrence": "mean" if case.occurrence is None else case.occurrence,
         "engine": case.engine, "mode": case.mode, "steady": case.steady,
@@ -156,9 +384,10 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
             "norm_before": fit.projection.norm_before, "norm_after": fit.projection.norm_after,
             "iterations": fit.projection.iterations, "evaluations": fit.projection.evaluations,
             "message": fit.projection.message},
-        "targets": case.targets, "targets_met": case.check(scores), "paper": case.paper,
+        "targets": case.targets, "targets_met": met, "paper": case.paper,
         "algorithm": st.algorithm, "optimizer": st.as_dict(), "weights": {**vars(case.weights), "residual": st.penalties[-1]},
-        "evaluations": row["evaluations"], "fit_evaluations": fit.evaluations, "seconds": seconds, "stop": fit.stop,
+        "evaluations": row["evaluations"], "fit_evaluations": fit.evaluations, "seconds": seconds, "stop": stop,
+        "partial": not finished,
         "seed": st.seed,
         "runs": fit.runs, "cold_start": start_info, "code_version": __version__, "git_commit": commit,
     }
@@ -171,22 +400,76 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RESULTS_DIR, max_time: 
             "definition behind the paper's values (it reproduces them from the authors' transition files to 0.01). "
             "delta_k_swing_next: k_swing_<leg>_1 - k_swing_<leg>_0 (the swing starting in the second stride, which "
             "only acts after its liftoffs)")
-    if case.kind == "transition":
+    # the scans and the other engine's check are for a result that stands (not after Ctrl-C)
+    extras = stop != "interrupted" and (replaces or not write)
+    if case.kind == "transition" and extras:
+        phase("Delta k_swing sensitivity scans")
         meta["sensitivity"] = sensitivity_scans(problem, fit.x)
     meta = json_safe(meta)
     sol = problem.to_solution(fit.x, name=case.name, meta=meta)
-    if cross_check:
+    if cross_check and extras:
+        phase("cross-engine check")
         try:
             meta["cross_engine"] = cross_engine(sol, target, case)
         except Exception as exc:  # the other engine is a check, never a reason to lose a fit
             meta["cross_engine"] = {"error": f"{type(exc).__name__}: {exc}"}
         meta = json_safe(meta)
         sol = Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta)
+    written: list[Path] = []
+    message = ""
     if write:
-        sol.save(path)
-        if ckpt is not None and fit.stop in ("completed", "max_evaluations"):
-            ckpt.clear()  # kept only where a resume can go on: after Ctrl-C or a time limit
-    return CaseResult(case, sol, fit, row, path)
+        if finished:
+            if old is not None and better(old, scores, tol):
+                note(f"{case.name}: this finished fit ({describe(scores)}) replaces a better result "
+                     f"({describe(old)}) in {_shown(path)}")
+            sol.save(path)
+            written.append(path)
+            partial.unlink(missing_ok=True)  # superseded by the finished fit
+            if ckpt is not None:
+                ckpt.clear()
+        else:
+            sol.save(partial)
+            written.append(partial)
+            reason = {"max_time": "time limit reached", "interrupted": "interrupted (Ctrl-C)"}.get(stop, fit.stop_message)
+            message = (f"{case.name}: stopped early ({reason}) after {row['evaluations']} simulations; "
+                       f"its best point ({describe(scores)}) is in {_shown(partial)}")
+            if replaces:
+                sol.save(path)
+                written.append(path)
+                message += (f", and it replaces {_shown(path)} ({describe(old)}), which it beats" if old is not None
+                            else f", and in {_shown(path)}")
+            elif old is not None:
+                message += f"; {_shown(path)} is kept ({describe(old)}, better)"
+            else:
+                message += f"; {_shown(path)} is not written ({why})"
+            if ckpt is not None and ckpt.path.is_file():
+                message += f"; a rerun resumes from {_shown(ckpt.path)} (--fresh starts over)"
+    row["written"] = [_shown(w) for w in written]
+    row["targets"] = dict(case.targets)
+    row["targets_met"] = met
+    return CaseResult(case, sol, fit, row, holder, stop, tuple(written), message)
+
+
+def targets_line(res: CaseResult) -> str:
+    """One line: which of the case's floors (the paper's, ``[targets]``) the fit met, score against floor."""
+    scores = res.solution.meta.get("scores", {})
+    met = res.row.get("targets_met", {})
+    parts = []
+    for k, floor in res.case.targets.items():
+        v = scores.get(k)
+        shown = "n/a" if v is None else (f"{v:.1e}" if k == "residual_norm" else f"{v:.4f}")
+        bound = f"{floor:g}" if k == "residual_norm" else f"{floor:.2f}"
+        if k == "residual_norm":
+            parts.append(f"|R| {shown} {'<=' if met.get(k) else '>'} {bound} {'met' if met.get(k) else 'MISSED'}")
+        else:
+            parts.append(f"{k} {shown} {'>=' if met.get(k) else '<'} {bound} {'met' if met.get(k) else 'MISSED'}")
+    if not parts:
+        return f"{res.case.name}: no targets in its case file"
+    n_met = sum(bool(v) for v in met.values())
+    head = f"{res.case.name}: targets (the paper's floors) met {n_met} of {len(met)}"
+    if not res.finished:
+        head += f" (partial result: {res.stop})"
+    return head + ": " + "; ".join(parts)
 
 
 def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) -> dict[str, Any]:
@@ -199,10 +482,11 @@ def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) 
     problem = FitProblem.from_solution(sol, build_target(case), replace(case.weights, residual=wr), kind=case.kind,
                                        engine=AnalyticEngine(dense=True), free_state=case.free_state,
                                        ties=case_ties(case))
-    scans = sensitivity_scans(problem, problem.x0())
-    meta = dict(sol.meta)
-    meta["sensitivity"] = scans
-    Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta).save(path)
+    with ResultLock(path):  # no fit may write this result meanwhile
+        scans = sensitivity_scans(problem, problem.x0())
+        meta = dict(sol.meta)
+        meta["sensitivity"] = scans
+        Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta).save(path)
     return scans
 
 
