@@ -6,7 +6,8 @@ tangent, the arclength step that reached it, and whatever the caller's ``inspect
 
 * tangent ``t``: the unit null vector of ``J = dF/du`` (n x (n+1)), oriented along the previous one;
 * predictor ``u + ds t``; corrector: Newton on ``[F(u); t . (u - u_pred)] = 0`` (square, regular at
-  folds, so the corrector passes them);
+  folds, so the corrector passes them), with the last point's Jacobian kept through the
+  iterations (chord method) and a fresh one each iteration only if that fails;
 * adaptive step: grows after an easy correction, halves on a failed one (backtracking) down to
   ``ds_min``, where the branch ends with the reason ``"solver failure"``;
 * folds: a sign change of the tangent's ``lam`` component between consecutive points, refined by
@@ -100,8 +101,22 @@ def tangent(J: np.ndarray, previous: Vector | None = None) -> Vector:
     return t / np.linalg.norm(t)
 
 
-def correct(F: Residual, J: Jacobian, u_pred: Vector, t: Vector, s: Settings) -> tuple[Vector | None, int, float]:
-    """Newton on ``[F(u); t . (u - u_pred)] = 0`` from ``u_pred``: (u or None, iterations, |F|)."""
+def correct(F: Residual, J: Jacobian, u_pred: Vector, t: Vector, s: Settings,
+            J0: np.ndarray | None = None) -> tuple[Vector | None, int, float]:
+    """Newton on ``[F(u); t . (u - u_pred)] = 0`` from ``u_pred``: (u or None, iterations, |F|).
+
+    With ``J0`` (the Jacobian at a nearby point, e.g. the last point of the branch) the iterations
+    keep it (the chord method: one Jacobian a point instead of one an iteration); if they do not
+    converge, Newton's method with a fresh Jacobian every iteration takes over.
+    """
+    if J0 is not None:
+        u, it, fn = _iterate(F, lambda u: J0, u_pred, t, s)
+        if u is not None:
+            return u, (it + 1) // 2, fn  # a chord iteration counts half: the step control's measure of ease
+    return _iterate(F, J, u_pred, t, s)
+
+
+def _iterate(F: Residual, J: Jacobian, u_pred: Vector, t: Vector, s: Settings) -> tuple[Vector | None, int, float]:
     u = u_pred.copy()
     for it in range(1, s.max_newton + 1):
         f = F(u)
@@ -125,7 +140,8 @@ def _sign_changes(a: Inspection, b: Inspection) -> list[str]:
     return [k for k in a.tests if k in b.tests and np.sign(a.tests[k]) * np.sign(b.tests[k]) < 0]
 
 
-def _refine(F, J, p: Point, q_t: float, value: Callable[[Vector, Vector], float], s: Settings) -> Vector:
+def _refine(F, J, p: Point, q_t: float, value: Callable[[Vector, Vector], float], s: Settings,
+            Jp: np.ndarray | None = None) -> Vector:
     """Root of ``value(u, t)`` along the arclength from ``p`` (value changes sign by ``q_t``)."""
     lo, hi = 0.0, q_t
     f_lo = value(p.u, p.tangent)
@@ -134,7 +150,7 @@ def _refine(F, J, p: Point, q_t: float, value: Callable[[Vector, Vector], float]
         if hi - lo <= s.refine_tol:
             break
         mid = 0.5 * (lo + hi)
-        u, _, _ = correct(F, J, p.u + mid * p.tangent, p.tangent, s)
+        u, _, _ = correct(F, J, p.u + mid * p.tangent, p.tangent, s, J0=Jp)
         if u is None:
             break
         t = tangent(J(u), p.tangent)
@@ -170,12 +186,15 @@ def continue_branch(
     inspect = inspect or (lambda u: Inspection())
     lo_lam, hi_lam = sorted(lam_range)
     branch = start if start is not None else Branch()
-    if branch.points:
+    if branch.points:  # resume: the step the run would have taken next
         p = branch.points[-1]
-        ds = p.ds
+        grown = len(branch.points) > 1 and p.newton_iterations <= s.easy
+        ds = min(s.ds_max, p.ds * s.grow) if grown else p.ds
+        Jp = J(p.u)
     else:
         u, it, fn = (u0, 0, float(np.linalg.norm(F(u0))))
-        t = tangent(J(u), None) * np.sign(direction or 1.0)
+        Jp = J(u)
+        t = tangent(Jp, None) * np.sign(direction or 1.0)
         p = Point(np.asarray(u, dtype=float), t, fn, s.ds, it, inspect(u))
         branch.points.append(p)
         if on_point:
@@ -184,7 +203,7 @@ def continue_branch(
     while len(branch.points) < s.max_points:
         u_new = None
         while ds >= s.ds_min:
-            u_new, it, fn = correct(F, J, p.u + ds * p.tangent, p.tangent, s)
+            u_new, it, fn = correct(F, J, p.u + ds * p.tangent, p.tangent, s, J0=Jp)
             if u_new is not None and np.linalg.norm(u_new - p.u) <= 3.0 * ds:
                 break
             u_new = None
@@ -192,7 +211,8 @@ def continue_branch(
         if u_new is None:
             branch.reason = "solver failure"
             return branch
-        t_new = tangent(J(u_new), p.tangent)
+        J_new = J(u_new)
+        t_new = tangent(J_new, p.tangent)
         ins = inspect(u_new)
         if ins.stop:
             branch.reason = ins.stop
@@ -200,10 +220,10 @@ def continue_branch(
         q = Point(u_new, t_new, fn, ds, it, ins)
         k = len(branch.points)
         if np.sign(p.tangent[-1]) * np.sign(t_new[-1]) < 0:
-            uf = _refine(F, J, p, ds, lambda u, t: t[-1], s)
+            uf = _refine(F, J, p, ds, lambda u, t: t[-1], s, Jp)
             branch.special.append(SpecialPoint("fold", uf, (k - 1, k)))
         for name in _sign_changes(p.inspection, ins):
-            us = _refine(F, J, p, ds, lambda u, t, name=name: inspect(u).tests.get(name, np.nan), s)
+            us = _refine(F, J, p, ds, lambda u, t, name=name: inspect(u).tests.get(name, np.nan), s, Jp)
             branch.special.append(SpecialPoint(name, us, (k - 1, k), inspect(us)))
         branch.points.append(q)
         if on_point:
@@ -214,7 +234,7 @@ def continue_branch(
         if len(branch.points) > 3 and np.linalg.norm(q.u - branch.points[0].u) < 0.5 * ds:
             branch.reason = "closed"
             return branch
-        p = q
+        p, Jp = q, J_new
         ds = min(s.ds_max, ds * s.grow) if it <= s.easy else ds
     branch.reason = "max_points"
     return branch

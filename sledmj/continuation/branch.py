@@ -31,26 +31,34 @@ FORMAT = "sledmj.branch/1"
 TESTS = ("multiplier_plus_one", "period_doubling", "neimark_sacker")
 
 
-def multiplier_tests(mult: np.ndarray, neutral: int) -> dict[str, float]:
-    """Sign-changing test functions of the non-neutral multipliers (see the module docstring)."""
+#: Multipliers within this distance of the unit circle count as on it (finite-difference and
+#: integration noise is far smaller; some gallops have pairs that stay on the circle).
+CIRCLE_TOL = 1e-3
+
+
+def multiplier_tests(mult: np.ndarray, neutral: int, *, tol: float = CIRCLE_TOL) -> dict[str, float]:
+    """Test functions that change sign when a non-neutral multiplier leaves or enters the unit circle.
+
+    Each is ``(-1)^N`` with ``N`` the number outside the circle (by more than ``tol``) of one kind:
+    real beyond +1 (``multiplier_plus_one``), real beyond -1 (``period_doubling``), complex pairs
+    (``neimark_sacker``, one per pair).
+    """
     z = np.delete(np.asarray(mult, dtype=complex), neutral) if neutral >= 0 else np.asarray(mult, dtype=complex)
     real = np.abs(z.imag) <= 1e-8 * np.maximum(1.0, np.abs(z))
-    upper = z.imag > 0
-    return {
-        "multiplier_plus_one": float(np.prod(np.sign(z[real].real - 1.0))),
-        "period_doubling": float(np.prod(np.sign(z[real].real + 1.0))),
-        "neimark_sacker": float(np.prod(np.sign(np.abs(z[~real & upper]) ** 2 - 1.0))),
-    }
+    n_plus = int(np.sum(z[real].real > 1.0 + tol))
+    n_minus = int(np.sum(z[real].real < -1.0 - tol))
+    n_pairs = int(np.sum((np.abs(z) > 1.0 + tol) & ~real & (z.imag > 0)))
+    return {"multiplier_plus_one": float((-1) ** n_plus), "period_doubling": float((-1) ** n_minus),
+            "neimark_sacker": float((-1) ** n_pairs)}
 
 
 @dataclass
 class Inspector:
-    """Inspects each corrected point: gait, admissibility, Floquet multipliers."""
+    """Inspects each corrected point: gait, admissibility, Floquet multipliers (exact or by differences)."""
 
     system: GallopSystem
     gait: str
-    floquet_method: str = "fd"
-    jacobian: Callable | None = None
+    method: str = "exact"
 
     def __call__(self, u: np.ndarray) -> Inspection:
         sol = self.system.solution_at(u)
@@ -61,8 +69,12 @@ class Inspector:
         if why:
             return Inspection(stop=why, info={"gait": gait})
         try:
-            f = floquet(sol.model, sol.state0, engine=self.system.engine, method=self.floquet_method,
-                        jacobian=self.jacobian)
+            jac = None
+            if self.method == "exact":
+                from sledmj.stability.exact import forward_state_jacobian
+
+                jac = forward_state_jacobian
+            f = floquet(sol.model, sol.state0, engine=self.system.engine, method=self.method, jacobian=jac)
         except ReturnMapError as exc:
             return Inspection(stop=f"solver failure (return map: {exc})", info={"gait": gait})
         return Inspection(tests=multiplier_tests(f.multipliers, f.neutral),
@@ -93,9 +105,8 @@ def _special_doc(sp: SpecialPoint, system: GallopSystem, inspector: Inspector) -
 
 
 def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], out: str | Path, *,
-               engine=None, settings: Settings = Settings(), direction: float = 1.0, floquet_method: str = "fd",
-               pin: str = "t_stride",
-               exact_jacobian=None, log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
+               engine=None, settings: Settings = Settings(), direction: float = 1.0, method: str = "exact",
+               pin: str = "t_stride", log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
     """Continue ``solution``'s gallop in ``param`` over ``lam_range``; returns the branch document."""
     if engine is None:
         from sledmj.engines.analytic import AnalyticEngine
@@ -107,10 +118,10 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
         raise ValueError(f"{solution.name}: its {param} = {cp.lam0:.6g} lies outside the range "
                          f"[{min(lam_range):g}, {max(lam_range):g}]")
     system = GallopSystem(solution, cp, engine, energy="theta_s" if "mu" in cp.coefficients else "mu",
-                          pin=pin, exact_jacobian=exact_jacobian)
+                          pin=pin, method=method)
     gait = gait_of(solution.schedule)
-    inspector = Inspector(system, gait, floquet_method)
-    fp = fingerprint(solution, f"{param}|{pin}|{direction}", lam_range, settings)
+    inspector = Inspector(system, gait, method)
+    fp = fingerprint(solution, f"{param}|{pin}|{direction}|{method}", lam_range, settings)
     path = out / "branch.json"
     start: Branch | None = None
     if path.is_file():

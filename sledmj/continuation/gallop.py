@@ -18,7 +18,7 @@ With those, ``F(x, lam) = 0`` has 23 equations in 23 unknowns plus ``lam``: a cu
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -95,7 +95,8 @@ class GallopSystem:
     """``F(u)`` and its Jacobian for the branch of ``solution``'s gallop in ``param``.
 
     ``u`` is scaled: ``[state entries / STATE_SCALE, event times / EVENT_SCALE, energy / its scale,
-    lam / param.scale]``. ``jacobian`` is by forward differences unless an exact one is given.
+    lam / param.scale]``. :meth:`jacobian` is exact (``method="exact"``, the default) or by forward
+    differences (``method="fd"``).
     """
 
     solution: Solution
@@ -104,7 +105,7 @@ class GallopSystem:
     energy: str = "mu"
     pin: str = "t_stride"
     fd_step: float = 1e-7
-    exact_jacobian: Callable[["GallopSystem", np.ndarray], np.ndarray] | None = None
+    method: str = "exact"
 
     def __post_init__(self) -> None:
         sch = self.solution.schedule
@@ -171,8 +172,13 @@ class GallopSystem:
         return r if self.pin == "t_stride" else np.append(r, mean_speed(tr) - self.speed)
 
     def jacobian(self, u: np.ndarray) -> np.ndarray:
-        if self.exact_jacobian is not None:
-            return self.exact_jacobian(self, u)
+        """``dF/du``: exact (:meth:`exact`) unless ``method="fd"`` (forward differences)."""
+        if self.method == "exact":
+            return self.exact(u)
+        return self.fd(u)
+
+    def fd(self, u: np.ndarray) -> np.ndarray:
+        """``dF/du`` by forward differences of :meth:`residual`."""
         f0 = self.residual(u)
         J = np.empty((f0.size, u.size))
         for j in range(u.size):
@@ -180,6 +186,34 @@ class GallopSystem:
             up = u.copy()
             up[j] += h
             J[:, j] = (self.residual(up) - f0) / h
+        return J
+
+    def exact(self, u: np.ndarray) -> np.ndarray:
+        """``dF/du`` from the analytic engine's prescribed-mode sensitivities (``docs/derivatives.md``)."""
+        from sledmj.engines.analytic.sensitivity import stride_jacobians
+
+        model, state, schedule = self.model_of(u)
+        jac = stride_jacobians(model, state, 1, schedule, rtol=1e-12, atol=1e-12)
+        names = list(jac.param_names)
+        rows = L.SOLVER_RESIDUALS
+        k = len(FREE_STATE)
+        J = np.zeros((rows.size + (self.pin == "speed"), self.n + 1))
+        J[: rows.size, :k] = jac.dres_dy0[rows][:, list(FREE_STATE)] * STATE_SCALE
+        J[: rows.size, k: k + self.n_events] = jac.dres_dtau[rows, : self.n_events] * EVENT_SCALE
+        J[: rows.size, k + self.n_events] = jac.dres_dp[rows, names.index(self.energy)] * self.energy_scale
+        dlam = sum(c * jac.dres_dp[:, names.index(n)] for n, c in self.param.coefficients.items())
+        J[: rows.size, -1] = dlam[rows] * self.param.scale
+        if self.pin == "speed":
+            T = self.T if self.n_events == L.N_EVENTS else float(schedule.durations[0])
+            dx = float(jac.y_end[L.X] - state.vector[L.X])
+            ddy0 = (jac.dy_end_dy0[L.X] - np.eye(L.N_STATE)[L.X]) / T
+            J[-1, :k] = ddy0[list(FREE_STATE)] * STATE_SCALE
+            dtau = jac.dy_end_dtau[L.X, : self.n_events] / T
+            if self.n_events == L.N_EVENT_COLUMNS:
+                dtau[L.T_STRIDE] -= dx / T**2
+            J[-1, k: k + self.n_events] = dtau * EVENT_SCALE
+            J[-1, k + self.n_events] = jac.dy_end_dp[L.X, names.index(self.energy)] / T * self.energy_scale
+            J[-1, -1] = sum(c * jac.dy_end_dp[L.X, names.index(n)] for n, c in self.param.coefficients.items()) / T * self.param.scale
         return J
 
     def solution_at(self, u: np.ndarray, name: str = "") -> Solution:
