@@ -216,6 +216,10 @@ def load_recording_arg(path: str | Path, args: argparse.Namespace) -> "Recording
     from sledmj.data.registry import parse_limbs_option, resolve_metadata
 
     path = recording_paths([str(path)], all_published=False, data=args.data)[0]
+    if not path.is_file():
+        from sledmj.errors import RecordingError
+
+        raise RecordingError(f"{path}: no such recording file" if not path.exists() else f"{path}: not a file")
     meta = resolve_metadata(
         path, rate_hz=args.rate_hz, mass_kg=args.mass_kg, l0_m=args.l0_m, limb_mapping=parse_limbs_option(args.limbs)
     )
@@ -225,6 +229,11 @@ def load_recording_arg(path: str | Path, args: argparse.Namespace) -> "Recording
 def cannot_write(path: str | Path, exc: OSError) -> SledmjError:
     """The error for an output file or folder that cannot be written (raise it)."""
     reason = exc.strerror or str(exc)
+    if isinstance(exc, FileExistsError) and Path(path).is_file():  # a folder was to be made where a file is
+        return SledmjError(f"{path}: cannot write there (it is a file, not a folder)")
+    blocker = next((p for p in Path(path).parents if p.is_file()), None)
+    if blocker is not None:  # mkdir's "File exists" / "Not a directory": a file stands where a folder must be
+        return SledmjError(f"{path}: cannot write ({blocker} is a file, not a folder)")
     if exc.filename is not None and str(exc.filename) != str(path):
         reason = f"{reason}: {exc.filename}"  # the folder or file the system refused, if not ``path`` itself
     return SledmjError(f"{path}: cannot write ({reason})")

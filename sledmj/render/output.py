@@ -75,6 +75,9 @@ def check_output(path: str | Path, *, video: bool) -> Path:
         raise SledmjError(f"{path}: {path.suffix or 'no suffix'} is not a file type for {what}: use one of {', '.join(allowed)}")
     if path.is_dir():
         raise SledmjError(f"{path}: cannot write (it is a folder)")
+    blocker = next((p for p in path.parents if p.is_file()), None)
+    if blocker is not None:
+        raise SledmjError(f"{path}: cannot write ({blocker} is a file, not a folder)")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
