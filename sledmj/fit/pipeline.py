@@ -336,9 +336,8 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
                 spent = got.seconds if got is not None else 0.0
             except CheckpointError:
                 pass
-    n_runs = len(st.penalties) * (st.restarts + 1)
     phase(f"fit: {len(st.penalties)} penalty stages x {st.restarts + 1} runs, up to {st.max_evaluations} simulations"
-          + (f", time limit {limit:g} s" if limit is not None else ", no time limit") + f" ({n_runs} runs)")
+          + (f", time limit {limit:g} s" if limit is not None else ", no time limit"))
     bar = _BudgetBar(progress, case.name, limit, spent, problem)
     bars.append(bar)
     try:
@@ -348,7 +347,10 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
     if case.mode == "prescribed" and case.screen_starts and fit.stop in FINISHED and not intr.seen:
         phase(f"basin hopping over {len(case.screen_starts) + bool(case.screen_paper_evaluations)} Delta k_swing "
               "patterns (no time limit)")
-        problem, fit, start_info["hops"] = hop(problem, fit, target, case, st, engine, progress=False)
+        try:
+            problem, fit, start_info["hops"] = hop(problem, fit, target, case, st, engine, progress=False)
+        except KeyboardInterrupt:  # keep the free optimum: it is written as a partial result
+            intr.seen = True
     stop = "interrupted" if intr.seen else fit.stop
     finished = stop in FINISHED
     seconds = time.perf_counter() - t0
@@ -402,19 +404,30 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
             "only acts after its liftoffs)")
     # the scans and the other engine's check are for a result that stands (not after Ctrl-C)
     extras = stop != "interrupted" and (replaces or not write)
-    if case.kind == "transition" and extras:
-        phase("Delta k_swing sensitivity scans")
-        meta["sensitivity"] = sensitivity_scans(problem, fit.x)
-    meta = json_safe(meta)
-    sol = problem.to_solution(fit.x, name=case.name, meta=meta)
-    if cross_check and extras:
-        phase("cross-engine check")
-        try:
-            meta["cross_engine"] = cross_engine(sol, target, case)
-        except Exception as exc:  # the other engine is a check, never a reason to lose a fit
-            meta["cross_engine"] = {"error": f"{type(exc).__name__}: {exc}"}
+    try:
+        if case.kind == "transition" and extras:
+            phase("Delta k_swing sensitivity scans")
+            meta["sensitivity"] = sensitivity_scans(problem, fit.x)
         meta = json_safe(meta)
-        sol = Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta)
+        sol = problem.to_solution(fit.x, name=case.name, meta=meta)
+        if cross_check and extras:
+            phase("cross-engine check")
+            try:
+                meta["cross_engine"] = cross_engine(sol, target, case)
+            except Exception as exc:  # the other engine is a check, never a reason to lose a fit
+                meta["cross_engine"] = {"error": f"{type(exc).__name__}: {exc}"}
+            meta = json_safe(meta)
+            sol = Solution(sol.model, sol.state0, sol.n_strides, sol.schedule, name=sol.name, meta=meta)
+    except KeyboardInterrupt:  # Ctrl-C during the checks: the fit is kept, as a stopped one
+        intr.seen = True
+    if intr.seen and stop != "interrupted":
+        stop, finished = "interrupted", False
+        replaces = write and old is not None and better(scores, old, tol)
+        holder = path if (replaces or not write) else partial
+        row["stop"], row["result_path"] = stop, _shown(holder)
+        meta.update(stop=stop, partial=True)
+        meta = json_safe(meta)
+        sol = problem.to_solution(fit.x, name=case.name, meta=meta)
     written: list[Path] = []
     message = ""
     if write:
