@@ -4,7 +4,15 @@
 
     python -m sledmj.simulate (--anchor-solution FILE.mat | --solution FILE.json)
         [--mode prescribed|forward] [--engine analytic|mujoco] [--strides N]
-        --out FILE.npz [--repeat N] [--json] [--plot DIR]
+        [--rtol R --atol A] [--jacobian J.npz] --out FILE.npz [--repeat N] [--json] [--plot DIR]
+
+``--rtol``/``--atol`` set the analytic engine's tolerances (default 1e-10), so that anyone can make
+their own finite-difference check. ``--jacobian J.npz`` (analytic engine) writes the exact
+derivatives of the run (``docs/derivatives.md``): ``dy_end_dy0`` (16 x 16), ``dy_end_dp`` (16 x P)
+with ``param_names``, ``dres_dy0``/``dres_dp`` for the 27 residuals of every stride, in
+prescribed mode ``dy_end_dtau`` and ``dres_dtau`` (columns ``event_names``: the 9 schedule entries
+of every stride), in forward mode ``events`` with ``devents_dy0`` and ``devents_dp``; rows follow
+``state_names``; ``status``/``message`` say where the run is not differentiable.
 
 The ``.npz`` holds ``t`` (N), ``state`` (N x 16; ``x`` and ``x_load`` measured from each
 stride's starting ``x``, as in the authors' runs), ``state_names``, ``tug_force`` (N),
@@ -47,6 +55,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--strides", type=common.positive_int, default=None, help="number of strides (default: the solution's)")
     p.add_argument("--out", required=True, metavar="FILE.npz")
     p.add_argument("--repeat", type=common.non_negative_int, default=0, metavar="N", help="time N repetitions")
+    p.add_argument("--rtol", type=float, default=None, help="analytic engine: relative tolerance (default 1e-10)")
+    p.add_argument("--atol", type=float, default=None, help="analytic engine: absolute tolerance (default 1e-10)")
+    p.add_argument("--jacobian", metavar="J.npz", default=None,
+                   help="also write the exact derivatives of the run (analytic engine)")
     common.add_json(p, "a summary")
     p.add_argument("--plot", metavar="DIR", default=None,
                    help="also write the stride figure (body, forces, tension, swing rates, stick figures) to DIR")
@@ -86,11 +98,39 @@ def _is_transition(sol) -> bool:
     return kind == "transition" if kind in ("gait", "transition") else sol.n_strides > 1
 
 
+def _tolerances(args: argparse.Namespace) -> dict[str, float]:
+    tol = {k: v for k, v in (("rtol", args.rtol), ("atol", args.atol)) if v is not None}
+    for k, v in tol.items():
+        if not (np.isfinite(v) and 0 < v < 1):
+            raise common.UsageError(f"--{k} must be in (0, 1), got {v}")
+    if tol and args.engine != "analytic":
+        raise common.UsageError(f"--rtol/--atol set the analytic engine's tolerances; the {args.engine} engine has none")
+    return tol
+
+
+def _write_jacobian(sol, args: argparse.Namespace, mode: str, tol: dict[str, float]) -> dict[str, Any]:
+    from sledmj.engines import get_engine, require
+    from sledmj.io.run import save_arrays, solution_jacobians
+
+    require(get_engine(args.engine), derivatives=True)
+    jac = solution_jacobians(sol, mode=mode, strides=args.strides, rtol=tol.get("rtol", 1e-10),
+                             atol=tol.get("atol", 1e-10))
+    try:
+        save_arrays(jac.to_npz_dict(), args.jacobian)
+    except OSError as exc:
+        raise common.cannot_write(args.jacobian, exc) from None
+    return {"jacobian": str(args.jacobian), "jacobian_status": int(jac.status), "jacobian_message": jac.message}
+
+
 def run(args: argparse.Namespace) -> int:
-    common.refuse_overwrite(args.out, [("the solution", args.solution), ("the solution", args.anchor_solution)])
+    inputs = [("the solution", args.solution), ("the solution", args.anchor_solution)]
+    common.refuse_overwrite(args.out, inputs)
+    if args.jacobian:
+        common.refuse_overwrite(args.jacobian, inputs + [("the --out file", args.out)], flag="--jacobian")
+    tol = _tolerances(args)
     sol = common.load_solution_source(args)
     mode = args.mode or default_mode(sol)
-    traj = run_solution(sol, engine=args.engine, mode=mode, strides=args.strides)
+    traj = run_solution(sol, engine=args.engine, mode=mode, strides=args.strides, settings=tol)
     try:
         save_npz(traj, args.out)
     except OSError as exc:
@@ -99,11 +139,13 @@ def run(args: argparse.Namespace) -> int:
         _plot(sol, traj, mode, args.engine, args.anchor_solution, args.plot)
     summary = {"solution": sol.name, "engine": args.engine, "mode": mode, "strides": traj.n_strides,
                "success": traj.success, **residual_summary(traj, transition=_is_transition(sol)), "out": str(args.out)}
+    if args.jacobian:
+        summary.update(_write_jacobian(sol, args, mode, tol))
     if args.repeat > 0:
         times = []
         for _ in range(args.repeat):
             t0 = time.perf_counter()
-            run_solution(sol, engine=args.engine, mode=mode, strides=args.strides)
+            run_solution(sol, engine=args.engine, mode=mode, strides=args.strides, settings=tol)
             times.append(time.perf_counter() - t0)
         summary["seconds_per_stride"] = float(np.median(times)) / traj.n_strides
         summary["rhs_evaluations_per_stride"] = int(traj.rhs_evaluations / traj.n_strides)

@@ -1,7 +1,8 @@
 """Simulate a solution: on an engine, in a mode, for a number of strides; write the trajectory.
 
 :func:`run_solution` is what ``python -m sledmj.simulate`` and the renders call; :func:`save_npz`
-writes the trajectory contract of :meth:`sledmj.model.Trajectory.to_npz_dict`.
+writes the trajectory contract of :meth:`sledmj.model.Trajectory.to_npz_dict`;
+:func:`solution_jacobians` gives the exact stride derivatives behind ``simulate --jacobian``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 from sledmj.atomic import atomic_write
 from sledmj.errors import SledmjError
 from sledmj.io.solution import Solution
-from sledmj.model import LEGS, Model, Parameters, Trajectory, default_parameters
+from sledmj.model import LEGS, Model, Parameters, Schedule, Trajectory, default_parameters
 
 MODES = ("prescribed", "forward")
 
@@ -55,15 +56,15 @@ def default_mode(solution: Solution) -> str:
 
 
 def run_solution(solution: Solution, *, engine: str = "analytic", mode: str = "prescribed",
-                 strides: int | None = None) -> Trajectory:
+                 strides: int | None = None, settings: Mapping[str, float] | None = None) -> Trajectory:
     """Simulate ``solution`` on ``engine`` in ``mode`` (prescribed needs the solution's schedule)
     for ``strides`` strides (default: the solution's own); an unphysical model is refused by name
-    (:meth:`sledmj.model.Model.validate`)."""
+    (:meth:`sledmj.model.Model.validate`). ``settings`` go to the engine (e.g. ``rtol``, ``atol``)."""
     from sledmj.engines import get_engine
 
     n = stride_count(solution, strides)
     solution.model.validate(solution.name)
-    eng = get_engine(engine)
+    eng = get_engine(engine, **dict(settings or {}))
     if mode == "prescribed":
         if solution.schedule is None:
             raise SledmjError(f"solution {solution.name!r} has no schedule: use --mode forward")
@@ -77,12 +78,36 @@ def run_solution(solution: Solution, *, engine: str = "analytic", mode: str = "p
     raise SledmjError(f"unknown mode {mode!r}: choose 'prescribed' or 'forward'")
 
 
-def save_npz(traj: Trajectory, path: str | Path) -> Path:
-    """Write the trajectory's arrays (:meth:`~sledmj.model.Trajectory.to_npz_dict`) as ``.npz``, atomically."""
-    arrays = traj.to_npz_dict()
+def solution_jacobians(solution: Solution, *, mode: str = "prescribed", strides: int | None = None,
+                       rtol: float = 1e-10, atol: float = 1e-10):
+    """The exact stride derivatives of ``solution`` (analytic engine; ``docs/derivatives.md``).
+
+    Returns :class:`sledmj.engines.analytic.sensitivity.Jacobians`: the end state, the residuals
+    and (forward mode) the event times, each with its Jacobian with respect to the initial state,
+    every named parameter and (prescribed mode) every schedule entry.
+    """
+    from sledmj.engines.analytic.sensitivity import stride_jacobians
+
+    n = stride_count(solution, strides)
+    model = extend_model(solution.model, n)
+    if mode == "prescribed" and solution.schedule is None:
+        raise SledmjError(f"solution {solution.name!r} has no schedule: use --mode forward")
+    schedule = solution.schedule if mode == "prescribed" else None
+    if schedule is not None and schedule.n_strides > n:
+        schedule = Schedule.from_array(schedule.as_array()[:n])
+    return stride_jacobians(model, solution.state0, n, schedule, rtol=rtol, atol=atol)
+
+
+def save_arrays(arrays: Mapping[str, np.ndarray], path: str | Path) -> Path:
+    """Write ``arrays`` as ``.npz``, atomically."""
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
 
     return atomic_write(path, write)
+
+
+def save_npz(traj: Trajectory, path: str | Path) -> Path:
+    """Write the trajectory's arrays (:meth:`~sledmj.model.Trajectory.to_npz_dict`) as ``.npz``, atomically."""
+    return save_arrays(traj.to_npz_dict(), path)
