@@ -12,20 +12,26 @@ are numpy-only and import without it.
 * :mod:`sledmj.imu.metrics` -- footfall IoU, touchdown order, TD/LO timing, gait comparison;
 * :mod:`sledmj.imu.labels` -- probabilities to labels, labels to a recording CSV;
 * :mod:`sledmj.imu.alignment` -- does the labelling drift against the IMU along a recording
-  (label delay per time segment, clock drift; numpy only).
+  (label delay per time segment, clock drift; numpy only);
+* :mod:`sledmj.imu.frame` -- the canonical harness frame and label clock: lateral axis, mirror
+  and absolute label offset of a recording, mirror augmentation (numpy only);
+  :mod:`sledmj.imu.reference` holds the canonical responses and the published recordings'
+  alignments;
+* :mod:`sledmj.imu.folds` -- validation folds inside a training block (how recipes are chosen).
 
 Command line::
 
+    python -m sledmj.imu align RECORDING.csv [...] [--json] [--write]
     python -m sledmj.imu train RECORDING.csv [...] --out MODEL [--test-fraction 0.45] [...]
-    python -m sledmj.imu predict RECORDING.csv --model MODEL --out LABELS.csv
-    python -m sledmj.imu evaluate RECORDING.csv [...] --model MODEL [--block START:STOP] [--json]
+    python -m sledmj.imu predict RECORDING.csv [--model MODEL] --out LABELS.csv   # default: stance_both.pt
+    python -m sledmj.imu evaluate RECORDING.csv [...] [--model MODEL] [--block START:STOP] [--json]
     python -m sledmj.imu delay RECORDING.csv [...] [--segments 6] [--model MODEL] [--json]
     python -m sledmj.stats LABELS.csv          # the whole gait pipeline on inferred labels
 
 Committed models (``models/imu/``, 1.35 MB each: an ensemble of three GRU networks, 340,908
 float32 weights in all; each with a ``.json`` record of its settings, training time and held-out
-metrics), reproduced -- bit for bit on the same torch build and thread count -- by (``--data`` pointing at the published
-recordings)::
+metrics; every recording in the canonical frame and clock, with mirror augmentation), reproduced -- bit for bit on the
+same torch build and thread count -- by (``--data`` pointing at the published recordings)::
 
     # trained on the first 55 % of Individual 1; its last 45 % is the held-out block
     python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv --out models/imu/stance_individual_1.pt
@@ -35,9 +41,10 @@ recordings)::
     python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv Individual_2_GX010293_125_Hz.csv \
         --out models/imu/stance_both.pt
 
-and scored with ``python -m sledmj.imu evaluate RECORDING.csv --model MODEL --json`` (held-out
-block of a training recording; all of a recording the model never saw, e.g. Individual 2 with
-``stance_individual_1.pt`` for the cross-individual test).
+(``--mirror-tta``: see ``docs/imu-experiments.md`` section 8) and scored with
+``python -m sledmj.imu evaluate RECORDING.csv --model MODEL --json`` (held-out block of a training
+recording; all of a recording the model never saw, e.g. Individual 2 with
+``stance_individual_1.pt``: leave-one-dog-out).
 
 (all other options at their defaults: :class:`sledmj.imu.train.TrainConfig`,
 :class:`sledmj.imu.model.ModelConfig`).

@@ -461,15 +461,19 @@ def recording_alignment(recording: Recording, *, labelled: bool = True) -> Align
     side = read_sidecar_alignment(recording.path)
     if side is not None:
         return side
+    why = "no labels and no [imu] sidecar table"
     if labelled and recording.stance.any():
-        return measure_alignment(recording)
+        try:
+            return measure_alignment(recording)
+        except ValueError as exc:  # too few labelled events or strides to measure
+            why = f"labels too few to measure ({exc})"
     lateral, power = lateral_axis_of(imu_matrix(recording)[:, 3:], recording.measured_rate_hz)
     return Alignment(lateral_axis=lateral, mirrored=False, label_offset_ms=reference.REFERENCE_OFFSET_MS,
                      label_offset_se_ms=float("nan"), reference_offset_ms=reference.REFERENCE_OFFSET_MS, source="assumed",
                      how={"lateral_axis": {"method": "gyroscope axis with the most power at 1.5-4 Hz (pitch = lateral)",
                                            "band_mean_square_dps2": power},
-                          "mirrored": {"method": "assumed false: no labels and no [imu] sidecar table"},
-                          "label_offset": {"method": "canonical clock assumed: no labels and no [imu] sidecar table"}})
+                          "mirrored": {"method": f"assumed false: {why}"},
+                          "label_offset": {"method": f"canonical clock assumed: {why}"}})
 
 
 _SHA: dict[tuple[str, int, float], str] = {}
