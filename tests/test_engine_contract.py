@@ -134,6 +134,48 @@ def test_unsupported_derivatives_are_refused_by_name(engine):
 
 
 @pytest.mark.parametrize("engine", ENGINES)
+def test_runner_jacobians_or_the_documented_refusal(engine, gallop):
+    """An engine with derivatives gives its runner's exact stride derivatives through
+    ``sledmj.engines.base.jacobians``; one without refuses them with UnsupportedError."""
+    from sledmj.engines.base import jacobians
+
+    eng = get_engine(engine)
+    model, state0 = gallop.model_for(1), gallop.state0
+    runner = eng.prepare(model)
+    if not eng.capabilities.derivatives:
+        assert engine == "mujoco"
+        with pytest.raises(UnsupportedError, match=f"{engine} engine does not support derivatives"):
+            jacobians(runner, None, state0.vector, 1, None)
+        return
+    assert engine == "analytic"
+    # prescribed mode over the events the forward mode finds
+    table = eng.simulate(model, state0, 1).events
+    ref = eng.simulate(model, state0, 1, _schedule(table))
+    grid = np.linspace(0.0, table[0, T_STRIDE], 7)
+    J = jacobians(runner, None, state0.vector, 1, table, grid=grid)
+    assert J.ok and J.mode == "prescribed" and J.param_names == tuple(model.params)
+    np.testing.assert_allclose(J.residuals, ref.residuals[0], atol=1e-12)
+    np.testing.assert_allclose(J.tension, ref.tension_at(grid), rtol=1e-9, atol=1e-9)
+    assert J.dres_dy0.shape == (N_RESIDUALS, N_STATE) and J.dres_dtau.shape == (N_RESIDUALS, N_EVENT_COLUMNS)
+    # the same numbers as stride_jacobians of the equivalent objects
+    from sledmj.engines.analytic.sensitivity import stride_jacobians
+
+    K = stride_jacobians(model, state0, 1, _schedule(table))
+    np.testing.assert_array_equal(J.dres_dp, K.dres_dp)
+    # other values: the derivatives of the model with those values
+    other = {**model.params.valuesdict(), "k": model.params.value("k") * 1.01}
+    J2 = jacobians(runner, other, state0.vector, 1, table)
+    K2 = stride_jacobians(model.with_params(model.params.with_values(other)), state0, 1, _schedule(table))
+    np.testing.assert_array_equal(J2.dres_dy0, K2.dres_dy0)
+
+
+def _schedule(table):
+    from sledmj.model import Schedule
+
+    return Schedule.from_array(np.asarray(table))
+
+
+@pytest.mark.parametrize("engine", ENGINES)
 def test_bad_input_raises(engine, gallop):
     eng = get_engine(engine)
     with pytest.raises(ValueError, match="strides"):

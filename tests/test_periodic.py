@@ -5,17 +5,20 @@ import pytest
 
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.model import Model
-from sledmj.solvers.periodic import gait_of_timing, initial_guess, solve_periodic
+from sledmj.solvers.periodic import SOLVER_RESIDUALS, gait_of_timing, initial_guess, solve_periodic
 from sledmj.data.templates import load_templates
 
 from conftest import ROOT
 
 TEMPLATES = load_templates(ROOT / "fitting/templates/individual_1.json")
+TEMPLATES_2 = load_templates(ROOT / "fitting/templates/individual_2.json")
+GALLOPS = [(1, "TranL"), (1, "TranR"), (1, "RotL"), (1, "RotR"), (2, "TranR"), (2, "RotL")]
 
 
-@pytest.mark.parametrize("gait", ["TranL", "TranR", "RotL", "RotR"])
-def test_periodic_orbit_for_each_gallop_of_individual_1(gait):
-    g = TEMPLATES.gaits[gait]
+@pytest.mark.parametrize("individual,gait", GALLOPS)
+def test_periodic_orbit_for_each_gallop_of_both_dogs(individual, gait):
+    """The default (exact Jacobians) finds every gallop of both dogs from the built guess."""
+    g = (TEMPLATES if individual == 1 else TEMPLATES_2).gaits[gait]
     res = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)))
     assert res.success, res.message
     assert res.residual_norm <= 1e-9
@@ -59,6 +62,48 @@ def test_trust_region_method_finds_the_same_kind_of_orbit():
     a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, free_params=free, method="trf")
     b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, free_params=free)
     assert a.success and b.success and a.gait == b.gait == "RotR"
-    assert a.evaluations > b.evaluations  # fresh Jacobians every iteration
+    # with finite differences, trf's fresh Jacobian every iteration costs more simulations
+    a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, free_params=free, method="trf", jacobian="fd")
+    b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, free_params=free, jacobian="fd")
+    assert a.success and b.success and a.gait == b.gait == "RotR"
+    assert a.evaluations > b.evaluations
     with pytest.raises(ValueError, match="method"):
         solve_periodic_once(Model.default(), g.timing_mean, g.duration_mean, method="newton")
+
+
+def test_exact_jacobian_of_the_solver_residual_matches_finite_differences():
+    """The chain rule (engine sensitivities -> scaled, bounded decision vector) against central
+    differences of the solver's own residual and template terms, at a gallop and off it."""
+    from sledmj.solvers.periodic import DEFAULT_FREE, periodic_functions
+
+    g = TEMPLATES.gaits["RotL"]
+    pf = periodic_functions(Model.default(), g.timing_mean, g.duration_mean, free_params=DEFAULT_FREE,
+                            force_mean=float(np.mean(g.force_mean)), jacobian_tol=1e-12)
+    assert pf.jac is not None
+    rng = np.random.default_rng(3)
+    for x in (pf.x0, np.clip(pf.x0 + 1e-3 * rng.standard_normal(pf.x0.size), pf.lo, pf.hi)):
+        J = pf.jac(x)
+        Jt = pf.template_jac(x, 0.7)
+        Jf = np.empty_like(J)
+        Jtf = np.empty_like(Jt)
+        for j in range(x.size):
+            h = 1e-4  # scaled units: smaller steps meet the noise of the tugline's unlocated slack/taut switches
+            xp, xm = x.copy(), x.copy()
+            xp[j] += h
+            xm[j] -= h
+            Jf[:, j] = (pf.resid(xp) - pf.resid(xm)) / (2 * h)
+            Jtf[:, j] = (pf.template_terms(xp, 0.7) - pf.template_terms(xm, 0.7)) / (2 * h)
+        assert J.shape == (SOLVER_RESIDUALS.size, x.size)
+        np.testing.assert_allclose(J, Jf, atol=1e-5 * np.abs(Jf).max())
+        np.testing.assert_allclose(Jt, Jtf, atol=1e-7)
+
+
+def test_finite_difference_path_is_kept_and_finds_the_same_gallop():
+    g = TEMPLATES.gaits["TranR"]
+    kw = dict(force_mean=float(np.mean(g.force_mean)))
+    a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="fd", **kw)
+    b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, **kw)
+    assert a.success and b.success and a.gait == b.gait == "TranR"
+    assert a.residual_norm <= 1e-9 and b.residual_norm <= 1e-9
+    with pytest.raises(ValueError, match="jacobian"):
+        solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="broyden")

@@ -101,3 +101,30 @@ def test_evaluation_counts_include_finite_differences(solver):
     else:
         res = newton_min_norm(f, np.zeros(2), -INF, INF, tol=1e-12)
     assert res.nfev == n[0] and res.njev >= 1
+
+
+def rosenbrock_jac(x):
+    return np.array([[-20.0 * x[0], 10.0], [-1.0, 0.0]])
+
+
+@pytest.mark.parametrize("refresh", [True, False])
+def test_exact_jacobians_replace_the_finite_differences(refresh):
+    calls = []
+
+    def fun(x):
+        calls.append(1)
+        return rosenbrock(x)
+
+    res = levenberg_marquardt(fun, np.array([-1.2, 1.0]), -10 * np.ones(2), 10 * np.ones(2), max_iter=200,
+                              ftol=0.0, xtol=1e-14, jac=rosenbrock_jac, refresh=refresh)
+    np.testing.assert_allclose(res.x, [1.0, 1.0], atol=1e-6)
+    assert res.nfev == len(calls) and res.nfev < 200  # no simulation spent on differences
+    if refresh:  # a fresh Jacobian at every accepted iterate: no Broyden updates needed
+        assert res.njev >= 5
+
+    def lin(x):
+        return np.array([x[0] + 2.0 * x[1] - 3.0 + 0.1 * x[0] ** 2])
+
+    nw = newton_min_norm(lin, np.zeros(2), -INF, INF, tol=1e-12,
+                         jac=lambda x: np.array([[1.0 + 0.2 * x[0], 2.0]]), refresh=refresh)
+    assert nw.success and abs(lin(nw.x)[0]) <= 1e-12 and nw.nfev < 10

@@ -32,8 +32,10 @@ class Capabilities:
 
     modes: the simulation modes, among :data:`MODES`: ``"prescribed"`` (integrate between given
         event times, the authors' method) and ``"forward"`` (event-driven).
-    derivatives: whether trajectories can carry exact derivatives (sensitivities); no engine does
-        yet, a place kept for one that will.
+    derivatives: whether the engine's runner gives exact derivatives of its strides
+        (``Runner.jacobians``: residuals, end state and tugline tension with respect to the
+        initial state, every named parameter and, in prescribed mode, every event time;
+        :func:`jacobians`); the analytic engine does, MuJoCo does not.
     dense_output: whether a trajectory carries a dense ``times -> states`` to the engine's own
         accuracy (:attr:`Trajectory.dense`); without it :meth:`Trajectory.sample` interpolates.
     tolerance: whether the engine's accuracy is set by tolerances (``with_tolerance(rtol, atol)``
@@ -106,6 +108,19 @@ class Runner(Protocol):
     def simulate(self, values: Values | None, state0: np.ndarray, strides: int = 1,
                  table: np.ndarray | None = None) -> Trajectory:
         ...
+
+
+def jacobians(runner: Runner, values: Values | None, state0: np.ndarray, strides: int = 1,
+              table: np.ndarray | None = None, *, grid: np.ndarray | None = None):
+    """``runner.jacobians(...)``: the exact derivatives of the prepared engine's strides.
+
+    Returns the engine's ``Jacobians`` (for the analytic engine
+    :class:`sledmj.engines.analytic.sensitivity.Jacobians`). An engine whose capabilities have
+    ``derivatives=False`` raises :class:`UnsupportedError` (:func:`require`), whatever its runner
+    has: callers test the capability, never the engine's type.
+    """
+    require(runner.engine, mode="forward" if table is None else "prescribed", derivatives=True)
+    return runner.jacobians(values, state0, strides, table, grid=grid)  # type: ignore[attr-defined]
 
 
 @runtime_checkable

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 from typing import Sequence
 
 import numpy as np
@@ -42,7 +43,10 @@ from sledmj.model import LEGS, LIMBS, Model, Schedule, State
 from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
 from sledmj.model.layout import ACTIVE_RESIDUALS, LO, N_EVENTS, SOLVER_RESIDUALS, T_STRIDE, TD, TIMING_LO, TIMING_TD
 from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
-from sledmj.solvers.steps import levenberg_marquardt, newton_min_norm
+from sledmj.engines.base import jacobians
+from sledmj.solvers.chain import FAILED_STATUS as _FAILED_STATUS, DecisionChain, residual_jacobian
+from sledmj.solvers.steps import fd_jacobian, levenberg_marquardt, newton_min_norm
+
 
 # gait_of_timing is sledmj.data.gaits's (the one gait table), importable from here.
 # ACTIVE_RESIDUALS (every residual a periodic stride must zero: all but the load height and its
@@ -51,7 +55,7 @@ from sledmj.solvers.steps import levenberg_marquardt, newton_min_norm
 # slack, and the periodic dz, the negative of the apex row since a stride starts at dz = 0) are
 # those of sledmj.model.layout, importable from here; success is judged on all of ACTIVE_RESIDUALS.
 __all__ = ["ACTIVE_RESIDUALS", "DEFAULT_FREE", "PeriodicResult", "SOLVER_RESIDUALS", "gait_of_timing",
-           "initial_guess", "periodic_residuals", "solve_periodic", "solve_periodic_once"]
+           "initial_guess", "periodic_functions", "periodic_residuals", "solve_periodic", "solve_periodic_once"]
 
 #: Parameters the solver frees by default: ``mu`` (energy balance, MODEL.md section 6), the leg and
 #: torso parameters, and the stride's eight swing stiffnesses, which set each swing's duration.
@@ -159,15 +163,20 @@ RETRY_SCHEDULES: tuple[tuple[float, ...], ...] = ((1.0, 0.3), (3.0, 1.0, 0.3), (
 
 def _trf_homotopy(resid, template_terms, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                   template_weights: Sequence[float], stage_evaluations: int, max_newton: int,
-                  tol: float) -> tuple[np.ndarray, list[float]]:
-    """``method="trf"`` of :func:`solve_periodic_once`: least-squares stages, then Newton steps."""
+                  tol: float, jac=None, template_jac=None) -> tuple[np.ndarray, list[float]]:
+    """``method="trf"`` of :func:`solve_periodic_once`: least-squares stages, then Newton steps
+    (with the exact Jacobians ``jac`` of ``resid`` and ``template_jac`` of the template terms
+    when given, else finite differences)."""
     x = x0
     for w in template_weights:
+        kw = {}
+        if jac is not None:
+            kw["jac"] = lambda z, w=w: np.vstack([jac(z), template_jac(z, w)])
         x = least_squares(lambda z, w=w: np.concatenate([resid(z), template_terms(z, w)]), x, bounds=(lo, hi),
-                          method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=stage_evaluations).x
+                          method="trf", xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=stage_evaluations, **kw).x
     r = resid(x)
     nw = newton_min_norm(resid, x, lo, hi, tol=0.3 * tol, f0=r, max_iter=max_newton, max_jac=max_newton,
-                         secant=False, bounded=False)
+                         secant=False, bounded=False, jac=jac)
     history = [float(np.linalg.norm(r)), float(nw.cost)]
     x = nw.x
     return x, history
@@ -241,6 +250,87 @@ def solve_periodic(
     return replace(out, evaluations=evaluations, seconds=time.perf_counter() - t0)
 
 
+def periodic_functions(model: Model, timing: Sequence[float], duration: float, *,
+                       free_params: Sequence[str] = DEFAULT_FREE, guess: tuple[State, Schedule] | None = None,
+                       force_mean: float | None = None, engine: Engine | None = None, jacobian: str = "exact",
+                       jacobian_tol: float = 1e-10, stage_tol: float | None = None) -> SimpleNamespace:
+    """The unknowns and functions :func:`solve_periodic_once` solves with (for it and for tests).
+
+    Returns a namespace: ``x0, lo, hi`` (the scaled decision vector of ``model`` with only
+    ``free_params`` free, the state but ``x`` and ``dz``, and the events; its bounds), ``resid(x)``
+    (:data:`SOLVER_RESIDUALS`), ``template_terms(x, w)``, ``jac(x)`` and ``template_jac(x, w)``
+    (their exact Jacobians; None with ``jacobian="fd"`` or an engine without derivatives),
+    ``split(x)`` (the model, state and schedule of ``x``), ``count`` (simulations), ``engine``
+    and ``model``.
+    """
+    target = np.asarray(timing, dtype=float)
+    fast = engine or AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
+    require(fast, mode="prescribed")
+    params = model.params.with_vary(model.params, False).with_vary(free_params, True)
+    model = model.with_params(params)
+    state0, schedule = guess if guess is not None else initial_guess(model, target, duration, force_mean=force_mean)
+    space = pack(model, state0, schedule, free_state=DEFAULT_FREE_STATE)
+    lo, hi = space.bounds(scaled=True)
+    x0 = np.clip(space.as_vector(scaled=True), lo + 1e-9, hi - 1e-9)
+    count = [0]
+    dmap = DecisionMap(space, 1)
+    runner = fast.prepare(model)
+
+    def split(x: np.ndarray) -> tuple[Model, State, Schedule]:
+        return unpack(dmap.to_parameters(x), model, 1)
+
+    def resid(x: np.ndarray, runner=runner) -> np.ndarray:
+        count[0] += 1
+        values, y0, table = dmap.arrays(x)
+        tr = runner.simulate(values, y0, 1, table)
+        return tr.residuals[0, SOLVER_RESIDUALS] if tr.success else np.full(SOLVER_RESIDUALS.size, 1e3)
+
+    coarse_runner = (fast.with_tolerance(stage_tol, stage_tol).prepare(model)
+                     if stage_tol is not None and fast.capabilities.tolerance else runner)
+
+    def resid_stage(x: np.ndarray) -> np.ndarray:
+        return resid(x, coarse_runner)
+
+    def template_terms(x: np.ndarray, w: float) -> np.ndarray:
+        table = dmap.arrays(x)[2]
+        T = table[0, T_STRIDE]
+        tv = (np.mod(table[0, :N_EVENTS], T) / T)[list(ANAT_FROM_MODEL)]
+        dt = (tv - target + 0.5) % 1.0 - 0.5
+        return np.concatenate([w * dt, [w * (T - duration) / duration]])
+
+    jac = template_jac = None
+    if jacobian == "exact" and fast.capabilities.derivatives:
+        jeng = fast.with_tolerance(jacobian_tol, jacobian_tol) if fast.capabilities.tolerance else fast
+        jrunner = jeng.prepare(model)
+        chain = DecisionChain(dmap.names, dmap.scale, tuple(model.params), 1, ties=None)
+        ev_rows = chain.event_rows()
+        lo_u, hi_u = dmap.lower, dmap.upper
+
+        def jac(x: np.ndarray) -> np.ndarray:
+            values, y0, table = dmap.arrays(x)
+            try:
+                jj = jacobians(jrunner, values, y0, 1, table)
+            except (ValueError, ZeroDivisionError, FloatingPointError):
+                jj = None
+            if jj is None or not np.all(np.isfinite(jj.dres_dp)) or jj.status in _FAILED_STATUS:
+                return fd_jacobian(resid, x, resid(x), lo, hi, 1e-7)  # a stride that failed: no derivative
+            inside = DecisionChain.mask(np.asarray(x) * dmap.scale, lo_u, hi_u)
+            return residual_jacobian(jj, chain, SOLVER_RESIDUALS) * inside
+
+        def template_jac(x: np.ndarray, w: float) -> np.ndarray:
+            table = dmap.arrays(x)[2]
+            T = table[0, T_STRIDE]
+            ev = table[0, :N_EVENTS]
+            inside = DecisionChain.mask(np.asarray(x) * dmap.scale, lo_u, hi_u)
+            d_ev = ev_rows[:N_EVENTS] / T - np.outer(ev / T**2, ev_rows[T_STRIDE])  # d(mod(ev, T) / T)
+            out = np.vstack([w * d_ev[list(ANAT_FROM_MODEL)], w * ev_rows[T_STRIDE] / duration])
+            return out * inside
+
+    return SimpleNamespace(engine=fast, model=model, x0=x0, lo=lo, hi=hi, count=count, split=split, resid=resid,
+                           resid_stage=resid_stage,
+                           template_terms=template_terms, jac=jac, template_jac=template_jac, dmap=dmap)
+
+
 def solve_periodic_once(
     model: Model,
     timing: Sequence[float],
@@ -255,7 +345,12 @@ def solve_periodic_once(
     stage_iterations: int = 60,
     stage_jacobians: int = 6,
     newton_jacobians: int = 12,
+    stage_ftol: float = 1e-10,
     method: str = "broyden",
+    jacobian: str = "exact",
+    jacobian_tol: float = 1e-10,
+    refresh: bool = False,
+    stage_tol: float | None = None,
     engine: Engine | None = None,
     name: str = "",
 ) -> PeriodicResult:
@@ -273,59 +368,53 @@ def solve_periodic_once(
     fresh Jacobian whenever one stalls: 3-7x the simulations, and each stage ends nearer its
     minimum, which makes it the fits' cold start (:func:`sledmj.fit.coldstart.cold_start`).
 
+    ``jacobian="exact"`` (default): every Jacobian of the residuals is the exact one, from the
+    engine's stride sensitivities (:func:`sledmj.engines.base.jacobians`, at ``jacobian_tol``;
+    chained to the scaled decision vector by :class:`sledmj.solvers.chain.DecisionChain`).
+    ``method="trf"`` takes it at every iteration; ``method="broyden"`` takes it wherever the
+    finite-difference path would rebuild one, with Broyden updates in between (``refresh=False``,
+    the default: measured in ``benchmarks/bench_analytic.py``, about half the time of a fresh
+    exact Jacobian at every accepted iterate, ``refresh=True``, which also lands on other
+    gallops' orbits more often from these guesses). ``stage_tol``: tolerance of the homotopy
+    stages' simulations (None: the engine's; Newton always at the engine's).
+    ``jacobian="fd"``: forward differences (Broyden-updated with ``method="broyden"``), the path
+    of before, and of an engine without derivatives, which falls back to it.
+
     ``engine`` (default: the analytic one at 1e-12, without dense output) must support the
     prescribed mode (:class:`~sledmj.errors.UnsupportedError` otherwise).
     """
     if free_params is None:
         free_params = DEFAULT_FREE
     t0 = time.perf_counter()
+    if jacobian not in ("exact", "fd"):
+        raise ValueError(f"jacobian must be 'exact' or 'fd', got {jacobian!r}")
     target = np.asarray(timing, dtype=float)
     target_gait = gait_of_timing(target)
-    fast = engine or AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
-    require(fast, mode="prescribed")
-    params = model.params.with_vary(model.params, False).with_vary(free_params, True)
-    model = model.with_params(params)
-    state0, schedule = guess if guess is not None else initial_guess(model, target, duration, force_mean=force_mean)
-    space = pack(model, state0, schedule, free_state=DEFAULT_FREE_STATE)
-    lo, hi = space.bounds(scaled=True)
-    x0 = np.clip(space.as_vector(scaled=True), lo + 1e-9, hi - 1e-9)
-    count = [0]
-    dmap = DecisionMap(space, 1)
-    runner = fast.prepare(model)
-
-    def split(x: np.ndarray) -> tuple[Model, State, Schedule]:
-        return unpack(dmap.to_parameters(x), model, 1)
-
-    def resid(x: np.ndarray) -> np.ndarray:
-        count[0] += 1
-        values, y0, table = dmap.arrays(x)
-        tr = runner.simulate(values, y0, 1, table)
-        return tr.residuals[0, SOLVER_RESIDUALS] if tr.success else np.full(SOLVER_RESIDUALS.size, 1e3)
-
-    def template_terms(x: np.ndarray, w: float) -> np.ndarray:
-        table = dmap.arrays(x)[2]
-        T = table[0, T_STRIDE]
-        tv = (np.mod(table[0, :N_EVENTS], T) / T)[list(ANAT_FROM_MODEL)]
-        dt = (tv - target + 0.5) % 1.0 - 0.5
-        return np.concatenate([w * dt, [w * (T - duration) / duration]])
+    pf = periodic_functions(model, target, duration, free_params=free_params, guess=guess, force_mean=force_mean,
+                            engine=engine, jacobian=jacobian, jacobian_tol=jacobian_tol, stage_tol=stage_tol)
+    fast, model, x0, lo, hi, count = pf.engine, pf.model, pf.x0, pf.lo, pf.hi, pf.count
+    split, resid, template_terms, jac, template_jac = pf.split, pf.resid, pf.template_terms, pf.jac, pf.template_jac
 
     if method == "trf":
         x, history = _trf_homotopy(resid, template_terms, x0, lo, hi, template_weights, stage_iterations,
-                                   max_newton, tol)
+                                   max_newton, tol, jac=jac, template_jac=template_jac)
     elif method == "broyden":
         x, J, r = x0, None, None
         for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
-            st = levenberg_marquardt(resid, x, lo, hi, extra=lambda z, w=w: template_terms(z, w), jac0=J, f0=r,
-                                     max_iter=stage_iterations, max_jac=stage_jacobians)
+            st = levenberg_marquardt(pf.resid_stage, x, lo, hi, extra=lambda z, w=w: template_terms(z, w), jac0=J, f0=r,
+                                     max_iter=stage_iterations, max_jac=stage_jacobians, jac=jac, ftol=stage_ftol, refresh=refresh,
+                                     xtol=stage_ftol)
             x, J, r = st.x, st.jac, st.fun
+        if stage_tol is not None:
+            r = resid(x)  # Newton at the solver's own tolerance
         history = [float(np.linalg.norm(r))]
         # R = 0 from the last stage's Jacobian: Gauss-Newton minimum-norm steps, else damped steps
         nw = newton_min_norm(resid, x, lo, hi, tol=0.3 * tol, jac0=J, f0=r, max_iter=max_newton,
-                             max_jac=newton_jacobians)
+                             max_jac=newton_jacobians, jac=jac, refresh=refresh)
         history.append(float(nw.cost))
         if not nw.success:
             nw2 = levenberg_marquardt(resid, x, lo, hi, jac0=J, f0=r, max_iter=4 * max_newton, max_jac=8,
-                                      lam0=1e-6, ftol=0.0, xtol=0.0, f_target=0.3 * tol, marquardt=False)
+                                      lam0=1e-6, ftol=0.0, xtol=0.0, f_target=0.3 * tol, marquardt=False, jac=jac, refresh=refresh)
             history.append(float(np.linalg.norm(nw2.fun)))
             nw = nw2 if np.linalg.norm(nw2.fun) < nw.cost else nw
         x = nw.x

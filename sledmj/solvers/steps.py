@@ -10,6 +10,11 @@ least-squares (Levenberg-Marquardt) and an underdetermined (minimum-norm Gauss-N
 
 The residual is split in two: ``fun(x)``, expensive, whose Jacobian is approximated, and an
 optional ``extra(x)``, cheap (no simulation), whose Jacobian is re-differenced at each iterate.
+
+Where the exact Jacobian of ``fun`` is available (``jac(x)``, e.g. from the analytic engine's
+stride sensitivities, :mod:`sledmj.solvers.chain`), both solvers take it fresh at every accepted
+iterate instead: no finite differences and no secant updates (``jac=None`` keeps the
+finite-difference/Broyden path).
 """
 
 from __future__ import annotations
@@ -50,8 +55,10 @@ class SolverResult:
 class _Counted:
     """``fun`` with an evaluation counter and forward-difference Jacobians that stay inside bounds."""
 
-    def __init__(self, fun: Residual, lo: np.ndarray, hi: np.ndarray, rel_step: float, inside: bool = True) -> None:
+    def __init__(self, fun: Residual, lo: np.ndarray, hi: np.ndarray, rel_step: float, inside: bool = True,
+                 jac: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.fun, self.lo, self.hi, self.rel_step, self.inside = fun, lo, hi, rel_step, inside
+        self.exact = jac
         self.nfev = 0
         self.njev = 0
 
@@ -61,6 +68,8 @@ class _Counted:
 
     def jacobian(self, x: np.ndarray, f: np.ndarray) -> np.ndarray:
         self.njev += 1
+        if self.exact is not None:
+            return np.asarray(self.exact(x), dtype=float)
         return fd_jacobian(self, x, f, self.lo, self.hi, self.rel_step, self.inside)
 
 
@@ -165,6 +174,8 @@ def levenberg_marquardt(
     lam0: float = 1e-3,
     f_target: float | None = None,
     marquardt: bool = True,
+    jac: Callable[[np.ndarray], np.ndarray] | None = None,
+    refresh: bool = True,
 ) -> SolverResult:
     """Minimise ``0.5 |fun(x)|^2 + 0.5 |extra(x)|^2`` for ``lo <= x <= hi``.
 
@@ -178,11 +189,15 @@ def levenberg_marquardt(
     diagonal of ``J^T J`` (Marquardt's scaling, ``marquardt=True``) or to its largest entry
     (``marquardt=False``: every variable damped alike, so that on an underdetermined system small
     damping moves to the nearest zero in the plain norm of ``x``, as a minimum-norm Newton step).
+    ``jac``: the exact Jacobian of ``fun``, taken at every accepted iterate (``max_jac`` then
+    does not limit it; nothing is differenced or secant-updated); with ``refresh=False`` it only
+    replaces the finite-difference rebuilds (Broyden updates in between, ``max_jac`` rebuilds).
     """
     x0 = np.asarray(x0, dtype=float)
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     x = np.clip(x0, lo, hi)
-    F = _Counted(fun, lo, hi, rel_step)
+    F = _Counted(fun, lo, hi, rel_step, jac=jac)
+    exact = jac is not None and refresh
     cheap = extra if extra is not None else (lambda _x: np.zeros(0))
     f = F(x) if f0 is None or jac0 is None else np.asarray(f0, dtype=float)
     e = np.asarray(cheap(x), dtype=float)
@@ -192,6 +207,8 @@ def levenberg_marquardt(
     lam = None
     message, success = "iteration limit", False
     for _ in range(max_iter):
+        if J is None:
+            J, fresh = F.jacobian(x, f), True
         Je = fd_jacobian(cheap, x, e, lo, hi, rel_step) if e.size else np.zeros((0, x.size))
         A = np.vstack([J, Je])
         r = np.concatenate([f, e])
@@ -215,10 +232,13 @@ def levenberg_marquardt(
         cost_n = 0.5 * float(fn @ fn + en @ en)
         actual = cost - cost_n
         rho = actual / predicted if predicted > 0 else -1.0
-        _broyden(J, dx, fn - f)  # the step's secant information, taken or not
+        if not exact:
+            _broyden(J, dx, fn - f)  # the step's secant information, taken or not
         if rho > 1e-4 and np.isfinite(cost_n):
             x, f, e = xn, fn, en
             fresh = False
+            if exact:
+                J = None  # taken at the top of the next iteration (not at all if this one ends the run)
             small_x = np.linalg.norm(dx) <= xtol * (xtol + np.linalg.norm(x))
             small_f = actual <= ftol * cost
             cost = cost_n
@@ -230,7 +250,7 @@ def levenberg_marquardt(
                 message, success = ("step below xtol" if small_x else "cost change below ftol"), True
                 break
             continue
-        if not fresh and F.njev < max_jac:
+        if not fresh and (exact or F.njev < max_jac):
             J = F.jacobian(x, f)
             fresh = True
             continue
@@ -238,7 +258,8 @@ def levenberg_marquardt(
         if lam > 1e10:
             message = "stalled (damping above 1e10)"
             break
-    return SolverResult(x=x, fun=f, jac=J, cost=cost, nfev=F.nfev, njev=F.njev, success=success, message=message)
+    return SolverResult(x=x, fun=f, jac=J, cost=cost, nfev=F.nfev, njev=F.njev, success=success,  # type: ignore[arg-type]
+                        message=message)
 
 
 def newton_min_norm(
@@ -255,6 +276,8 @@ def newton_min_norm(
     rel_step: float = 1e-7,
     secant: bool = True,
     bounded: bool = True,
+    jac: Callable[[np.ndarray], np.ndarray] | None = None,
+    refresh: bool = True,
 ) -> SolverResult:
     """Drive ``fun(x)`` to ``|fun| <= tol``; underdetermined systems move to the nearest solution.
 
@@ -265,10 +288,14 @@ def newton_min_norm(
     ``secant=False`` keeps a Jacobian as it was built; ``bounded=False`` clips steps (and
     differences forwards) instead of solving them with the variables at bounds held: the
     plain textbook iteration, which ``sledmj.solvers.periodic``'s ``method="trf"`` uses.
+    ``jac``: the exact Jacobian of ``fun``, taken fresh at every iterate (Newton's method proper;
+    ``max_jac`` does not limit it, ``secant`` is ignored); with ``refresh=False`` it only replaces
+    the finite-difference rebuilds.
     """
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     x = np.clip(np.asarray(x0, dtype=float), lo, hi)
-    F = _Counted(fun, lo, hi, rel_step, inside=bounded)
+    F = _Counted(fun, lo, hi, rel_step, inside=bounded, jac=jac)
+    exact = jac is not None and refresh
     f = F(x) if f0 is None else np.asarray(f0, dtype=float)
     J = None if jac0 is None else np.array(jac0, dtype=float)
     fresh = False
@@ -279,7 +306,7 @@ def newton_min_norm(
             message, success = "converged", True
             break
         if J is None:
-            if F.njev >= max_jac:
+            if F.njev >= max_jac and not exact:
                 message = "Jacobian limit"
                 break
             J, fresh = F.jacobian(x, f), True
@@ -288,9 +315,11 @@ def newton_min_norm(
         fn = F(xn)
         nn = float(np.linalg.norm(fn))
         if nn < 0.5 * norm:
-            if secant:
+            if secant and not exact:
                 _broyden(J, xn - x, fn - f)
             x, f, norm, fresh = xn, fn, nn, False
+            if exact:
+                J = None  # Newton proper: the exact Jacobian at the new iterate
             continue
         if not fresh:  # the updated Jacobian misled: rebuild at x
             J = None

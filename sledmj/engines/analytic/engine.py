@@ -101,7 +101,7 @@ class AnalyticEngine:
     capacity: int = 2048
 
     name: ClassVar[str] = "analytic"
-    capabilities: ClassVar[Capabilities] = Capabilities(modes=("prescribed", "forward"), derivatives=False,
+    capabilities: ClassVar[Capabilities] = Capabilities(modes=("prescribed", "forward"), derivatives=True,
                                                         dense_output=True, tolerance=True, stance_at_start=False)
 
     def with_tolerance(self, rtol: float, atol: float) -> "AnalyticEngine":
@@ -260,3 +260,26 @@ class AnalyticRunner:
         c = constants_from_values(v, swing=self.swing, friction=self.friction)
         ksw = swing_stiffness_table(v, strides, extend=True)
         return self.engine.run(c, ksw, state0, strides, None if table is None else np.asarray(table)[:strides])
+
+    def jacobians(self, values: Values | None, state0: np.ndarray, strides: int = 1,
+                  table: np.ndarray | None = None, *, grid: np.ndarray | None = None):
+        """The exact derivatives of :meth:`simulate`'s strides
+        (:func:`sledmj.engines.analytic.sensitivity.stride_jacobians`, at this engine's
+        tolerances): prescribed mode with a ``table``, forward mode without. ``grid``: absolute
+        times where the tugline tension and its derivatives are wanted. Returns a
+        :class:`~sledmj.engines.analytic.sensitivity.Jacobians` whose ``param_names`` are the
+        prepared model's parameters (``status`` != 0 says where a number is not a derivative).
+        """
+        from sledmj.engines.analytic.sensitivity import stride_jacobians
+
+        if strides < 1:
+            raise ValueError(f"strides must be >= 1, got {strides}")
+        if table is not None and len(table) < strides:
+            raise ValueError(f"schedule holds {len(table)} strides, {strides} requested")
+        v = values_dict(self.model, values)
+        model = Model(self.model.params.with_values(v), self.model.options)
+        schedule = None if table is None else Schedule.from_array(np.asarray(table, dtype=float)[:strides])
+        e = self.engine
+        return stride_jacobians(model, State(np.asarray(state0, dtype=float)), strides, schedule, rtol=e.rtol,
+                                atol=e.atol, grid=grid, max_step=e.max_step, max_stride_time=e.max_stride_time,
+                                event_tol=e.event_tol)
