@@ -367,3 +367,19 @@ def test_coincident_prescribed_events_are_reported():
     table[0, 4] = table[0, 0]  # BR touches down with BL
     J = stride_jacobians(sol.model, sol.state0, 1, Schedule.from_array(table))
     assert J.status == 7 and "not differentiable" in J.message
+
+
+def test_the_engine_applies_simultaneous_touchdowns_like_its_sensitivities():
+    """Both hind legs identical: the engine's forward mode takes both touchdowns and liftoffs at
+    the same instants (it used to miss the second foot's event and fail) and ends where the
+    sensitivity loop's identical stride ends."""
+    sol = _read_anchor("P3_Individual_1_RR")
+    y0 = np.array(sol.state0.vector)
+    y0[10], y0[11] = y0[6], y0[7]
+    model = sol.model.with_params(sol.model.params.with_values({"k_pre_BR": sol.model.params["k_pre_BL"].value}))
+    tr = AnalyticEngine().simulate(model, State(y0), 1)
+    assert tr.success, tr.message
+    assert tr.events[0, 0] == tr.events[0, 4] and tr.events[0, 1] == tr.events[0, 5]
+    J = stride_jacobians(model, State(y0), 1, None)
+    np.testing.assert_allclose(tr.states[-1], J.y_end, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(tr.events[0], J.events[0])

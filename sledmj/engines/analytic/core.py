@@ -317,25 +317,37 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
         t = best_t
         if not _record(bt, by, bst, counts, t, y, stance):
             return h, FULL, nfev
-        i = best_leg
         if best_kind == EV_APEX:
             return h, OK, nfev
-        if best_kind == EV_TD:
-            stance[i] = 1
-            armed[i] = 0
-            done_td[i] = 1
-            if np.isnan(ev_out[L.TD[i]]):
-                ev_out[L.TD[i]] = t - t_start
-                foot_res[L.TD[i]] = dyn.foot_height(y, c, i)
-            y[L.DALPHA[i]] = dyn.stance_rate(y, c, i)
-        else:
-            stance[i] = 0
-            done_lo[i] = 1
-            if np.isnan(ev_out[L.LO[i]]):
-                ev_out[L.LO[i]] = t - t_start
-                foot_res[L.LO[i]] = dyn.foot_height(y, c, i)
-            if started_in_stance[i] == 0:
-                ksw[i] = kpost[i]
+        # the events of this instant: the located one, then any other leg already at or past its
+        # zero (two feet touching down together), each applied in turn
+        legs = np.empty(4, dtype=np.int64)
+        kinds = np.empty(4, dtype=np.int64)
+        legs[0], kinds[0] = best_leg, best_kind
+        n_ev = 1
+        for i in range(4):
+            kind = EV_LO if stance[i] == 1 else (EV_TD if armed[i] == 1 else -1)
+            if i != best_leg and kind >= 0 and _event_value(y, c, kind, i) <= 0.0:
+                legs[n_ev], kinds[n_ev] = i, kind
+                n_ev += 1
+        for m in range(n_ev):
+            i = legs[m]
+            if kinds[m] == EV_TD:
+                stance[i] = 1
+                armed[i] = 0
+                done_td[i] = 1
+                if np.isnan(ev_out[L.TD[i]]):
+                    ev_out[L.TD[i]] = t - t_start
+                    foot_res[L.TD[i]] = dyn.foot_height(y, c, i)
+                y[L.DALPHA[i]] = dyn.stance_rate(y, c, i)
+            else:
+                stance[i] = 0
+                done_lo[i] = 1
+                if np.isnan(ev_out[L.LO[i]]):
+                    ev_out[L.LO[i]] = t - t_start
+                    foot_res[L.LO[i]] = dyn.foot_height(y, c, i)
+                if started_in_stance[i] == 0:
+                    ksw[i] = kpost[i]
         if not _record(bt, by, bst, counts, t, y, stance):
             return h, FULL, nfev
         dyn.rhs(y, c, stance, ksw, K[0])
