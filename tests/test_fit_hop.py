@@ -7,7 +7,7 @@ from dataclasses import replace
 import pytest
 
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.fit.cases import case_ties, load_case
+from sledmj.fit.cases import RESULTS_DIR, case_ties, load_case
 from sledmj.fit.fitter import Fitter, OptimizerSettings
 from sledmj.fit.hop import hop
 from sledmj.fit.pipeline import build_target, result_path
@@ -20,7 +20,7 @@ TINY = OptimizerSettings(penalties=(1e6,), restarts=0, max_evaluations=150, max_
 
 def test_hops_impose_the_grid_and_the_papers_pattern_and_choose_by_cost():
     case = load_case("ind1-rotl-tranr")
-    path = result_path(case)
+    path = result_path(case, RESULTS_DIR)  # the committed result
     if not path.is_file():
         pytest.skip(f"{path} not committed")
     case = replace(case, screen_starts=((20.0, 0.0, 0.0, -20.0),), screen_evaluations=120, screen_paper_evaluations=120)

@@ -16,7 +16,7 @@ CASES = list_cases()
 @pytest.mark.parametrize("name", CASES)
 def test_committed_result_resimulates_to_its_scores(name):
     case = load_case(name)
-    path = result_path(case)
+    path = result_path(case, RESULTS_DIR)  # the committed results (fits write to fitting/runs by default)
     # every case has a committed result: a missing one is a failure, not a pass
     assert path.is_file(), f"{path} is missing: fit it with python -m sledmj.fit {name} and commit the result"
     sol = load_solution(path)
