@@ -1,5 +1,5 @@
 """The one gait table: which gallop a stride is, from its touchdown order, its phase-lag signs
-or a timing vector (MODEL.md section 2; the lead side is the hind lead).
+or a timing vector (docs/model.md section 2; the lead side is the hind lead).
 
 Limbs are anatomical (:data:`sledmj.model.legs.LIMBS`: ``LH, LF, RF, RH``).
 """

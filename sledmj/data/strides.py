@@ -1,4 +1,4 @@
-"""Stride segmentation and gallop classification, exactly as MODEL.md section 3 describes.
+"""Stride segmentation and gallop classification, exactly as docs/model.md section 3 describes.
 
 Detection (the published analysis, 0-based samples): scan the stance matrix ``[LH, LF, RF, RH]``
 forward. An aerial phase (all four feet off) starts at a sample whose predecessor has a foot
@@ -19,7 +19,7 @@ touchdown is one sample later (their MATLAB stores the 1-based index of the firs
 sample); liftoffs are the same in both.
 
 Gait from the touchdown order, checked against the signs of the phase lags ``d_f, d_h``
-(MODEL.md section 2); a stride with two feet touching down on the same sample is a *tie*: it is
+(docs/model.md section 2); a stride with two feet touching down on the same sample is a *tie*: it is
 reported and labelled ``"other"`` rather than ordered arbitrarily.
 """
 
@@ -76,7 +76,7 @@ class Stride:
         touchdown, liftoff: per leg ``LH, LF, RF, RH``, samples from ``start`` (convention applied).
         timing: the 8-entry normalised timing vector (fractions of the stride).
         duty: duty factor per leg, ``(t_LO - t_TD) mod 1``.
-        d_f, d_h, d_p: phase lags (MODEL.md section 2), fractions of the stride in [-0.5, 0.5).
+        d_f, d_h, d_p: phase lags (docs/model.md section 2), fractions of the stride in [-0.5, 0.5).
         touchdown_order: legs by first touchdown; tied legs are listed in anatomical order.
         ties: groups of legs that touched down on the same sample.
         gait: ``TranL, TranR, RotL, RotR`` from the touchdown order, or ``"other"``.

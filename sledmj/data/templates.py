@@ -253,7 +253,7 @@ def build_templates(
     Args:
         segmentation: its segmentation (computed with ``event_convention`` if not given).
         grid_points: points of the uniform normalised-time grid on [0, 1] (>= 2).
-        event_convention: ``"model"`` (MODEL.md) or ``"authors"`` (touchdowns one sample later).
+        event_convention: ``"model"`` (docs/model.md) or ``"authors"`` (touchdowns one sample later).
         include_self: also build ``A->A`` transition templates.
     """
     from sledmj import __version__

@@ -15,7 +15,7 @@ class ModelOptions:
 
     swing:
         ``"authors"`` (default): the swing-leg equation of the authors' code, which leaves the
-        tugline's pull on the hip out (MODEL.md section 5). ``"consistent"``: the swing leg feels
+        tugline's pull on the hip out (docs/model.md section 5). ``"consistent"``: the swing leg feels
         the torso's full acceleration, tugline included, as a real small foot mass would.
     friction:
         ``"authors"`` (default): load friction force ``mu cos(theta_s)``, not scaled by the load

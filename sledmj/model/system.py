@@ -51,7 +51,7 @@ def _describe(lo: float, hi: float, lo_ok: bool, hi_ok: bool) -> str:
 
 @dataclass(frozen=True)
 class Model:
-    """A planar quadruped SLIP pulling a load (MODEL.md sections 4-5).
+    """A planar quadruped SLIP pulling a load (docs/model.md sections 4-5).
 
     ``params`` holds the named parameters of section 4 (see :func:`default_parameters`) with
     the stride-wise swing stiffnesses for :attr:`n_strides` strides; ``options`` selects the

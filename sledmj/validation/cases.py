@@ -141,7 +141,7 @@ def _anchor_starts(reference_dir: Path, individual: str, gait: str) -> list[tupl
     """The authors' single-stride anchors (P3_*.mat) of ``individual`` whose timing is ``gait``.
 
     Matched by the gallop of the stored schedule, not by the file name (two Individual-1 files
-    are named the other way round, MODEL.md section 2)."""
+    are named the other way round, docs/model.md section 2)."""
     from sledmj.io.anchor import load_anchor
     from sledmj.solvers.periodic import gait_of_timing
 
