@@ -71,6 +71,8 @@ def corpus(tmp_path_factory) -> Path:
     (c / "unknown_key.toml").write_text('[case]\nname = "x"\ntemplates = "fitting/templates/individual_1.json"\n'
                                         'gait = "RotL"\nbogus = 1\n')
     (c / "no_template.toml").write_text('[case]\nname = "y"\ntemplates = "fitting/templates/nope.json"\ngait = "RotL"\n')
+    (c / "unphysical.toml").write_text('[case]\nname = "z"\ntemplates = "fitting/templates/individual_1.json"\n'
+                                       'gait = "RotL"\n[parameters]\nM_L = { min = -1.0 }\n')
     (c / "folder").mkdir()
     (c / "blocker").write_text("a file where a folder should be\n")
     return c
@@ -142,6 +144,7 @@ RUNS: list[tuple[str, list[str]]] = [
     ("fit", [f"{C}/unknown_key.toml"]),
     ("fit", [f"{C}/no_template.toml"]),
     ("fit", [f"{C}/missing.toml"]),
+    ("fit", [f"{C}/unphysical.toml"]),
     ("fit", ["--cases-dir", f"{C}/missing-folder"]),
     ("fit", ["--no-fit"]),
     # stability and continuation: bad solutions and numbers

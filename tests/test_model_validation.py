@@ -95,3 +95,23 @@ def test_the_simulate_command_refuses_a_widened_negative_load_mass(tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "parameter 'M_L' (load mass) must be positive, got -0.1" in err[0]
     assert not (tmp_path / "o.npz").exists()
+
+
+@pytest.mark.parametrize("table, key", [("M_L = { min = -1.0, max = 2.0 }", "M_L.min"),
+                                        ("k_swing_BL_0 = { min = -5.0 }", "k_swing_BL_0.min"),
+                                        ("mu = { value = -0.1, min = -1.0 }", "mu.value"),
+                                        ("l_b = { max = 1.5 }", "l_b.max")])
+def test_a_case_whose_bounds_allow_an_unphysical_model_is_refused(tmp_path, table, key):
+    from sledmj.fit.cases import CaseError, load_case
+
+    path = tmp_path / "c.toml"
+    path.write_text(f'[case]\nname = "c"\ntemplates = "fitting/templates/individual_1.json"\ngait = "RotL"\n'
+                    f'[parameters]\n{table}\n')
+    with pytest.raises(CaseError, match=rf"\[parameters\] {key}: .* is not physical"):
+        load_case(path)
+
+
+def test_every_committed_case_is_physical():
+    from sledmj.fit.cases import CASES_DIR, list_cases, load_case
+
+    assert [load_case(n, CASES_DIR).name for n in list_cases(CASES_DIR)]

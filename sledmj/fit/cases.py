@@ -62,6 +62,7 @@ from sledmj.fit.cost import CostWeights
 from sledmj.fit.fitter import OptimizerSettings
 from sledmj.model import default_parameters
 from sledmj.model.decision import DEFAULT_FREE_STATE
+from sledmj.model.system import physical_problem
 from sledmj.model.parameters import BODY_PARAMETERS
 from sledmj.model.state import STATE_NAMES
 
@@ -288,6 +289,11 @@ def parse_case(doc: dict[str, Any], path: Path) -> FitCase:
             raise _err(path, key, f"min {lo:g} > max {hi:g}")
         if ps.value is not None and not (lo <= ps.value <= hi):
             raise _err(path, f"{key}.value", f"{ps.value:g} outside [{lo:g}, {hi:g}]")
+        for f in ("value", "min", "max"):  # a fit may not explore an unphysical model (docs/model.md section 4)
+            v = getattr(ps, f)
+            problem = None if v is None or (f != "value" and math.isinf(v)) else physical_problem(pname, v)
+            if problem is not None:
+                raise _err(path, f"{key}.{f}", f"{v:g} is not physical: {pname} {problem}")
         params[pname] = ps
     st = doc.get("state") or {}
     free_state = DEFAULT_FREE_STATE

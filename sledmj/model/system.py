@@ -35,12 +35,25 @@ PHYSICAL: dict[str, tuple[float, float, bool, bool, str]] = {
 SWING_PHYSICAL = (0.0, math.inf, False, False, "swing stiffness")
 
 
-def _physical_rule(name: str) -> tuple[float, float, bool, bool, str] | None:
+def physical_rule(name: str) -> tuple[float, float, bool, bool, str] | None:
+    """The :data:`PHYSICAL` rule of a parameter name (swing stiffnesses included), or None."""
     if name in PHYSICAL:
         return PHYSICAL[name]
     if name.startswith(("k_pre_", "k_swing_")):
         return SWING_PHYSICAL
     return None
+
+
+def physical_problem(name: str, value: float) -> str | None:
+    """None when ``value`` is physical for parameter ``name``, else what it must be
+    (``"(load mass) must be positive"``)."""
+    rule = physical_rule(name)
+    if rule is None:
+        return None
+    lo, hi, lo_ok, hi_ok, what = rule
+    if math.isfinite(value) and (value > lo or (lo_ok and value == lo)) and (value < hi or (hi_ok and value == hi)):
+        return None
+    return f"({what}) must be {_describe(lo, hi, lo_ok, hi_ok)}"
 
 
 def _describe(lo: float, hi: float, lo_ok: bool, hi_ok: bool) -> str:
@@ -94,15 +107,9 @@ class Model:
         if self.n_strides < 1:
             raise ParameterError(f"{where}missing swing stiffnesses: no k_swing_<leg>_0 for every leg")
         for pname, p in self.params.items():
-            rule = _physical_rule(pname)
-            if rule is None:
-                continue
-            lo, hi, lo_ok, hi_ok, what = rule
-            v = p.value
-            ok = math.isfinite(v) and (v > lo or (lo_ok and v == lo)) and (v < hi or (hi_ok and v == hi))
-            if not ok:
-                raise ParameterError(f"{where}parameter {pname!r} ({what}) must be {_describe(lo, hi, lo_ok, hi_ok)}, "
-                                     f"got {v:g}: not a physical model")
+            problem = physical_problem(pname, p.value)
+            if problem is not None:
+                raise ParameterError(f"{where}parameter {pname!r} {problem}, got {p.value:g}: not a physical model")
         return self
 
     # Derived quantities shared by every engine --------------------------------------------
