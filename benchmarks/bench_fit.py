@@ -4,11 +4,14 @@ Run: ``python benchmarks/bench_fit.py [--fit ind1-rotl] [--transition ind1-tranr
 [--max-time 0.5] [--repeat 200] [--json]``
 
 Prints the median time of one cost evaluation (prescribed analytic stride with dense tension on
-the template grid), of one residual vector Jacobian (finite differences over the decision
-vector), of NLopt's own overhead per evaluation (``LN_BOBYQA`` on the whitened problem, timed
+the template grid), of one residual vector Jacobian (exact, from the engine's sensitivities, and
+by finite differences over the decision vector, in the same run), of NLopt's own overhead per evaluation (``LN_BOBYQA`` on the whitened problem, timed
 against the same evaluations alone), optionally of a MuJoCo forward-mode evaluation, and the
 wall time of the named fits from a cold start (written to a temporary results folder, never to
-``fitting/results``), and how long a fit with a wall-time limit (``max_time``) takes to stop.
+``fitting/results``; without the cross-engine check), each with the default (exact Jacobians,
+Levenberg-Marquardt) and, with ``--compare``, the derivative-free path of before
+(``derivatives="fd"``: the case's NLopt algorithm on finite-difference Jacobians) in the same run,
+and how long a fit with a wall-time limit (``max_time``) takes to stop.
 The machine is shared: report the load (``uptime``) beside the numbers.
 
 Wall times are measured here, not asserted in unit tests. The limits the tests used to assert:
@@ -23,6 +26,7 @@ import json
 import os
 import tempfile
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -41,6 +45,7 @@ def main() -> int:
     ap.add_argument("--mujoco", action="store_true", help="also time a MuJoCo forward-mode evaluation")
     ap.add_argument("--max-time", type=float, default=0.5, help="wall-time limit of the stopping check, s (0: skip)")
     ap.add_argument("--repeat", type=int, default=200)
+    ap.add_argument("--compare", action="store_true", help="also fit each case the derivative-free way (derivatives='fd')")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     out: dict[str, object] = {"load_average": os.getloadavg()}
@@ -54,8 +59,10 @@ def main() -> int:
     rng = np.random.default_rng(0)
     out["decision_vector"] = problem.n
     out["evaluation_ms"] = 1e3 * median_time(lambda: problem.residuals(x + 1e-6 * rng.normal(size=x.size)), args.repeat)
-    out["jacobian_ms"] = 1e3 * median_time(lambda: problem.jacobian(x), max(3, args.repeat // 40))
-    st = OptimizerSettings(penalties=(1e2,), restarts=0, max_evaluations=3000, max_run_evaluations=3000, project=False)
+    out["jacobian_exact_ms"] = 1e3 * median_time(lambda: problem.jacobian(x), max(3, args.repeat // 40))
+    out["jacobian_fd_ms"] = 1e3 * median_time(lambda: problem.fd_jacobian(x), max(3, args.repeat // 40))
+    st = OptimizerSettings(penalties=(1e2,), restarts=0, max_evaluations=3000, max_run_evaluations=3000, project=False,
+                           derivatives="fd")
     p2 = FitProblem.from_solution(start, target, case.weights, kind=case.kind)
     t0 = time.perf_counter()
     res = Fitter(p2, st, progress=False).run(p2.x0())
@@ -64,7 +71,7 @@ def main() -> int:
     out["nlopt_overhead_ms_per_evaluation"] = out["bobyqa_ms_per_evaluation"] - out["evaluation_ms"]
     if args.max_time > 0:
         st = OptimizerSettings(penalties=(1e2,), restarts=5, max_evaluations=10**6, max_run_evaluations=10**5,
-                               project=False, max_time=args.max_time)
+                               project=False, max_time=args.max_time, derivatives="fd")
         p3 = FitProblem.from_solution(start, target, case.weights, kind=case.kind)
         res = Fitter(p3, st, progress=False).run(p3.x0())
         out["max_time_stop"] = {"max_time_s": args.max_time, "seconds": res.seconds, "stop": res.stop,
@@ -79,8 +86,11 @@ def main() -> int:
     names = list(args.fit) + ([args.transition] if args.transition else [])
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
-            r = fit_case(load_case(name), results_dir=tmp, progress=False)
-            fits[name] = {k: r.row[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm", "evaluations", "seconds")}
+            c = load_case(name)
+            for label, st in (("exact", c.optimizer), ("fd", replace(c.optimizer, derivatives="fd")))[: 2 if args.compare else 1]:
+                r = fit_case(c, results_dir=tmp, progress=False, settings=st, cross_check=False, write=False)
+                fits[f"{name} {label}"] = {**{k: r.row[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm",
+                                                                    "evaluations", "seconds")}, "method": r.fit.method}
     out["fits"] = fits
     if args.json:
         print(json.dumps(out, indent=1))

@@ -98,3 +98,22 @@ def test_a_short_forward_mode_fit_on_mujoco():
     assert res.evaluation.success and res.evaluation.cost <= problem.cost(x0, residual_weight=1e2)
     sol_out = problem.to_solution(res.x)
     assert sol_out.schedule is None  # forward mode: the events emerge
+
+
+def test_the_default_is_levenberg_marquardt_on_exact_jacobians_and_the_derivative_free_path_is_kept():
+    problem = quick_problem()
+    x0 = problem.x0()
+    c0 = problem.cost(x0, residual_weight=1e2)
+    fitter = Fitter(problem, QUICK, progress=False)
+    assert fitter.local_method() == "lm" and "exact" in fitter.describe()
+    a = fitter.run(x0)
+    assert a.stop == "completed" and a.evaluation.cost < 0.2 * c0
+    assert problem.jacobian_evaluations > 0 and a.method.startswith("Levenberg-Marquardt (exact")
+    b = Fitter(quick_problem(), QUICK, progress=False).run(x0)
+    np.testing.assert_array_equal(a.x, b.x)  # deterministic, as the NLopt path
+    fd = Fitter(quick_problem(), replace(QUICK, derivatives="fd"), progress=False)
+    assert fd.local_method() == "nlopt" and fd.describe() == "LN_BOBYQA (finite-difference Jacobians)"
+    with pytest.raises(ValueError, match="derivatives"):
+        OptimizerSettings(derivatives="broyden")
+    with pytest.raises(ValueError, match="method"):
+        OptimizerSettings(method="newton")

@@ -17,6 +17,14 @@ Plan of one fit (every step deterministic for a given seed):
    periodic orbit for a single stride (MODEL.md section 6). With the last penalty weight large,
    the step is tiny and the scores barely move; both are recorded.
 
+**Derivatives** (``derivatives``, ``method``). Where the problem's engine has derivatives (the
+analytic engine, prescribed mode) every Jacobian above is exact (:meth:`FitProblem.jacobian`),
+and each local run is a bounded Levenberg-Marquardt run on the residual vector with a fresh
+exact Jacobian at every accepted iterate (``method="lm"``, what ``"auto"`` picks there; restarts
+perturbed in the whitened coordinates as above); ``method="nlopt"`` runs the named NLopt
+algorithm instead (``LD_*`` then get the exact gradient ``2 J^T r``). ``derivatives="fd"`` is the
+derivative-free path of before: finite-difference Jacobians, and ``"auto"`` picks NLopt.
+
 Stopping: total simulations (``max_evaluations``), wall time (``max_time``), NLopt's ``ftol_rel``
 and ``xtol_rel`` per run, and Ctrl-C; whichever comes first stops cleanly, keeping the best
 point (the projection still runs unless interrupted). The progress bar (tqdm, to stderr) shows
@@ -36,7 +44,7 @@ import numpy as np
 from sledmj.fit.checkpoint import Checkpoint, CheckpointState, fingerprint
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.terms import Evaluation
-from sledmj.solvers.steps import held_min_norm_step
+from sledmj.solvers.steps import held_min_norm_step, levenberg_marquardt
 
 #: Algorithms that need a local optimiser (``local_algorithm``).
 NEEDS_LOCAL = ("AUGLAG", "AUGLAG_EQ", "LN_AUGLAG", "LN_AUGLAG_EQ", "LD_AUGLAG", "LD_AUGLAG_EQ",
@@ -88,6 +96,15 @@ class OptimizerSettings:
     gradient_step: relative forward-difference step for ``LD_*`` algorithms.
     seed: seeds NLopt (``nlopt.srand``) and the restart perturbations.
     tol: the projection's target ``|R|``; project: whether to project at all.
+    derivatives: ``"exact"`` (the engine's stride sensitivities, where it has them; finite
+        differences elsewhere) or ``"fd"`` (finite differences everywhere: the derivative-free path).
+    method: ``"auto"`` (Levenberg-Marquardt where the Jacobians are exact, unless ``algorithm`` is
+        a gradient one, ``LD_*``; else NLopt), ``"lm"``
+        (bounded Levenberg-Marquardt on the residual vector, :func:`sledmj.solvers.steps.levenberg_marquardt`)
+        or ``"nlopt"`` (``algorithm``). lm_iterations: iterations of one Levenberg-Marquardt run;
+        lm_restarts: its restarts per stage (at most ``restarts``); lm_ftol: its relative tolerance
+        on the cost change and on the step (a Levenberg-Marquardt run converges in tens of steps
+        where a derivative-free one needs thousands of evaluations, so the defaults differ).
     """
 
     algorithm: str = "LN_BOBYQA"
@@ -108,9 +125,20 @@ class OptimizerSettings:
     seed: int = 0
     tol: float = 1e-6
     project: bool = True
+    derivatives: str = "exact"
+    method: str = "auto"
+    lm_iterations: int = 40
+    lm_restarts: int = 2
+    lm_ftol: float = 1e-6
 
     def __post_init__(self) -> None:
         algorithm_id(self.algorithm)
+        if self.derivatives not in ("exact", "fd"):
+            raise ValueError(f"derivatives must be 'exact' or 'fd', got {self.derivatives!r}")
+        if self.method not in ("auto", "lm", "nlopt"):
+            raise ValueError(f"method must be 'auto', 'lm' or 'nlopt', got {self.method!r}")
+        if self.lm_iterations < 1 or self.lm_restarts < 0 or not self.lm_ftol > 0:
+            raise ValueError("lm_iterations must be >= 1, lm_restarts >= 0 and lm_ftol > 0")
         if self.algorithm.upper() in NEEDS_LOCAL and not self.local_algorithm:
             raise ValueError(f"algorithm {self.algorithm} needs local_algorithm (e.g. 'LN_BOBYQA')")
         if self.local_algorithm:
@@ -163,6 +191,8 @@ class FitResult:
     stop: str
     runs: list[dict[str, Any]] = field(default_factory=list)
     history: list[tuple[int, float]] = field(default_factory=list)
+    #: What the local runs were: ``"lm (exact Jacobians)"`` or the NLopt algorithm and its derivatives.
+    method: str = ""
 
     @property
     def stop_message(self) -> str:
@@ -197,7 +227,9 @@ class Fitter:
     # Plan -----------------------------------------------------------------------------------
     def plan(self) -> list[tuple[int, int]]:
         """``(stage, restart)`` of every local run, in order."""
-        return [(s, r) for s in range(len(self.settings.penalties)) for r in range(self.settings.restarts + 1)]
+        st = self.settings
+        restarts = min(st.restarts, st.lm_restarts) if self.local_method() == "lm" else st.restarts
+        return [(s, r) for s in range(len(st.penalties)) for r in range(restarts + 1)]
 
     def fingerprint(self, x0: np.ndarray) -> str:
         p = self.problem
@@ -205,8 +237,29 @@ class Fitter:
                            asdict(p.weights), p.kind, p.mode)
 
     # Run ------------------------------------------------------------------------------------
+    def local_method(self) -> str:
+        """``"lm"`` or ``"nlopt"``: what the local runs are (``method="auto"`` resolved)."""
+        st = self.settings
+        if st.method != "auto":
+            return st.method
+        # an LD_* algorithm asked for by name gets its exact gradient from NLopt's own iteration
+        return "lm" if self._exact() and not uses_gradient(st.algorithm) else "nlopt"
+
+    def _exact(self) -> bool:
+        """Whether this fit's Jacobians are exact (the settings' derivatives on this problem)."""
+        p = self.problem
+        return self.settings.derivatives == "exact" and p.mode == "prescribed" and p.engine.capabilities.derivatives
+
+    def describe(self) -> str:
+        """One line: the local method and how its derivatives are computed."""
+        d = "exact" if self._exact() else "finite-difference"
+        if self.local_method() == "lm":
+            return f"Levenberg-Marquardt ({d} Jacobians)"
+        return f"{self.settings.algorithm} ({d} Jacobians)"
+
     def run(self, x0: np.ndarray, *, resume: bool = True) -> FitResult:
         p, st = self.problem, self.settings
+        p.derivatives = st.derivatives
         x0 = np.clip(np.asarray(x0, dtype=float), p.lower, p.upper)
         fp = self.fingerprint(x0)
         t_start = time.perf_counter()
@@ -259,7 +312,8 @@ class Fitter:
                     span = np.minimum(p.upper - p.lower, 10.0)
                     start = np.clip(start + rng.normal(size=start.size) * st.restart_sigma * span, p.lower, p.upper)
                     rng = None
-                _, c_run, res = self._local(start, wr, deadline, bar, state, history, rng)
+                local = self._local_lm if self.local_method() == "lm" else self._local
+                _, c_run, res = local(start, wr, deadline, bar, state, history, rng)
                 runs_done.append({"run": k, "stage": stage, "restart": restart, "residual_weight": wr,
                                   "cost_before": before, "cost": c_run, "nlopt_result": res,
                                   "evaluations": p.evaluations})
@@ -285,7 +339,69 @@ class Fitter:
         seconds = spent_before + time.perf_counter() - t_start
         if self.checkpoint is not None and stop in ("completed", "max_evaluations"):
             self.checkpoint.clear()  # nothing left to resume
-        return FitResult(x, final, before, proj, p.evaluations, seconds, stop, runs_done, history)
+        return FitResult(x, final, before, proj, p.evaluations, seconds, stop, runs_done, history, self.describe())
+
+    def _local_lm(self, start: np.ndarray, wr: float, deadline: float | None, bar: "_Bar", state: dict,
+                  history: list, perturb: np.random.Generator | None = None) -> tuple[np.ndarray, float, int]:
+        """One bounded Levenberg-Marquardt run on the residual vector (exact Jacobians where the
+        problem has them), from ``start`` or, for a restart, from ``start`` perturbed in the
+        coordinates whitened by ``J^T J`` there (as :meth:`_local`'s). Returns the best point and
+        cost and a code: 1 converged, 5 iteration limit, -5 run budget (NLopt's numbering)."""
+        p, st = self.problem, self.settings
+        run_limit = p.evaluations + st.max_run_evaluations
+
+        class _RunBudget(Exception):
+            pass
+
+        def check() -> None:
+            if p.evaluations >= st.max_evaluations:
+                raise _Stop("max_evaluations")
+            if deadline is not None and time.perf_counter() > deadline:
+                raise _Stop("max_time")
+            if p.evaluations >= run_limit:
+                raise _RunBudget()
+
+        def record(x: np.ndarray, r: np.ndarray) -> None:
+            c = float(r @ r)
+            if not math.isfinite(c):
+                return
+            if c < state["best_cost"]:
+                state["best_cost"], state["best_x"] = c, x.copy()
+                history.append((p.evaluations, c))
+                if self.callback is not None:
+                    self.callback(p.evaluations, c)
+            now = time.perf_counter()
+            if now - state["last_bar"] > 0.5:
+                bar.update(p.evaluations, state["best_cost"], lambda: _uncounted(p, state["best_x"], wr))
+                state["last_bar"] = now
+
+        def fun(x: np.ndarray) -> np.ndarray:
+            check()
+            r = p.residuals(x, residual_weight=wr)
+            record(x, r)
+            return r
+
+        def jac(x: np.ndarray) -> np.ndarray:
+            check()
+            r, J = p.jacobian(x, residual_weight=wr, step=st.gradient_step)
+            return J
+
+        check()
+        x0 = np.clip(np.asarray(start, dtype=float), p.lower, p.upper)
+        res = 5
+        try:
+            if perturb is not None and st.restart_sigma > 0:
+                _, J0 = p.jacobian(x0, residual_weight=wr, step=st.gradient_step)
+                _, sv, vt = np.linalg.svd(J0, full_matrices=False)
+                floor = max(st.precondition_floor * (sv[0] if sv.size else 1.0), 1e-8)
+                S = vt.T / np.sqrt(sv**2 + floor**2)
+                x0 = np.clip(x0 + S @ (perturb.normal(size=sv.size) * st.restart_sigma), p.lower, p.upper)
+            ok = levenberg_marquardt(fun, x0, p.lower, p.upper, jac=jac, max_iter=st.lm_iterations,
+                                     ftol=st.lm_ftol, xtol=st.lm_ftol).success
+            res = 1 if ok else 5
+        except _RunBudget:
+            res = int(nlopt.FORCED_STOP)
+        return state["best_x"], state["best_cost"], res
 
     def _local(self, start: np.ndarray, wr: float, deadline: float | None, bar: "_Bar", state: dict,
                history: list, perturb: np.random.Generator | None = None) -> tuple[np.ndarray, float, int]:

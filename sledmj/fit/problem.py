@@ -4,6 +4,12 @@
 the scaled decision vector into plain values, an apex state and (prescribed mode) a schedule
 table, and simulates them through the engine's :class:`~sledmj.engines.Runner` (prepared once):
 the problem never tests which engine it holds, only what the engine declares it supports.
+
+:meth:`FitProblem.jacobian` is exact where the engine has derivatives (prescribed mode,
+``derivatives="exact"``, the default): the engine's stride sensitivities
+(:func:`sledmj.engines.base.jacobians`) chained to the scaled decision vector
+(:class:`sledmj.solvers.chain.DecisionChain`) through each term (see :meth:`FitProblem.exact_jacobian`);
+elsewhere, and with ``derivatives="fd"``, forward differences.
 """
 
 from __future__ import annotations
@@ -26,7 +32,14 @@ from sledmj.model.layout import ACTIVE_RESIDUALS, EVENT_CONSISTENCY, SOLVER_RESI
 from sledmj.model.parameters import delta_k_swing
 from sledmj.model.schedule import Schedule
 from sledmj.model.system import Model
+from sledmj.engines.base import jacobians as engine_jacobians
+from sledmj.fit.terms import _ANAT, _TIMING_TD
+from sledmj.model.layout import N_EVENTS
+from sledmj.solvers.chain import FAILED_STATUS as _FAILED_STATUS, DecisionChain
 from sledmj.solvers.steps import fd_jacobian
+
+#: How :meth:`FitProblem.jacobian` differentiates: exactly (engine sensitivities) or by differences.
+DERIVATIVES = ("exact", "fd")
 
 Mode = Literal["prescribed", "forward"]
 Kind = Literal["gait", "transition"]
@@ -60,7 +73,12 @@ class FitProblem:
 
     def __init__(self, space: Parameters, model: Model, target: Target, weights: CostWeights, *,
                  kind: Kind, mode: Mode = "prescribed", engine: Engine | None = None,
-                 ties: dict[str, str | tuple[str, float]] | None = None):
+                 ties: dict[str, str | tuple[str, float]] | None = None, derivatives: str = "exact"):
+        if derivatives not in DERIVATIVES:
+            raise ValueError(f"derivatives must be one of {DERIVATIVES}, got {derivatives!r}")
+        #: ``"exact"`` or ``"fd"``: how :meth:`jacobian` differentiates (exact needs an engine with
+        #: derivatives and the prescribed mode; elsewhere it differences either way).
+        self.derivatives = derivatives
         if kind not in ("gait", "transition"):
             raise ValueError(f"kind must be 'gait' or 'transition', got {kind!r}")
         if mode not in ("prescribed", "forward"):
@@ -102,24 +120,35 @@ class FitProblem:
         #: Named slices of :meth:`residuals`.
         self.layout = CostLayout.build(self.n_strides, self.terms.force_exp.size, self.n_order,
                                        self.n_strides * self._cons_idx.size, self.n_admissibility)
+        self._chain: DecisionChain | None = None
+        #: Exact Jacobians computed (each one simulation with sensitivities).
+        self.jacobian_evaluations = 0
 
     # Construction ---------------------------------------------------------------------------
     @classmethod
     def from_solution(cls, solution: Solution, target: Target, weights: CostWeights, *, kind: Kind,
                       mode: Mode = "prescribed", engine: Engine | None = None,
                       free_state: Sequence[str] = DEFAULT_FREE_STATE,
-                      ties: dict[str, str | tuple[str, float]] | None = None) -> "FitProblem":
+                      ties: dict[str, str | tuple[str, float]] | None = None,
+                      derivatives: str = "exact") -> "FitProblem":
         """The problem whose decision space starts at ``solution`` (its parameters' vary flags and bounds)."""
         if solution.schedule is None and mode == "prescribed":
             raise ValueError(f"solution {solution.name!r} has no schedule: the prescribed mode needs one")
         schedule = solution.schedule if solution.schedule is not None else _nominal_schedule(target)
         space = pack(solution.model, solution.state0, schedule, free_state=free_state, free_events=mode == "prescribed")
-        return cls(space, solution.model, target, weights, kind=kind, mode=mode, engine=engine, ties=ties)
+        return cls(space, solution.model, target, weights, kind=kind, mode=mode, engine=engine, ties=ties,
+                   derivatives=derivatives)
 
     def with_engine(self, engine: Engine) -> "FitProblem":
         """The same problem (space, target, weights) simulated by another engine."""
         return FitProblem(self.space, self.model, self.target, self.weights, kind=self.kind, mode=self.mode,
-                          engine=engine, ties=self.ties)
+                          engine=engine, ties=self.ties, derivatives=self.derivatives)
+
+    @property
+    def has_exact_jacobian(self) -> bool:
+        """Whether :meth:`jacobian` is exact: ``derivatives="exact"``, the prescribed mode and an
+        engine with derivatives (:attr:`Capabilities.derivatives`)."""
+        return self.derivatives == "exact" and self.mode == "prescribed" and self.engine.capabilities.derivatives
 
     def precise(self) -> "FitProblem":
         """This problem at tolerance 1e-12 (for Newton steps on ``R``), where the engine has tolerances.
@@ -268,12 +297,140 @@ class FitProblem:
 
     def jacobian(self, x: np.ndarray, r0: np.ndarray | None = None, *, residual_weight: float | None = None,
                  step: float = 1e-6, consistency_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``(r, J)``: :meth:`residuals` (or :meth:`consistency`) at ``x`` and its Jacobian.
+
+        Exact (:meth:`exact_jacobian`) where :attr:`has_exact_jacobian`, else forward differences
+        of step ``step`` (stepping backwards at an upper bound); ``r0``, if given, is ``f(x)``
+        (used by the differences; the exact path returns its own, equal to it).
+        """
+        x = np.asarray(x, dtype=float)
+        if self.has_exact_jacobian:
+            out = self.exact_jacobian(x, residual_weight=residual_weight, consistency_only=consistency_only)
+            if out is not None:
+                return out
+        return self.fd_jacobian(x, r0, residual_weight=residual_weight, step=step, consistency_only=consistency_only)
+
+    def fd_jacobian(self, x: np.ndarray, r0: np.ndarray | None = None, *, residual_weight: float | None = None,
+                    step: float = 1e-6, consistency_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Forward-difference Jacobian of :meth:`residuals` (or of :meth:`consistency`) at ``x``
         (stepping backwards at an upper bound)."""
         f = self.consistency if consistency_only else (lambda z: self.residuals(z, residual_weight=residual_weight))
         x = np.asarray(x, dtype=float)
         r0 = f(x) if r0 is None else r0
         return r0, fd_jacobian(f, x, r0, self.lower, self.upper, step)
+
+    def _chain_for(self, param_names: tuple[str, ...]) -> DecisionChain:
+        if self._chain is None or self._chain.param_names != param_names:
+            self._chain = DecisionChain(self.names, self.scale, param_names, self.n_strides,
+                                        ties={dep: src for dep, (src, _) in self.ties.items()})
+        return self._chain
+
+    def exact_jacobian(self, x: np.ndarray, *, residual_weight: float | None = None,
+                       consistency_only: bool = False) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(r, J)`` with the exact Jacobian of :meth:`residuals` (or :meth:`consistency`), or None
+        where the strides cannot be differentiated (a failed simulation: the caller differences).
+
+        One simulation (the residuals, the trajectory for the tension's time derivative and the
+        admissibility samples) and one with sensitivities (:func:`sledmj.engines.base.jacobians`,
+        the tension on the target's grids). Term by term, ``d/dx`` of:
+
+        * timing: ``mod(tau_e, T) / T``, whose derivative is ``dtau_e / T - tau_e dT / T^2`` (the
+          schedule entries are decision variables themselves);
+        * force: the tension at ``t = t_k + u T_k`` (``t_k`` the stride's start): the engine's
+          derivative at a fixed time ``u T_k`` into the stride plus the tension's time derivative
+          (``k_t (r . dr/dt) / |r|`` while taut, 0 slack) times ``u dT_k``;
+        * duration: ``dT``; consistency: the engine's residual derivatives;
+        * order (non-smooth, ``max(0, m - gap)``): the one-sided derivative, ``-d gap`` where the
+          term is positive and 0 where it is 0;
+        * admissibility (sampled maxima with ``max(0, .)`` per sample): forward-difference columns
+          while any sample violates, and 0 (the one-sided derivative of an inactive constraint)
+          when none does;
+
+        every column times 0 where the entry lies outside its bounds (held there by clipping).
+        """
+        x = np.asarray(x, dtype=float)
+        wr = self.weights.residual if residual_weight is None else residual_weight
+        values, y0, table = self._arrays(x)
+        n = self.n_strides
+        T = table[:n, T_STRIDE]
+        starts = np.concatenate([[0.0], np.cumsum(T)[:-1]])
+        u = [np.asarray(g, dtype=float) for g in self.terms.grids]
+        times = np.concatenate([starts[k] + g * T[k] for k, g in enumerate(u)])
+        sim = self._simulate(x)
+        if sim.events is None:
+            return None
+        try:
+            jj = engine_jacobians(self.runner, values, y0, n, table, grid=None if consistency_only else times)
+        except (ValueError, ZeroDivisionError, FloatingPointError):
+            return None
+        if jj.status in _FAILED_STATUS or not np.all(np.isfinite(jj.dres_dp)):
+            return None
+        self.jacobian_evaluations += 1
+        chain = self._chain_for(tuple(jj.param_names))
+        inside = DecisionChain.mask(x, self.lower, self.upper)
+        rows = np.concatenate([k * 27 + self._cons_idx for k in range(n)])
+        Jc = chain.apply(jj.dres_dy0, jj.dres_dp, jj.dres_dtau)[rows]
+        if consistency_only:
+            return sim.consistency, Jc * inside
+        r = self._residuals_of(sim, wr)
+        w, tt = self.weights, self.terms
+        E = chain.event_rows().reshape(n, 9, -1)  # d schedule entry / dx
+        ET = E[:, T_STRIDE]
+        raw = table[:n, :N_EVENTS]
+        d_timing = E[:, :N_EVENTS] / T[:, None, None] - (raw / T[:, None] ** 2)[:, :, None] * ET[:, None, :]
+        d_timing = d_timing[:, _ANAT]  # strides x 8 x n, anatomical order
+        parts = [math.sqrt(w.timing / tt.ss_timing) * d_timing.reshape(n * N_EVENTS, -1)]
+        # tension at t = start_k + u T_k: at fixed t, plus its time derivative times dt/dx
+        # (the engine's derivative at a grid time of stride k holds the time since the stride's start
+        # fixed: the earlier strides' times do not move it; tests/test_fit_jacobian.py checks this
+        # against differences over two strides)
+        dF = chain.apply(jj.dtension_dy0, jj.dtension_dp, jj.dtension_dtau)
+        dt = np.vstack([g[:, None] * ET[k][None, :] for k, g in enumerate(u)])
+        dF += self._tension_rate(sim.traj, times, values)[:, None] * dt
+        parts.append(math.sqrt(w.force / tt.ss_force) * dF)
+        parts.append(np.sqrt(w.duration * tt.u2 / tt.ss_duration)[:, None] * ET)
+        if self.n_order:
+            td = np.mod(tt.timing_of(sim.events), 1.0)[:, _TIMING_TD]
+            dtd = d_timing[:, _TIMING_TD]
+            Jo = []
+            for k, pairs in enumerate(tt.order_pairs):
+                for a, b, m in pairs:
+                    active = m - (td[k, b] - td[k, a]) > 0.0
+                    Jo.append(-(dtd[k, b] - dtd[k, a]) if active else np.zeros(dtd.shape[2]))
+            parts.append(math.sqrt(w.order) * np.array(Jo))
+        parts.append(math.sqrt(wr) * Jc)
+        if self.n_admissibility:
+            parts.append(self._admissibility_jacobian(x, sim))
+        return r, np.vstack(parts) * inside
+
+    @staticmethod
+    def _tension_rate(traj: Trajectory, times: np.ndarray, values: dict[str, float]) -> np.ndarray:
+        """Time derivative of the tugline tension along ``traj`` at ``times`` (0 where slack)."""
+        y = traj.dense(times)
+        rx, rz = y[:, 0] - y[:, 14], y[:, 2] - values["H_L"]
+        d = np.hypot(rx, rz)
+        taut = d > values["l_t"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rate = values["k_t"] * (rx * (y[:, 1] - y[:, 15]) + rz * y[:, 3]) / d
+        return np.where(taut, rate, 0.0)
+
+    def _admissibility_jacobian(self, x: np.ndarray, sim: _Sim) -> np.ndarray:
+        """Forward-difference columns of the admissibility term while a sample violates; 0 otherwise."""
+        scale = math.sqrt(self.weights.admissibility)
+        a0 = sim.admissibility
+        out = np.zeros((a0.size, x.size))
+        if not np.any(a0 > 0):
+            return out
+        for j in range(x.size):
+            h = 1e-6 * max(1.0, abs(x[j]))
+            if x[j] + h > self.upper[j]:
+                h = -h
+            xp = x.copy()
+            xp[j] += h
+            sp = self._simulate(xp)
+            if sp.admissibility is not None:
+                out[:, j] = scale * (sp.admissibility - a0) / h
+        return out
 
 
 def _within(p, value: float) -> float:
