@@ -18,15 +18,16 @@
 
   <!--
     gravity = (sin theta_s, 0, -cos theta_s) with theta_s = 0.1 (Table I).
-    timestep 5e-4: the largest step whose events agree with a finer one. Contact and leg-stop
-    time constants are 2 steps (MuJoCo's floor). Euler: nothing is damped except by constraints,
-    so semi-implicit Euler equals implicitfast. Elliptic cones with a large impratio make
-    friction nearly rigid (the model's feet do not slip). Newton with room for its line search
-    (ls_iterations 50), so that a leg stop holds under a light foot.
+    timestep 1e-3: the engine locates touchdowns, liftoffs and apexes inside a step (a sub-step to
+    the instant), so the step is set by the contacts' softness, not by where events fall. Contact
+    and leg-stop time constants are 2 steps (MuJoCo's floor) with damping ratio 2. Euler: nothing
+    is damped except by constraints, so semi-implicit Euler equals implicitfast. Elliptic cones
+    with a large impratio make friction nearly rigid (the model's feet do not slip). PGS: a few
+    sweeps solve these few rows (Newton spends ~28 line-search evaluations a step on them).
     Measurements: docs/mujoco-model.md, sections 2-3.
   -->
-  <option timestep="5e-4" integrator="Euler" gravity="0.0998334 0 -0.9950042"
-          cone="elliptic" impratio="100" solver="Newton" iterations="8" ls_iterations="50"
+  <option timestep="1e-3" integrator="Euler" gravity="0.0998334 0 -0.9950042"
+          cone="elliptic" impratio="100" solver="PGS" iterations="8" ls_iterations="50"
           tolerance="1e-8"/>
 
   <visual>
@@ -57,10 +58,11 @@
       <!-- The leg spring: a slide along the leg (positive = longer), stiffness k_H or k_F, rest
            at q = 0 (leg length l). range [-0.8 l, 0]: a hard stop at rest length, so a swinging
            leg is held at l (the model's rigid swing leg) and a stance leg lifts off when it is
-           back at l. The stop is stiff (time constant 2 steps) and overdamped (ratio 4) so the
-           light foot neither penetrates nor rebounds. -->
+           back at l. The stop is stiff (time constant 2 steps, damping ratio 2). The engine replaces
+           the stop by a stiff, critically damped spring at rest length while the leg swings (its
+           leg_stop = "spring" setting: no constraint row) and by the leg spring in stance. -->
       <joint type="slide" axis="0 0 -1" stiffness="10" springref="0" damping="0"
-             range="-0.8 0" solreflimit="1e-3 4" solimplimit="0.99 0.999 0.001"/>
+             range="-0.8 0" solreflimit="2e-3 2" solimplimit="0.99 0.999 0.001"/>
     </default>
     <default class="foot">
       <!-- The only colliding geoms (contype 1 against the ground's conaffinity 1; feet never
@@ -69,11 +71,11 @@
            at z = -r, so the foot's centre, at leg length l from the hip, touches down at z = 0 as
            in the model. friction 2 > tan(psi) of every stance leg: no slip. MuJoCo scales contact
            softness by the effective mass, so a light foot pressed by the leg sinks
-           ~ (1 - d) F dt^2 / m_f: time constant 2 steps, impedance d = 0.99-0.999, damping ratio 4
-           (overdamped, so the light foot neither sinks nor bounces). Measurements:
+           ~ (1 - d) F (ratio tc)^2 / m_f: time constant tc = 2 steps, impedance d = 0.99-0.999,
+           damping ratio 2 (the engine stops the foot at its touchdown instant, so it does not bounce). Measurements:
            docs/mujoco-model.md, sections 2-3. -->
       <geom type="sphere" size="0.002" mass="1e-4" contype="1" conaffinity="0" condim="3"
-            friction="2 0 0" solref="1e-3 4" solimp="0.99 0.999 0.001" group="2"/>
+            friction="2 0 0" solref="2e-3 2" solimp="0.99 0.999 0.001" group="2"/>
     </default>
     <default class="limb">
       <geom type="capsule" size="0.022" rgba="0.45 0.45 0.48 1"/>
@@ -85,7 +87,7 @@
     <!-- Ground at z = -r_foot (see class "foot"). Only contype/conaffinity make it collide.
          MuJoCo averages solref/solimp of the two geoms in contact: same values as the feet. -->
     <geom name="ground" type="plane" size="0 0 0.1" pos="0 0 -0.002" material="ground"
-          contype="0" conaffinity="1" condim="3" solref="1e-3 4" solimp="0.99 0.999 0.001" group="0"/>
+          contype="0" conaffinity="1" condim="3" solref="2e-3 2" solimp="0.99 0.999 0.001" group="0"/>
 
     <!-- Torso: mass 1 - 4 m_foot (the whole body weighs the model's 1), pitch inertia J = 1.1,
          CoM at the body origin. Slide x, slide z (ref so that qpos z is the CoM height), pitch

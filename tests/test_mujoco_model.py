@@ -30,7 +30,8 @@ def _dof(m: mujoco.MjModel, name: str) -> int:
 def _isolated_leg_model(l: float = 1.2, k_swing: float = 20.0, foot_mass: float = 3e-4, gravity=(0.0, 0.0, 0.0)):
     """The legs on a torso welded to the world, no ground contact."""
     model = Model.default(l=l, **{f"k_pre_{leg}": k_swing for leg in LEGS})
-    spec = build_spec(model, PhysicsSettings(foot_mass=foot_mass, timestep=1e-4))
+    # the MJCF's hard stop at rest length (the engine's default replaces it in swing by a stiff spring)
+    spec = build_spec(model, PhysicsSettings(foot_mass=foot_mass, timestep=1e-4, leg_stop="limit"))
     for name in ("x", "z", "pitch"):  # weld the torso to the world
         spec.delete(spec.joint(name))
     spec.delete(spec.key("apex"))

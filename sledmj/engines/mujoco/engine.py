@@ -39,7 +39,7 @@ from sledmj.model import LEGS, Model, Schedule, State, Trajectory
 from sledmj.model.kinematics import Geometry, tug_tension
 from sledmj.model.schedule import legs_in_stance_at_start
 from sledmj.model.layout import ALPHA, DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, PITCH, T_STRIDE, TD, X, X_LOAD, Z
-from sledmj.engines.mujoco.events import STANCE, Event, GaitTracker, Signals
+from sledmj.engines.mujoco.events import K_NONE, KIND_NAMES, STANCE, Event, GaitTracker, Signals, scan_rows, steps_to_event
 from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
 from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings, compile_model
 
@@ -100,8 +100,8 @@ class MujocoEngine:
     capabilities: ClassVar[Capabilities] = Capabilities(modes=("forward",), derivatives=False, dense_output=False,
                                                         tolerance=False, stance_at_start=False)
 
-    def __init__(self, *, foot_mass: float = 1e-4, timestep: float = 5e-4, sample_interval: float = 1e-2,
-                 block_steps: int = 40, max_stride_time: float = 5.0, **physics):
+    def __init__(self, *, foot_mass: float = 1e-4, timestep: float = 1e-3, sample_interval: float = 1e-2,
+                 block_steps: int = 100, adaptive_blocks: bool = True, max_stride_time: float = 5.0, **physics):
         self.settings = PhysicsSettings(foot_mass=foot_mass, timestep=timestep, **physics)
         if not sample_interval > 0:
             raise ValueError(f"sample_interval must be positive, got {sample_interval}")
@@ -109,11 +109,12 @@ class MujocoEngine:
             raise ValueError(f"block_steps must be >= 1, got {block_steps}")
         self.sample_interval = float(sample_interval)
         self.block_steps = int(block_steps)
+        self.adaptive_blocks = bool(adaptive_blocks)
         self.max_stride_time = float(max_stride_time)
 
     def __repr__(self) -> str:
         s = ", ".join(f"{k}={v!r}" for k, v in asdict(self.settings).items())
-        return f"MujocoEngine({s}, sample_interval={self.sample_interval!r}, block_steps={self.block_steps})"
+        return f"MujocoEngine({s}, sample_interval={self.sample_interval!r}, block_steps={self.block_steps}, adaptive_blocks={self.adaptive_blocks})"
 
     def compile(self, model: Model) -> mujoco.MjModel:
         """The compiled MuJoCo model of ``model`` under this engine's settings."""
@@ -145,7 +146,7 @@ class MujocoEngine:
         if not isinstance(state0, State):
             state0 = State(state0)
         run = _Run(model, self.compile(model) if m is None else m, self.settings, strides, self.sample_interval,
-                   self.block_steps, self.max_stride_time)
+                   self.block_steps, self.max_stride_time, self.adaptive_blocks)
         return run.execute(state0)
 
 
@@ -180,7 +181,7 @@ class _Run:
     """One simulation: the MuJoCo data, the gait tracker and the growing output."""
 
     def __init__(self, model: Model, m: mujoco.MjModel, settings: PhysicsSettings, strides: int,
-                 sample_interval: float, block_steps: int, max_stride_time: float):
+                 sample_interval: float, block_steps: int, max_stride_time: float, adaptive: bool = True):
         self.model, self.m, self.settings, self.strides = model, m, settings, strides
         self.d = mujoco.MjData(m)
         self.idx = ModelIndex(m)
@@ -197,6 +198,10 @@ class _Run:
         self.k_table = model.swing_stiffness(strides)  # (strides x 2 x 4)
         self.gait = GaitTracker()
         self.reset_feet = settings.reset_feet
+        self.spring_stop = settings.leg_stop == "spring"
+        # swing spring of the slide: omega = 1 / (stop_steps dt), critically damped (implicit in Euler)
+        self.stop_k = settings.foot_mass / (settings.stop_steps * self.dt) ** 2
+        self.stop_b = 2.0 * math.sqrt(self.stop_k * settings.foot_mass)
         self.nstate = mujoco.mj_stateSize(m, _SPEC)
         self.rows = np.empty((1, block_steps, self.nstate))
         self.sens = np.empty((1, block_steps, m.nsensordata))
@@ -213,6 +218,15 @@ class _Run:
             self.ctrl = np.zeros((1, block_steps, self.nctrl))
             self.foot_cols = np.array([6 * int(b) for b in self.idx.b_feet])
             self.last_pull: tuple[float, np.ndarray] | None = None
+        self._q_swing = (self.q0 + self.idx.q_swing).astype(np.int64)
+        self._q_spring = (self.q0 + self.idx.q_spring).astype(np.int64)
+        self._v_swing = (self.v0 + self.idx.v_swing).astype(np.int64)
+        self._v_spring = (self.v0 + self.idx.v_spring).astype(np.int64)
+        self.g_normal = math.cos(model.params.value("theta_s"))
+        self.adaptive = adaptive
+        self.min_block = 2
+        #: the compiled scan's outputs: kinds, fractions, first compressed row, first row out of "ahead"
+        self._scan = (np.zeros(5, dtype=np.int64), np.ones(5), np.zeros(4, dtype=np.int64), np.zeros(4, dtype=np.int64))
         self.steps = 0  # steps taken (whole steps; a sub-step to an event counts as one)
         self.events: list[np.ndarray] = []
         self.residuals: list[np.ndarray] = []
@@ -244,6 +258,17 @@ class _Run:
     def set_swing_stiffness(self, leg: int, k_swing: float) -> None:
         self.m.jnt_stiffness[self.idx.j_swing[leg]] = k_swing * self.settings.foot_mass
 
+    def set_leg_spring(self, leg: int, stance: bool) -> None:
+        """The leg's slide: its leg spring in stance; with the ``"spring"`` stop, a stiff critically
+        damped spring at rest length in swing (the rigid swing leg, no constraint row)."""
+        if not self.spring_stop:
+            return
+        j, v = self.idx.j_spring[leg], self.idx.v_spring[leg]
+        if stance:
+            self.m.jnt_stiffness[j], self.m.dof_damping[v] = self.k_leg[leg], 0.0
+        else:
+            self.m.jnt_stiffness[j], self.m.dof_damping[v] = self.stop_k, self.stop_b
+
     # -- the authors' swing option ---------------------------------------------------------
     def pull(self, row: np.ndarray) -> np.ndarray:
         """(2) the tugline's acceleration of the torso (x, z) at a state row (unit body mass)."""
@@ -271,16 +296,28 @@ class _Run:
             c[:, col + 2] = f[:, 1]
 
     # -- stepping --------------------------------------------------------------------------
-    def roll(self, cur: np.ndarray) -> np.ndarray:
-        """``block`` native steps from the state row ``cur``; the (block x nstate) rows after each step."""
+    def block_length(self, cur: np.ndarray) -> int:
+        """Steps of the next native block: up to the predicted next event (linear extrapolation of
+        the gating functions from ``cur``, :func:`steps_to_event`) and one more, at most
+        ``block_steps``; so that few steps past an event are computed and thrown away."""
+        i, g = self.idx, self.gait
+        complete = g.stride_complete()
+        # in flight the torso falls with gravity (and the tugline's pull, left out here)
+        pred = steps_to_event(cur, self.q0 + i.q_z, self.q0 + i.q_pitch, self._q_swing, self._q_spring,
+                              self.v0 + i.v_z, self.v0 + i.v_pitch, self._v_swing, self._v_spring, self.offsets, self.l,
+                              self.dt, g.phase, g.blocked, g.lo_armed, complete, -self.g_normal)
+        return int(min(self.block, max(self.min_block, math.ceil(pred) + 1)))
+
+    def roll(self, cur: np.ndarray, n: int) -> np.ndarray:
+        """``n`` native steps from the state row ``cur``; the (n x nstate) rows after each step."""
+        rows, sens = self.rows[:, :n], self.sens[:, :n]
         if self.authors_swing:
-            self.feed_forward(cur, self.block)
-            _ROLLOUT.rollout([self.m], [self.d], cur[None], self.ctrl, control_spec=_XFRC, nstep=self.block,
-                             state=self.rows, sensordata=self.sens, skip_checks=True)
+            self.feed_forward(cur, n)
+            _ROLLOUT.rollout([self.m], [self.d], cur[None], self.ctrl[:, :n], control_spec=_XFRC, nstep=n,
+                             state=rows, sensordata=sens, skip_checks=True)
         else:
-            _ROLLOUT.rollout([self.m], [self.d], cur[None], nstep=self.block, state=self.rows,
-                             sensordata=self.sens, skip_checks=True)
-        return self.rows[0]
+            _ROLLOUT.rollout([self.m], [self.d], cur[None], nstep=n, state=rows, sensordata=sens, skip_checks=True)
+        return rows[0]
 
     def substep(self, base: np.ndarray, h: float) -> np.ndarray:
         """One step of length ``h`` (< dt) from the state row ``base``: the state at an event instant."""
@@ -304,21 +341,24 @@ class _Run:
 
     def locate(self, ev: Event, base: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """The state row at ``ev``: a sub-step from ``base`` (the row before the event's step) to the
-        crossing of its signal, refined by one secant step on the signal at that state."""
-        h = ev.fraction * self.dt
+        linear crossing of its gating function, refined by one secant step on the function's value
+        there (against the end of the bracket it lies in)."""
+        dt = self.dt
+        h = ev.fraction * dt
         row = self.substep(base, h)
-        g0 = self.signal_of(ev, base)
-        g1 = self.signal_of(ev, rows[ev.row])
+        if not 0.0 < h < dt:
+            return row
         gh = self.signal_of(ev, row)
-        if abs(gh) > 1e-12 and 0.0 < h < self.dt:
-            # the crossing lies between (0, g0), (h, gh), (dt, g1): quadratic through the three
-            x = np.array([0.0, h, self.dt])
-            c = np.polyfit(x, [g0, gh, g1], 2)
-            roots = [r.real for r in np.roots(c) if abs(r.imag) < 1e-14 and -1e-12 <= r.real <= self.dt * (1 + 1e-12)]
-            if roots:
-                h2 = min(roots, key=lambda r: abs(r - h))
-                if abs(h2 - h) > 1e-3 * self.dt:
-                    row = self.substep(base, min(max(h2, 0.0), self.dt))
+        if gh == 0.0:
+            return row
+        g0, g1 = self.signal_of(ev, base), self.signal_of(ev, rows[ev.row])
+        if (g0 < 0.0) != (gh < 0.0):  # the crossing lies in [0, h]
+            h2 = h - gh * h / (gh - g0) if gh != g0 else h
+        else:  # in [h, dt]
+            h2 = h - gh * (dt - h) / (g1 - gh) if g1 != gh else h
+        h2 = min(max(h2, 0.0), dt)
+        if abs(h2 - h) > 1e-3 * dt:
+            row = self.substep(base, h2)
         return row
 
     def signal_of(self, ev: Event, row: np.ndarray) -> float:
@@ -352,6 +392,7 @@ class _Run:
                 self.td_time[leg], self.event_states[leg, 0] = t, state
             g.touchdown(leg)
             self.set_swing_stiffness(leg, 0.0)
+            self.set_leg_spring(leg, True)
             if self.reset_feet:
                 self.stop_foot(leg, row)
         else:
@@ -359,6 +400,7 @@ class _Run:
                 self.lo_time[leg], self.event_states[leg, 1] = t, state
             g.liftoff(leg)
             self.set_swing_stiffness(leg, self.k_table[self.n, 1, leg])
+            self.set_leg_spring(leg, False)
             self.set_contact(leg, False)
             if self.reset_feet:
                 row[self.spring_cols[leg]] = 0.0
@@ -440,6 +482,7 @@ class _Run:
         for leg in range(4):
             self.set_contact(leg, False)
             self.set_swing_stiffness(leg, self.k_table[0, 0, leg])
+            self.set_leg_spring(leg, False)
         row = np.empty(self.nstate)
         mujoco.mj_getState(m, d, row, _SPEC)
         self.begin_stride(0.0, self.model_state(row))
@@ -450,55 +493,78 @@ class _Run:
             self.set_contact(int(leg), True)
         return row
 
-    def check(self, rows: np.ndarray, sig: Signals, last: int) -> None:
+    def check(self, rows: np.ndarray, last: int) -> None:
+        """A failure in rows ``0..last`` (non-finite, torso on the ground, a leg at its travel limit,
+        a stride too long), as :attr:`failure`."""
         t = float(rows[last, 0])
-        if not np.all(np.isfinite(rows[: last + 1])):
+        i = self.idx
+        if not np.all(np.isfinite(rows[last])):  # a non-finite value stays so in later rows
             self.failure = f"stride {self.n}: the simulation became unstable near t = {t:.4f}"
-        elif np.min(rows[: last + 1, self.q0 + self.idx.q_z]) < 0.1 * self.l:
+        elif rows[: last + 1, self.q0 + i.q_z].min() < 0.1 * self.l:
             self.failure = f"stride {self.n}: the torso fell to the ground near t = {t:.4f}"
-        elif np.min(sig.spring[: last + 1]) < -(LEG_TRAVEL - 0.05):
-            leg = LEGS[int(np.argmin(sig.spring[: last + 1].min(axis=0)))]
+        elif rows[: last + 1, self.spring_cols].min() < -(LEG_TRAVEL - 0.05) * self.l:
+            leg = LEGS[int(np.argmin(rows[: last + 1, self.spring_cols].min(axis=0)))]
             self.failure = f"stride {self.n}: leg {leg} compressed to its limit near t = {t:.4f}"
         elif t - self.stride_start[self.n] > self.max_stride_time:
             missing = [LEGS[k] for k in range(4) if not (self.gait.touchdowns[k] and self.gait.liftoffs[k])]
             why = f"legs {', '.join(missing)} did not complete a step" if missing else "no apex after the last liftoff"
             self.failure = f"stride {self.n}: not finished after {self.max_stride_time:g} time units ({why})"
 
+    def scan(self, rows: np.ndarray, prev: Signals) -> tuple[int, list[Event]]:
+        """The first row of ``rows`` at which something happens and its events (compiled scan,
+        :func:`~sledmj.engines.mujoco.events.scan_rows`); ``(-1, [])`` if nothing does."""
+        i, g, sc = self.idx, self.gait, self._scan
+        k = scan_rows(rows, rows.shape[0], self.q0 + i.q_z, self.q0 + i.q_pitch, self._q_swing, self._q_spring,
+                      self.v0 + i.v_z, self.offsets, self.l, g.phase, g.blocked, g.lo_armed, g.stride_complete(),
+                      prev.height[0], prev.spring[0], float(prev.dz[0]), sc[0], sc[1], sc[2], sc[3])
+        if k < 0:
+            return -1, []
+        kinds, frac = sc[0], sc[1]
+        events = [Event(KIND_NAMES[int(kinds[j])], j if j < 4 else -1, k, float(frac[j]))
+                  for j in range(5) if kinds[j] != K_NONE]
+        return k, sorted(events, key=lambda e: (e.fraction, e.kind != "APEX"))
+
+    def observe(self, last: int) -> None:
+        """:meth:`GaitTracker.observe` over rows ``0..last`` of the block just scanned."""
+        g, sc = self.gait, self._scan
+        g.lo_armed |= (g.phase == STANCE) & (sc[2] <= last)
+        g.blocked &= ~(sc[3] <= last)
+
     def execute(self, state0: State) -> Trajectory:
         cur = self.start(state0)
         self.record(0.0, self.model_state(cur).copy(), cur[self.spring_cols].copy(), self.gait.stance().copy())
         prev = self.signals(cur[None])
         while not (self.done or self.failure):
-            rows = self.roll(cur)
-            sig = self.signals(rows)
-            events = self.gait.scan(prev, sig)
-            k = events[0].row if events else self.block - 1
-            self.check(rows, sig, k)
+            n = self.block_length(cur) if self.adaptive else self.block
+            rows = self.roll(cur, n)
+            k, events = self.scan(rows, prev)
+            self.check(rows, k if k >= 0 else n - 1)
             if self.failure:
                 break
-            if not events:
-                self.gait.observe(sig, k)
+            if k < 0:
+                self.observe(n - 1)
                 self.record_rows(rows, float(cur[0]))
-                self.steps += self.block
-                cur, prev = rows[-1].copy(), sig.row(-1)
+                self.steps += n
+                cur = rows[-1].copy()
+                prev = self.signals(cur[None])
                 continue
             switches = [e for e in events if e.kind != "ON"]
             if not switches:
                 # contact switched on at row k (the foot is above the ground: nothing to locate)
-                self.gait.observe(sig, k)
+                self.observe(k)
                 self.record_rows(rows[: k + 1], float(cur[0]))
                 cur = rows[k].copy()
                 for ev in events:
                     self.apply(ev, cur)
                 self.steps += k + 1
-                prev = sig.row(k)
+                prev = self.signals(cur[None])
                 continue
             # the first touchdown, liftoff or apex: restart from the row before its step with a
             # sub-step to its instant; the rest of the block is discarded (a later event of the same
             # step is found again from the new state)
             ev = switches[0]
             if k > 0:
-                self.gait.observe(sig, k - 1)
+                self.observe(k - 1)
                 self.record_rows(rows[:k], float(cur[0]))
             base = rows[k - 1] if k > 0 else cur
             cur = self.locate(ev, base, rows)

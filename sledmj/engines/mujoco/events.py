@@ -27,7 +27,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
+from numba import njit
 
 #: A stance leg is armed for liftoff once compressed by more than this fraction of ``l``.
 LIFTOFF_ARM = 1e-5
@@ -184,3 +187,136 @@ class GaitTracker:
     def new_stride(self) -> None:
         self.touchdowns[:] = 0
         self.liftoffs[:] = 0
+
+
+# -- the compiled scan of a block of state rows ---------------------------------------------------
+
+#: Event kinds of :func:`scan_rows` (``kinds`` entries).
+K_NONE, K_ON, K_TD, K_LO, K_APEX = 0, 1, 2, 3, 4
+KIND_NAMES = ("", "ON", "TD", "LO", "APEX")
+
+
+@njit(cache=True)
+def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, phase, blocked, lo_armed,
+              complete, prev_h, prev_q, prev_dz, out_kind, out_frac, out_first_compressed, out_first_left):
+    """:meth:`GaitTracker.scan` and the signals of :meth:`_Run.signals`, compiled, on FULLPHYSICS
+    rows ``rows[:nrows]`` (``q_*``/``v_*``: column of that coordinate in a row).
+
+    Writes, per leg, ``out_kind`` (``K_*``: the leg's event at the returned row, or ``K_NONE``)
+    and ``out_frac`` (where in that row's step), and index 4 for the apex; ``out_first_compressed``
+    / ``out_first_left``: the first row at which each leg is compressed beyond
+    :data:`LIFTOFF_ARM` / out of the "ahead and above" region (``nrows`` if none), for
+    :meth:`GaitTracker.observe`. Returns the row of the first event, or -1.
+    """
+    best = nrows
+    k_leg = np.full(4, -1)
+    for i in range(4):
+        out_kind[i] = K_NONE
+        out_frac[i] = 1.0
+        out_first_compressed[i] = nrows
+        out_first_left[i] = nrows
+    out_kind[4] = K_NONE
+    out_frac[4] = 1.0
+    # per-row signals, leg by leg
+    for i in range(4):
+        ph = phase[i]
+        hprev = prev_h[i]
+        qprev = prev_q[i]
+        start_gated = not blocked[i]
+        armed_lo = lo_armed[i]
+        for r in range(nrows):
+            pitch = rows[r, q_pitch]
+            psi = pitch + rows[r, q_swing[i]]
+            q = rows[r, q_spring[i]]
+            h = rows[r, q_z] + offsets[i] * math.sin(pitch) - (l + q) * math.cos(psi)
+            s = q / l
+            ahead = psi > 0.0 and h > 0.0
+            if not ahead and out_first_left[i] == nrows:
+                out_first_left[i] = r
+            if s < -LIFTOFF_ARM and out_first_compressed[i] == nrows:
+                out_first_compressed[i] = r
+            if k_leg[i] < 0:
+                if ph == GATED:
+                    if not start_gated:
+                        if not ahead:
+                            start_gated = True
+                    elif ahead:
+                        k_leg[i] = r
+                        out_kind[i] = K_ON
+                        out_frac[i] = 1.0
+                elif ph == ARMED:
+                    if h <= 0.0:
+                        k_leg[i] = r
+                        out_kind[i] = K_TD
+                        den = hprev - h
+                        out_frac[i] = 1.0 if den == 0.0 else min(max(hprev / den, 0.0), 1.0)
+                else:
+                    if not armed_lo:
+                        if s < -LIFTOFF_ARM:
+                            armed_lo = True
+                    if armed_lo and s >= 0.0 and k_leg[i] < 0:
+                        k_leg[i] = r
+                        out_kind[i] = K_LO
+                        den = qprev - s
+                        out_frac[i] = 1.0 if den == 0.0 else min(max(qprev / den, 0.0), 1.0)
+            hprev = h
+            qprev = s
+        if k_leg[i] >= 0 and k_leg[i] < best:
+            best = k_leg[i]
+    # only the events at the first row count
+    for i in range(4):
+        if k_leg[i] != best:
+            out_kind[i] = K_NONE
+    if complete:
+        dzp = prev_dz
+        for r in range(nrows):
+            dz = rows[r, v_z]
+            if dz <= 0.0:
+                if r <= best:
+                    out_kind[4] = K_APEX
+                    den = dzp - dz
+                    out_frac[4] = 1.0 if den == 0.0 else min(max(dzp / den, 0.0), 1.0)
+                    if r < best:
+                        for i in range(4):
+                            out_kind[i] = K_NONE
+                        best = r
+                break
+            dzp = dz
+    return best if best < nrows else -1
+
+
+@njit(cache=True)
+def steps_to_event(row, q_z, q_pitch, q_swing, q_spring, v_z, v_pitch, v_swing, v_spring, offsets, l, dt,
+                   phase, blocked, lo_armed, complete, dz_rate):
+    """Steps until the earliest event predicted from one FULLPHYSICS row (its rates from qvel),
+    by linear extrapolation of each leg's gating function; ``dz_rate`` is the torso's vertical
+    acceleration assumed for the apex. Returns a large number where nothing is predicted."""
+    big = 1e9
+    best = big
+    pitch = row[q_pitch]
+    dpitch = row[v_pitch]
+    for i in range(4):
+        psi = pitch + row[q_swing[i]]
+        dpsi = dpitch + row[v_swing[i]]
+        q = row[q_spring[i]]
+        dq = row[v_spring[i]]
+        h = row[q_z] + offsets[i] * math.sin(pitch) - (l + q) * math.cos(psi)
+        dh = row[v_z] + offsets[i] * math.cos(pitch) * dpitch - dq * math.cos(psi) + (l + q) * math.sin(psi) * dpsi
+        ph = phase[i]
+        t = big
+        if ph == GATED:
+            if not blocked[i]:
+                tp = 0.0 if psi > 0.0 else (-psi / dpsi if dpsi > 0.0 else big)
+                th = 0.0 if h > 0.0 else (-h / dh if dh > 0.0 else big)
+                t = max(tp, th)
+        elif ph == ARMED:
+            t = h / -dh if dh < 0.0 else big
+        elif lo_armed[i]:
+            t = -q / dq if dq > 0.0 else big
+        if t < best:
+            best = t
+    if complete and dz_rate < 0.0:
+        t = row[v_z] / -dz_rate
+        if t < best:
+            best = t
+    return best / dt

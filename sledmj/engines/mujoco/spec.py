@@ -89,7 +89,8 @@ class PhysicsSettings:
     integrator, cone, solver, iterations, ls_iterations, tolerance, impratio: ``mjOption`` fields.
     contact_steps: time constant of foot contacts and leg stops, in timesteps (MuJoCo's
         ``refsafe`` floor is 2).
-    contact_dampratio: their damping ratio (>= 4: the light foot must not bounce).
+    contact_dampratio: their damping ratio (2: a foot stopped at its touchdown instant does not
+        bounce, and sinks a quarter as deep as at 4, since the reference stiffness goes as 1/ratio^2).
     solimp: impedance (d0, dwidth, width) of contacts and leg stops.
     friction: foot-ground sliding friction coefficient (above every stance leg's tan(psi)).
     foot_radius: collision radius of the feet; the ground sits at ``z = -foot_radius``.
@@ -97,24 +98,31 @@ class PhysicsSettings:
         model's touchdown reset; the foot's momentum is dropped instead of kicking the torso),
         and at liftoff stop the leg spring's extension (the model's rigid swing leg).
     compensate_mass: torso mass ``1 - 4 m_foot``, so that the whole body has the model's mass 1.
+    leg_stop: how a swinging leg is held at rest length: ``"spring"`` (the engine switches the
+        leg's slide to a stiff, critically damped spring for the swing, :attr:`stop_steps` steps
+        to its time constant, and to the leg spring at touchdown: no constraint rows in swing) or
+        ``"limit"`` (the MJCF's hard stop at rest length, a constraint row per swinging leg).
+    stop_steps: the swing spring's period over 2 pi, in timesteps (``"spring"`` stop).
     """
 
     foot_mass: float = 1e-4
-    timestep: float = 5e-4
+    timestep: float = 1e-3
     integrator: str = "euler"
     cone: str = "elliptic"
-    solver: str = "newton"
+    solver: str = "pgs"
     iterations: int = 8
     ls_iterations: int = 50
     tolerance: float = 1e-8
     impratio: float = 100.0
     contact_steps: float = 2.0
-    contact_dampratio: float = 4.0
+    contact_dampratio: float = 2.0
     solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     friction: float = 2.0
     foot_radius: float = 2e-3
     reset_feet: bool = True
     compensate_mass: bool = True
+    leg_stop: str = "spring"
+    stop_steps: float = 1.0
 
     def __post_init__(self) -> None:
         if not (0 < self.foot_mass <= 0.1):
@@ -126,6 +134,10 @@ class PhysicsSettings:
                 raise ParameterError(f"{name} must be one of {', '.join(table)}, got {getattr(self, name)!r}")
         if self.contact_steps < 2:
             raise ParameterError(f"contact_steps must be >= 2 (MuJoCo clamps time constants to 2 steps), got {self.contact_steps}")
+        if self.leg_stop not in ("spring", "limit"):
+            raise ParameterError(f"leg_stop must be 'spring' or 'limit', got {self.leg_stop!r}")
+        if not self.stop_steps >= 0.5:
+            raise ParameterError(f"stop_steps must be >= 0.5 (a stiffer swing spring is unstable), got {self.stop_steps}")
         if self.iterations < 1 or self.ls_iterations < 1:
             raise ParameterError("iterations and ls_iterations must be >= 1")
 
@@ -183,6 +195,8 @@ def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, p
         spring = spec.joint(f"{leg}_spring")
         spring.stiffness = [k_h if hind else k_f, 0.0, 0.0]
         spring.range = [-LEG_TRAVEL * l, 0.0]
+        if settings.leg_stop == "spring":
+            spring.limited = mujoco.mjtLimited.mjLIMITED_FALSE
         spring.solref_limit = solref
         spring.solimp_limit = solimp
         swing = spec.joint(f"{leg}_swing")
