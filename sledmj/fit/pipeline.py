@@ -387,7 +387,7 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
             "iterations": fit.projection.iterations, "evaluations": fit.projection.evaluations,
             "message": fit.projection.message},
         "targets": case.targets, "targets_met": met, "paper": case.paper,
-        "algorithm": st.algorithm, "local_method": fit.method, "optimizer": st.as_dict(), "weights": {**vars(case.weights), "residual": st.penalties[-1]},
+        "algorithm": fit.method or st.algorithm, "optimizer": st.as_dict(), "weights": {**vars(case.weights), "residual": st.penalties[-1]},
         "evaluations": row["evaluations"], "fit_evaluations": fit.evaluations, "seconds": seconds, "stop": stop,
         "partial": not finished,
         "seed": st.seed,
