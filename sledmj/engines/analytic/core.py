@@ -271,6 +271,7 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
         for i in range(4):
             if done_td[i] == 0 or done_lo[i] == 0:
                 all_done = False
+        crossing = np.full(4, -1, dtype=np.int64)  # kind of each leg's event that crosses in this step
         for i in range(4):
             kind = EV_LO if stance[i] == 1 else (EV_TD if armed[i] == 1 else -1)
             if kind < 0:
@@ -278,6 +279,7 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
             ga = _event_value(y, c, kind, i)
             gb = _event_value(ynew, c, kind, i)
             if ga > 0.0 and gb <= 0.0:  # downward crossing inside the step
+                crossing[i] = kind
                 te = _locate(F, y, t, h_used, t, t_new, ga, gb, c, kind, i, tmp, xtol)
                 if te < best_t:
                     best_t, best_kind, best_leg = te, kind, i
@@ -319,16 +321,15 @@ def forward_stride(y, t_start, c, kpre, kpost, stance0, rtol, atol, h, max_step,
             return h, FULL, nfev
         if best_kind == EV_APEX:
             return h, OK, nfev
-        # the events of this instant: the located one, then any other leg already at or past its
-        # zero (two feet touching down together), each applied in turn
+        # the events of this instant: the located one, then any other leg whose event crossed in
+        # this step and is already at or past its zero (two feet touching down together)
         legs = np.empty(4, dtype=np.int64)
         kinds = np.empty(4, dtype=np.int64)
         legs[0], kinds[0] = best_leg, best_kind
         n_ev = 1
         for i in range(4):
-            kind = EV_LO if stance[i] == 1 else (EV_TD if armed[i] == 1 else -1)
-            if i != best_leg and kind >= 0 and _event_value(y, c, kind, i) <= 0.0:
-                legs[n_ev], kinds[n_ev] = i, kind
+            if i != best_leg and crossing[i] >= 0 and _event_value(y, c, crossing[i], i) <= 0.0:
+                legs[n_ev], kinds[n_ev] = i, crossing[i]
                 n_ev += 1
         for m in range(n_ev):
             i = legs[m]
