@@ -1,7 +1,10 @@
-"""Seconds per continuation point, exact derivatives against finite differences (same run).
+"""Seconds per Floquet analysis and per continuation point, exact derivatives against finite
+differences (same run).
 
     python benchmarks/bench_continuation.py [--points N] [--case ind1-rotl] [--param M_L --range 0 2]
 
+First the multipliers of the case's gallop (median of 5, after a warm-up that compiles the kernels),
+then the branch:
 Each method continues the same branch for N points (after a warm-up branch that compiles the
 kernels) and prints the wall and CPU seconds per point, the residual and Jacobian evaluations,
 and where the branch got to. CPU time is printed beside wall time because this machine is shared.
@@ -29,6 +32,15 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=20)
     args = ap.parse_args()
     sol = load_solution(ROOT / "fitting" / "results" / f"{args.case}.json")
+    from _timing import median_time
+
+    from sledmj.stability import floquet
+    from sledmj.stability.exact import forward_state_jacobian
+
+    for method in ("exact", "fd"):
+        jac = forward_state_jacobian if method == "exact" else None
+        t = median_time(lambda: floquet(sol.model, sol.state0, method=method, jacobian=jac), 5)
+        print(f"Floquet {method:5s}: {1e3 * t:7.1f} ms (spectral radius {floquet(sol.model, sol.state0, method=method, jacobian=jac).spectral_radius:.4f})")
     with tempfile.TemporaryDirectory() as tmp:
         run_branch(sol, args.param, tuple(args.range), Path(tmp) / "warm", settings=Settings(max_points=3))
         for method in ("exact", "fd"):

@@ -3,7 +3,7 @@
 ::
 
     python -m sledmj.continuation --solution F.json --param NAME --range A B [--max-points N]
-        [--direction up|down] [--pin t_stride|speed] [--ds DS] --out DIR [--json]
+        [--direction up|down|both] [--pin t_stride|speed] [--ds DS] --out DIR [--plot F.png] [--json]
 
 ``NAME``: a model parameter (``mu``, ``theta_s``, ``M_L``, ``k_t``, ...), ``k_swing_<limb>``
 (a leg's steady swing stiffness), ``k_swing_hind_diff`` / ``k_swing_hind_sum`` (LH and RH) or
@@ -13,13 +13,16 @@ a rerun resumes an interrupted branch and returns a finished one as it is. ``--j
 ``points`` (each: ``value``, ``solution``, ``residual_norm``, ``spectral_radius``, ``stable``,
 ``gait``), ``events`` (each: ``kind`` -- ``fold``, ``multiplier_plus_one``, ``period_doubling``,
 ``neimark_sacker`` -- ``value``, ``multipliers``), ``reason`` (why the branch ended) and
-``seconds_per_point``. The mathematics: ``docs/continuation.md``.
+``seconds_per_point``; ``--direction both`` runs both senses into ``DIR/up`` and ``DIR/down`` and
+prints ``branches`` (one such object each). ``--plot`` draws the spectral radius along the
+branch(es) with the special points. The mathematics: ``docs/continuation.md``.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from collections.abc import Sequence
 
 from sledmj.cli import common
@@ -33,11 +36,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", required=True, metavar="NAME", help="the continuation parameter (see --help text above)")
     p.add_argument("--range", required=True, nargs=2, type=float, metavar=("A", "B"), help="the parameter's range")
     p.add_argument("--max-points", type=int, default=60, metavar="N", help="points at most (default 60)")
-    p.add_argument("--direction", choices=("up", "down"), default="up", help="initial sense along the parameter")
+    p.add_argument("--direction", choices=("up", "down", "both"), default="up", help="initial sense along the parameter")
     p.add_argument("--pin", choices=("t_stride", "speed"), default="t_stride",
                    help="what picks one orbit of the family: the stride time (default) or the mean speed")
     p.add_argument("--ds", type=float, default=0.1, help="initial arclength step, scaled units (default 0.1)")
     p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--plot", metavar="F.png", default=None, help="draw the spectral radius along the branch")
     common.add_json(p, "the branch")
     p.set_defaults(runner=run)
     return p
@@ -56,22 +60,42 @@ def run(args: argparse.Namespace) -> int:
     if not a < b:
         raise common.UsageError(f"--range A B needs A < B, got {a:g} {b:g}")
     settings = Settings(ds=args.ds, max_points=args.max_points)
-    doc = run_branch(sol, args.param, (a, b), args.out, settings=settings, pin=args.pin,
-                     direction=1.0 if args.direction == "up" else -1.0,
-                     log=(lambda s: None) if args.json else (lambda s: print(s, file=sys.stderr)))
-    out = {"solution": sol.name, "param": args.param, "pin": args.pin,
-           "points": [{k: p[k] for k in _POINT_KEYS} for p in doc["points"]],
-           "events": doc["events"], "reason": doc["reason"], "seconds_per_point": doc["seconds_per_point"],
-           "out": str(args.out)}
+    senses = {"up": 1.0, "down": -1.0} if args.direction == "both" else {args.direction: 1.0 if args.direction == "up" else -1.0}
+    log = (lambda s: None) if args.json else (lambda s: print(s, file=sys.stderr))
+    docs, outs = [], []
+    for name, sense in senses.items():
+        where = Path(args.out) / name if args.direction == "both" else Path(args.out)
+        doc = run_branch(sol, args.param, (a, b), where, settings=settings, pin=args.pin, direction=sense, log=log)
+        docs.append(doc)
+        outs.append({"solution": sol.name, "param": args.param, "pin": args.pin, "direction": name,
+                     "points": [{k: p[k] for k in _POINT_KEYS} for p in doc["points"]],
+                     "events": doc["events"], "reason": doc["reason"], "seconds_per_point": doc["seconds_per_point"],
+                     "out": str(where)})
+    if args.plot:
+        _plot(docs, f"{sol.name}: {args.param}", args.plot)
     if args.json:
-        common.print_json(out)
+        common.print_json(outs[0] if len(outs) == 1 else {"branches": outs})
     else:
-        vals = [p["value"] for p in doc["points"]]
-        print(f"{sol.name}: {len(vals)} points, {args.param} {min(vals):.6g} .. {max(vals):.6g}, "
-              f"ended: {doc['reason']}; {len(doc['events'])} special point(s) -> {args.out}")
-        for e in doc["events"]:
-            print(f"  {e['kind']} at {args.param} = {e['value']:.6g}")
+        for o in outs:
+            vals = [p["value"] for p in o["points"]]
+            print(f"{sol.name} ({o['direction']}): {len(vals)} points, {args.param} {min(vals):.6g} .. {max(vals):.6g}, "
+                  f"ended: {o['reason']}; {len(o['events'])} special point(s) -> {o['out']}")
+            for e in o["events"]:
+                print(f"  {e['kind']} at {args.param} = {e['value']:.6g}")
     return 0
+
+
+def _plot(docs, title: str, path: str) -> None:
+    from sledmj.atomic import atomic_write
+    from sledmj.figures.continuation import branch_plot
+    from sledmj.figures.style import new_axes
+
+    ax = branch_plot(docs, ax=new_axes(8.0, 5.0), title=title)
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    try:
+        atomic_write(path, lambda tmp: ax.figure.savefig(tmp, dpi=200, format=fmt))
+    except OSError as exc:
+        raise common.cannot_write(path, exc) from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -25,6 +25,7 @@ def multipliers_plot(multipliers: Mapping[str, Sequence[complex]], *, neutral: M
     ax.axhline(0.0, color="0.85", lw=0.6, zorder=0)
     ax.axvline(0.0, color="0.85", lw=0.6, zorder=0)
     radius = 1.0
+    marked = False
     for k, (name, mult) in enumerate(multipliers.items()):
         z = np.asarray(mult, dtype=complex)
         colour = next((c for g, c in GAIT_COLORS.items() if g in name), f"C{k}")
@@ -33,7 +34,8 @@ def multipliers_plot(multipliers: Mapping[str, Sequence[complex]], *, neutral: M
         if n >= 0:
             mask[n] = False
             ax.scatter(z[n].real, z[n].imag, s=60, facecolors="none", edgecolors=colour, zorder=3,
-                       label=f"{name}: neutral (family of orbits)")
+                       label=None if marked else "hollow: the neutral +1 (a family of orbits)")
+            marked = True
         rho = float(np.abs(z[mask]).max()) if mask.any() else 0.0
         ax.scatter(z[mask].real, z[mask].imag, s=24, color=colour, zorder=3, label=f"{name} (rho {rho:.2f})")
         radius = max(radius, float(np.abs(z).max()))
