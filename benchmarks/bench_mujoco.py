@@ -1,141 +1,168 @@
-"""Milliseconds per stride of the MuJoCo engine, and what each setting buys (cost and accuracy).
+"""Milliseconds per stride of the MuJoCo engine: the defaults beside the earlier settings, in one run.
 
-    python benchmarks/bench_mujoco.py [--repeat 7] [--case individual_2_RotL] [--quick]
+    python benchmarks/bench_mujoco.py [--repeat 7] [--case NAME ...] [--baseline-rev REV] [--quick]
 
-For each configuration: time of one forward stride (the whole ``simulate`` call: model build,
-native rollouts, event location, output), as wall-clock and as CPU time of this process (the
-better measure on a shared machine: it does not count time the process waits for a core), each
-the minimum over repeats taken round-robin over the configurations; the physics share (the same
-number of steps as bare rollouts, CPU time); steps per stride; and the largest touchdown /
-liftoff error and stride-time error against the analytic engine (consistent swing).
+Each configuration simulates each case (a pinned gallop over two strides, or a committed result
+``fitting/results/<name>.json`` over its own strides) through ``engine.simulate`` (model build,
+native rollouts, event location, output) and through a prepared runner (the compiled model
+reused, as in a fit whose geometry does not change). Times are per stride, as wall-clock and as
+CPU time of this process (the better measure on a shared machine), each the **median** over
+``--repeat`` rounds taken round-robin over the configurations, so that load spikes hit every
+configuration alike. ``steps``: native steps kept per stride; ``rolled``: steps computed per
+stride (a block is cut at an event; the rest is thrown away); ``events``: the largest touchdown
+/ liftoff error against the analytic engine (the same model options) in % of a stride, over
+the cases. The load average at the start and end is printed: on a shared 2-core machine it
+says how far the times are from an idle machine's.
+
+``--baseline-rev REV`` adds the engine module of a git revision (``sledmj/engines/mujoco/engine.py``
+at REV, run on today's spec and event modules with that revision's settings): e.g. 3aa38f0, the
+engine that switched the model at step boundaries (dt 5e-4, Newton, damping ratio 4, hard leg stop).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
-from mujoco import rollout
 
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.engines.mujoco import MujocoEngine
 from sledmj.validation import compare, pinned_gallop
 
-DEFAULT = {}
+ROOT = Path(__file__).resolve().parents[1]
+#: The settings of the engine before events were applied inside steps (README, 3aa38f0).
+EARLIER = dict(timestep=5e-4, solver="newton", contact_dampratio=4.0, leg_stop="limit", adaptive_blocks=False,
+               block_steps=40)
 VARIANTS: list[tuple[str, dict]] = [
-    ("default (Euler, dt 5e-4, Newton, elliptic)", DEFAULT),
-    ("timestep 1e-3", {"timestep": 1e-3}),
-    ("timestep 2.5e-4", {"timestep": 2.5e-4}),
-    ("timestep 1e-4", {"timestep": 1e-4}),
-    ("integrator implicitfast", {"integrator": "implicitfast"}),
+    ("defaults (dt 1e-3, PGS, ratio 2, spring stop, cut blocks)", {}),
+    ("earlier settings (dt 5e-4, Newton, ratio 4, limit, blocks 40)", EARLIER),
+    ("dt 5e-4", {"timestep": 5e-4}),
+    ("dt 2e-3", {"timestep": 2e-3}),
+    ("solver Newton", {"solver": "newton"}),
+    ("leg stop: limit row", {"leg_stop": "limit"}),
+    ("fixed blocks of 40", {"adaptive_blocks": False, "block_steps": 40}),
+    ("damping ratio 4", {"contact_dampratio": 4.0}),
     ("integrator rk4", {"integrator": "rk4"}),
-    ("solver PGS", {"solver": "pgs"}),
-    ("solver CG", {"solver": "cg"}),
-    ("cone pyramidal", {"cone": "pyramidal"}),
-    ("Newton ls_iterations 8", {"ls_iterations": 8}),
-    ("no foot resets at events", {"reset_feet": False}),
-    ("block 10 steps", {"block_steps": 10}),
-    ("block 160 steps", {"block_steps": 160}),
-    ("samples every 2e-3", {"sample_interval": 2e-3}),
-    ("foot mass 1e-3", {"foot_mass": 1e-3}),
 ]
-QUICK = {"default (Euler, dt 5e-4, Newton, elliptic)", "timestep 2.5e-4", "solver PGS", "block 10 steps"}
+QUICK = {VARIANTS[0][0], VARIANTS[1][0]}
+DEFAULT_CASES = ("individual_2_RotL", "ind1-rotl-tranr")
 
 
-def time_once(engine: MujocoEngine, model, state0):
-    w0, c0 = time.perf_counter(), time.process_time()
-    tr = engine.simulate(model, state0, 1)
-    return time.perf_counter() - w0, time.process_time() - c0, tr
+def load_case(name: str):
+    """(model, state0, strides) of a pinned gallop (two strides) or a committed result."""
+    path = ROOT / "fitting" / "results" / f"{name}.json"
+    if path.is_file():
+        from sledmj.io.solution import load_solution
+
+        sol = load_solution(path)
+        return sol.model, sol.state0, sol.n_strides
+    case = pinned_gallop(name)
+    return case.model_for(2), case.state0, 2
 
 
-def time_physics(engine: MujocoEngine, model, state0, steps: int, repeat: int) -> float:
-    """Bare native stepping of ``steps`` steps (rollout in blocks as the engine does, no events)."""
-    m = engine.compile(model)
-    d = mujoco.MjData(m)
-    from sledmj.engines.mujoco import ModelIndex
-
-    idx = ModelIndex(m)
-    d.qpos[:], d.qvel[:] = idx.from_state(state0)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    s0 = np.empty(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d, s0, spec)
-    block = engine.block_steps
-    out = np.empty((1, block, s0.size))
-    sens = np.empty((1, block, 0))
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.process_time()
-        cur = s0
-        for _ in range(steps // block):
-            rollout.rollout([m], [d], cur[None], nstep=block, state=out, sensordata=sens, skip_checks=True)
-            cur = out[0, -1]
-        best = min(best, time.process_time() - t0)
-    return best
+def baseline_engine_class(rev: str):
+    """``MujocoEngine`` of ``sledmj/engines/mujoco/engine.py`` at git revision ``rev``."""
+    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:sledmj/engines/mujoco/engine.py"],
+                         check=True, capture_output=True, text=True).stdout
+    tmp = Path(tempfile.mkdtemp()) / f"engine_{rev}.py"
+    tmp.write_text(src)
+    spec = importlib.util.spec_from_file_location(f"sledmj_mujoco_engine_{rev}", tmp)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod.MujocoEngine
 
 
-def python_loop_us_per_step(engine: MujocoEngine, model, state0, steps: int = 2000) -> float:
-    """One mj_step per Python call with a state read each step: what a Python step loop costs."""
-    m = engine.compile(model)
-    d = mujoco.MjData(m)
-    from sledmj.engines.mujoco import ModelIndex
+class Counter:
+    """Counts the steps computed by the engine's native blocks (``rolled``)."""
 
-    idx = ModelIndex(m)
-    d.qpos[:], d.qvel[:] = idx.from_state(state0)
-    t0 = time.process_time()
-    for _ in range(steps):
-        mujoco.mj_step(m, d)
-        _ = d.qpos.copy()
-    return (time.process_time() - t0) / steps * 1e6
+    def __init__(self):
+        from sledmj.engines.mujoco import engine as E
+
+        self.E, self.steps, self.orig = E, 0, E._Run.roll
+        counter = self
+
+        def roll(run, cur, n):
+            counter.steps += n
+            return counter.orig(run, cur, n)
+
+        E._Run.roll = roll
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=int, default=7)
-    p.add_argument("--case", default="individual_2_RotL")
-    p.add_argument("--quick", action="store_true", help="only a few configurations")
+    p.add_argument("--case", action="append", default=None, help="a pinned gallop or a committed result (repeatable)")
+    p.add_argument("--baseline-rev", default=None, help="also time the engine module of this git revision")
+    p.add_argument("--quick", action="store_true", help="only the defaults and the earlier settings")
     args = p.parse_args(argv)
 
-    case = pinned_gallop(args.case)
-    model, state0 = case.model_for(1), case.state0
-    ref = AnalyticEngine().simulate(model, state0, 1)
-    print(f"case {case.name}: analytic stride time {ref.events[0, 8]:.4f}; mujoco {mujoco.__version__}, "
-          f"{platform.processor() or platform.machine()}, min of {args.repeat}")
-    head = (f"{'configuration':44s} {'wall ms':>8s} {'CPU ms':>7s} {'physics':>8s} {'steps':>6s} {'us/step':>7s}"
-            f" {'events':>9s} {'T err':>9s}")
-    print(head)
-    print("-" * len(head))
+    names = args.case or list(DEFAULT_CASES)
+    cases = [(n, *load_case(n)) for n in names]
+    refs = [AnalyticEngine().simulate(m, s0, k) for _, m, s0, k in cases]
+    strides = sum(k for *_, k in cases)
+    load0 = os.getloadavg()
+    print(f"cases {', '.join(f'{n} ({k} strides)' for n, _, _, k in cases)}; mujoco {mujoco.__version__}, "
+          f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average {load0[0]:.2f} "
+          f"{load0[1]:.2f} {load0[2]:.2f}; medians of {args.repeat} rounds")
     configs = []
+    counter = Counter()
     for label, kw in VARIANTS:
         if args.quick and label not in QUICK:
             continue
-        try:
-            engine = MujocoEngine(**kw)
-        except ValueError as exc:
-            print(f"{label:44s} refused: {exc}")
-            continue
-        engine.simulate(model, state0, 1)  # warm up
-        configs.append([label, engine, np.inf, np.inf, None])
-    for _ in range(args.repeat):  # round-robin, so that load spikes hit every configuration alike
-        for c in configs:
-            wall, cpu, tr = time_once(c[1], model, state0)
-            c[2], c[3], c[4] = min(c[2], wall), min(c[3], cpu), tr
-    for label, engine, wall, cpu, tr in configs:
-        steps = tr.rhs_evaluations
-        phys = time_physics(engine, model, state0, steps, max(3, args.repeat // 2))
-        if tr.success:
-            c = compare(ref, tr, model)
-            acc = f"{c.event_error_max:9.1e} {c.duration_error_max:9.1e}"
-        else:
-            acc = f"  FAILED: {tr.message[:60]}"
-        print(f"{label:44s} {wall * 1e3:8.1f} {cpu * 1e3:7.1f} {phys * 1e3:8.1f} {steps:6d} {phys / steps * 1e6:7.2f} {acc}")
-    e = MujocoEngine()
-    print(f"\na Python mj_step loop (one call and one state read per step) costs "
-          f"{python_loop_us_per_step(e, model, state0):.2f} us/step at the defaults")
-    print("times: min over repeats; physics: CPU ms of the bare steps; events: largest touchdown/liftoff error,"
-          " T err: stride-time error, both in fractions of the stride")
+        configs.append([label, MujocoEngine(**kw)])
+    if args.baseline_rev:
+        Old = baseline_engine_class(args.baseline_rev)
+        configs.insert(1, [f"engine at {args.baseline_rev} (its settings)",
+                           Old(**{k: v for k, v in EARLIER.items() if k not in ("adaptive_blocks",)})])
+    rows = []
+    for label, engine in configs:
+        errs, steps, ok = [], 0, True
+        counter.steps = 0
+        for (name, model, s0, k), ref in zip(cases, refs):
+            tr = engine.simulate(model, s0, k)  # also warms up
+            steps += tr.rhs_evaluations
+            if tr.success:
+                errs.append(compare(ref, tr, model).event_error_max)
+            else:
+                ok = False
+                errs.append(np.nan)
+        runners = [engine.prepare(model) for _, model, _, _ in cases]
+        rows.append(dict(label=label, engine=engine, runners=runners, wall=[], cpu=[], wall_r=[], cpu_r=[],
+                         steps=steps / strides, rolled=counter.steps / strides if counter.steps else np.nan,
+                         events=max(errs), ok=ok))
+    for _ in range(args.repeat):
+        for r in rows:
+            w0, c0 = time.perf_counter(), time.process_time()
+            for name, model, s0, k in cases:
+                r["engine"].simulate(model, s0, k)
+            r["wall"].append((time.perf_counter() - w0) / strides)
+            r["cpu"].append((time.process_time() - c0) / strides)
+            w0, c0 = time.perf_counter(), time.process_time()
+            for (name, model, s0, k), run in zip(cases, r["runners"]):
+                run.simulate(None, s0.vector, k)
+            r["wall_r"].append((time.perf_counter() - w0) / strides)
+            r["cpu_r"].append((time.process_time() - c0) / strides)
+    head = (f"{'configuration':62s} {'wall':>6s} {'CPU':>6s} {'runner':>7s} {'r. CPU':>7s} {'steps':>6s} {'rolled':>6s}"
+            f" {'events':>8s}")
+    print(head + "\n" + "-" * len(head))
+    for r in rows:
+        med = {k: 1e3 * float(np.median(r[k])) for k in ("wall", "cpu", "wall_r", "cpu_r")}
+        acc = f"{100 * r['events']:7.3f}%" if r["ok"] else "  FAILED"
+        print(f"{r['label']:62s} {med['wall']:6.1f} {med['cpu']:6.1f} {med['wall_r']:7.1f} {med['cpu_r']:7.1f}"
+              f" {r['steps']:6.0f} {r['rolled']:6.0f} {acc}")
+    load1 = os.getloadavg()
+    print(f"ms per stride (medians); runner: compiled model reused; load average at the end {load1[0]:.2f} "
+          f"{load1[1]:.2f} {load1[2]:.2f}")
     return 0
 
 

@@ -61,14 +61,18 @@ def test_r2():
 def test_json_contract(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(validate, "convergence", lambda case, **kw: [
         {"foot_mass": 1e-3, "timestep": 5e-4, "event_error_max": 1e-3, "force_r2": 0.999}])
-    code = validate_main(["--json", "--pinned", "--no-reference", "--plot", str(tmp_path / "c.png")])
+    (tmp_path / "results").mkdir()  # no results: the committed ones are tests/test_mujoco_results.py's
+    code = validate_main(["--json", "--pinned", "--no-reference", "--results", str(tmp_path / "results"),
+                          "--plot", str(tmp_path / "c.png")])
     out = json.loads(capsys.readouterr().out)
     assert code == 0
     assert set(out) >= {"cases", "convergence"}
-    assert len(out["cases"]) == 2 * len(validate.PINNED_GALLOPS)
+    # the pinned gallops, one and two strides, then every result of --results (sledmj.validation.results)
+    assert out["summary"]["results"] == 0
+    assert len(out["cases"]) == 2 * len(validate.PINNED_GALLOPS) + out["summary"]["results"]
     assert out["summary"]["gallop_cases"] == 2 * len(validate.PINNED_GALLOPS) and out["summary"]["failing"] == []
     for c in out["cases"]:
-        assert isinstance(c["name"], str) and c["strides"] in (1, 2)
+        assert isinstance(c["name"], str) and c["strides"] in (1, 2, 3)
         for key in ("event_error_max", "force_r2", "state_rms"):
             assert isinstance(c[key], float)
     for r in out["convergence"]:
@@ -90,7 +94,8 @@ def test_an_unsolved_template_is_a_failing_case(tmp_path, monkeypatch):
     monkeypatch.setattr(validate, "solved_gallops", lambda *a, **k: [
         pinned_gallop("individual_1_RotR"), validate.Unsolved("individual_9_TranL", "from the built guess: nothing")])
     (tmp_path / "t.json").write_text("{}")  # a templates directory that is not empty
-    report = validate.validate(templates_dir=tmp_path, reference_dir=tmp_path, with_convergence=False)
+    report = validate.validate(templates_dir=tmp_path, reference_dir=tmp_path, with_convergence=False,
+                               with_results=False)
     names = [c.name for c in report.cases]
     assert names == ["individual_1_RotR x1", "individual_9_TranL x1", "individual_1_RotR x2", "individual_9_TranL x2"]
     bad = [c for c in report.cases if not c.meets_targets()]

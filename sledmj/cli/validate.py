@@ -44,8 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the authors' reference files (else $SLEDMJ_REFERENCE, else ../shared/reference)")
     ref.add_argument("--no-reference", action="store_true",
                      help="run only the cases that need no reference files (no transitions, no anchor starts)")
-    p.add_argument("--results-dir", type=Path, default=None,
-                   help="committed fits, a start for the gallops (else $SLEDMJ_RESULTS, else fitting/results)")
+    p.add_argument("--results-dir", "--results", type=Path, default=None,
+                   help="result files, each re-simulated on MuJoCo and a start for the gallops "
+                        "(else $SLEDMJ_RESULTS, else fitting/results)")
     p.set_defaults(runner=run)
     return p
 

@@ -71,8 +71,9 @@ class Report:
             vals = [getattr(c, key) for c in sel if math.isfinite(getattr(c, key))]
             return fn(vals) if vals else math.nan
 
+        results = [c for c in self.cases if c.name.startswith("result ")]
         one = [c for c in self.cases if c.name.endswith(" x1")]
-        two = [c for c in self.cases if not c.name.endswith(" x1")]
+        two = [c for c in self.cases if not c.name.endswith(" x1") and c not in results]
         gap1 = [g["event_gap_max"] for g in self.swing_option_gap if g["strides"] == 1]
         gap2 = [g["event_gap_max"] for g in self.swing_option_gap if g["strides"] == 2]
         return {
@@ -83,6 +84,9 @@ class Report:
             "event_error_max_one_stride": worst("event_error_max", one),
             "event_error_max_two_strides": worst("event_error_max", two),
             "force_r2_min": worst("force_r2", self.cases, min),
+            "results": len(results),
+            "results_failing": {c.name: c.message for c in results if not c.meets_targets()},
+            "event_error_max_results": worst("event_error_max", results),
             "swing_gap_one_stride": [min(gap1), max(gap1)] if gap1 else [],
             "swing_gap_two_strides": [min(gap2), max(gap2)] if gap2 else [],
         }
@@ -91,7 +95,8 @@ class Report:
 def validate(*, pinned: bool = False, templates_dir: Path | None = None, reference_dir: Path | None = None,
              results_dir: Path | None = None,
              with_convergence: bool = True, convergence_case: str | None = None,
-             mujoco_settings: dict[str, Any] | None = None, log=None, with_reference: bool = True) -> Report:
+             mujoco_settings: dict[str, Any] | None = None, log=None, with_reference: bool = True,
+             with_results: bool = True) -> Report:
     """Run the cross-validation (and the convergence study); the MuJoCo engine's defaults unless
     ``mujoco_settings`` (keywords of :class:`~sledmj.engines.mujoco.MujocoEngine`) say otherwise.
 
@@ -136,6 +141,12 @@ def validate(*, pinned: bool = False, templates_dir: Path | None = None, referen
             f"  {('ok' if c.meets_targets() else 'MISSES TARGET') + (' - ' + c.message if c.message else '')}")
         if isinstance(case, Case):
             report.swing_option_gap.append(swing_option_gap(case))
+    if with_results:  # every committed result re-simulated on MuJoCo (sledmj.validation.results)
+        from sledmj.validation.results import validate_results
+
+        log("committed results (MuJoCo forward vs the analytic forward run, the results' own options):")
+        report.cases += validate_results(config.results_dir() if results_dir is None else results_dir,
+                                         mujoco_settings=settings, log=log)
     if chosen is not None:
         log(f"convergence ({chosen.name}, one stride):")
         report.convergence = convergence(chosen.with_strides(1), log=log)

@@ -49,6 +49,8 @@ _XFRC = mujoco.mjtState.mjSTATE_XFRC_APPLIED
 _ROLLOUT = rollout.Rollout(nthread=0)
 _ALPHA = np.array(ALPHA)
 _TD, _LO = list(TD), list(LO)
+#: How far a foot is put into the ground at its touchdown instant (model units; see ``stop_foot``).
+TOUCHDOWN_DEPTH = 1e-8
 #: Parameters the compiled model does not depend on (the swing stiffnesses are set at each run's start).
 _RUNTIME_PARAMETERS = ("k_pre_", "k_swing_")
 
@@ -429,6 +431,11 @@ class _Run:
         c, s = math.cos(psi), math.sin(psi)
         row[v0 + i.v_swing[leg]] = -(vx * c + vz * s) / length - dpitch
         row[v0 + i.v_spring[leg]] = -(vx * s - vz * c)
+        # and put the foot a hair into the ground (TOUCHDOWN_DEPTH), so that its contact acts from
+        # the first step after the touchdown instant whatever the sign of the located height's
+        # error (otherwise it starts one step later or not, and the trajectory jumps with dt)
+        attach = row[q0 + i.q_z] + off * math.sin(pitch)
+        row[q0 + i.q_spring[leg]] = (attach + TOUCHDOWN_DEPTH) / c - self.l
 
     def end_stride(self, t: float, state: np.ndarray, row: np.ndarray) -> None:
         start = self.stride_start[self.n]
