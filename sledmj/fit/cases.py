@@ -4,7 +4,7 @@ A case names the template to fit (a gait, or a transition ``A->B`` as the mean o
 occurrences or one occurrence), the engine and mode, which parameters vary within which
 bounds, the cost weights, the optimiser and its stopping rules, and the floors the result must
 reach (the paper's Table II). Every model parameter not listed keeps its Table-I value and
-bounds and varies, except ``l_b`` (fixed by default, MODEL.md section 4). Example::
+bounds and varies, except ``l_b`` (fixed by default, docs/model.md section 4). Example::
 
     [case]
     name = "ind1-rotl"
