@@ -132,3 +132,25 @@ def test_command_line_json(tmp_path):
                           "--param", "M_L", "--range", "0.1", "0.2", "--out", str(tmp_path / "b")],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "outside the range" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_period_doubling_is_where_finite_differences_see_a_multiplier_pass_minus_one(tmp_path):
+    """Individual 2 TranR in the leg stiffness k: the branch (exact multipliers) reports a period
+    doubling; the finite-difference return maps of the two points around it, computed independently,
+    have no real multiplier below -1 before it and one after it."""
+    from sledmj.stability import floquet
+
+    sol = load_solution(RESULTS / "ind2-tranr.json")
+    doc = run_branch(sol, "k", (3.0, 60.0), tmp_path, settings=Settings(ds=0.1, max_points=7))
+    pds = [e for e in doc["events"] if e["kind"] == "period_doubling"]
+    assert pds, [e["kind"] for e in doc["events"]]
+    i, j = pds[0]["between"]
+    assert doc["points"][i]["value"] < pds[0]["value"] < doc["points"][j]["value"]
+    lowest = []
+    for k in (i, j):
+        s = load_solution(tmp_path / doc["points"][k]["solution"])
+        z = floquet(s.model, s.state0, method="fd").multipliers
+        lowest.append(z[np.abs(z.imag) < 1e-9].real.min())
+    assert lowest[0] > -1.0 > lowest[1], lowest
+    refined = min(m[0] for m in pds[0]["multipliers"] if abs(m[1]) < 1e-9)
+    assert refined == pytest.approx(-1.0, abs=2e-3)  # located to the test functions' band of 1e-3
