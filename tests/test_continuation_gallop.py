@@ -154,3 +154,23 @@ def test_a_period_doubling_is_where_finite_differences_see_a_multiplier_pass_min
     assert lowest[0] > -1.0 > lowest[1], lowest
     refined = min(m[0] for m in pds[0]["multipliers"] if abs(m[1]) < 1e-9)
     assert refined == pytest.approx(-1.0, abs=2e-3)  # located to the test functions' band of 1e-3
+
+
+def test_a_two_parameter_map_holds_the_outer_branch_and_its_inner_branches(tmp_path):
+    from sledmj.continuation.plane import run_map
+    from sledmj.reports.swing_map import pair_changes
+
+    sol = load_solution(RESULTS / "ind1-rotl.json")
+    doc = run_map(sol, "k_swing_fore_diff", (-40.0, 40.0), "k_swing_hind_diff", (-40.0, 40.0), tmp_path, every=2,
+                  settings=Settings(ds=0.1, max_points=3))
+    assert doc["gait"] == "RotL" and len(doc["inner_branches"]) >= 2
+    v = sol.model.params.valuesdict()
+    fore0 = v["k_swing_FL_0"] - v["k_swing_FR_0"]
+    hind0 = v["k_swing_BL_0"] - v["k_swing_BR_0"]
+    pts = doc["points"]
+    # the inner branches through the start keep its fore difference and move the hind one
+    through = [p for p in pts if abs(p["k_swing_fore_diff"] - fore0) < 1e-12]
+    assert len({round(p["k_swing_hind_diff"], 9) for p in through}) > 1
+    assert any(abs(p["k_swing_hind_diff"] - hind0) < 1e-12 for p in through)
+    assert all(p["gait"] == "RotL" and p["spectral_radius"] > 1.0 for p in pts)
+    assert pair_changes({"LH": 3.0, "RH": -1.0, "LF": 0.5, "RF": 2.0}) == (4.0, -1.5)
