@@ -269,3 +269,15 @@ def run(build_parser: Callable[[], argparse.ArgumentParser], argv: Sequence[str]
     except OSError as exc:
         print(f"error: {_os_message(exc)}", file=sys.stderr)
         return 2
+
+
+def save_figure(fig, path: str | Path, *, dpi: int = 200) -> Path:
+    """Write a matplotlib figure to ``path`` atomically, in the format its suffix names (PNG if none);
+    an unwritable path is the usual one-line error."""
+    from sledmj.atomic import atomic_write
+
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format=fmt))
+    except OSError as exc:
+        raise cannot_write(path, exc) from None

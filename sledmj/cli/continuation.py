@@ -86,16 +86,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _plot(docs, title: str, path: str) -> None:
-    from sledmj.atomic import atomic_write
     from sledmj.figures.continuation import branch_plot
     from sledmj.figures.style import new_axes
 
     ax = branch_plot(docs, ax=new_axes(8.0, 5.0), title=title)
-    fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    try:
-        atomic_write(path, lambda tmp: ax.figure.savefig(tmp, dpi=200, format=fmt))
-    except OSError as exc:
-        raise common.cannot_write(path, exc) from None
+    common.save_figure(ax.figure, path)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -62,20 +62,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _plot(f, name: str, path: str) -> None:
-    from pathlib import Path
-
-    from sledmj.atomic import atomic_write
     from sledmj.figures.floquet import multipliers_plot
     from sledmj.figures.style import new_axes
 
     ax = new_axes(6.0, 6.0)
     multipliers_plot({name: f.multipliers}, neutral={name: f.neutral}, ax=ax,
                      title=f"{name}: Floquet multipliers ({f.method})")
-    fmt = Path(path).suffix.lstrip(".").lower() or "png"
-    try:
-        atomic_write(path, lambda tmp: ax.figure.savefig(tmp, dpi=200, format=fmt))
-    except OSError as exc:
-        raise common.cannot_write(path, exc) from None
+    common.save_figure(ax.figure, path)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

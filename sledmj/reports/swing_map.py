@@ -109,13 +109,7 @@ def run(args: argparse.Namespace) -> int:
             transitions.append({"case": case, "gaits": sol.meta.get("gaits", ["?", "?"]),
                                 "change": pair_changes(sol.meta["delta_k_swing"])})
     if args.plot:
-        from sledmj.atomic import atomic_write
-
-        fig = map_figure(maps, transitions)
-        try:
-            atomic_write(args.plot, lambda tmp: fig.savefig(tmp, dpi=150, format=Path(args.plot).suffix.lstrip(".") or "png"))
-        except OSError as exc:
-            raise common.cannot_write(args.plot, exc) from None
+        common.save_figure(map_figure(maps, transitions), args.plot, dpi=150)
     doc = {"maps": summary, "transitions": transitions, "out": str(args.out)}
     if args.json:
         common.print_json(doc)
