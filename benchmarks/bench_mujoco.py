@@ -1,6 +1,7 @@
 """Milliseconds per stride of the MuJoCo engine: the defaults beside the earlier settings, in one run.
 
     python benchmarks/bench_mujoco.py [--repeat 7] [--case NAME ...] [--baseline-rev REV] [--quick]
+    python benchmarks/bench_mujoco.py --convergence [--case NAME ...]   (the README's table)
 
 Each configuration simulates each case (a pinned gallop over two strides, or a committed result
 ``fitting/results/<name>.json`` over its own strides) through ``engine.simulate`` (model build,
@@ -98,13 +99,54 @@ class Counter:
         E._Run.roll = roll
 
 
+CONVERGENCE_CASES = ("ind1-rotl", "ind2-rotl", "ind1-rotl-tranr", "ind1-tranr-rotl", "individual_2_RotL",
+                     "individual_2_TranR")
+CONVERGENCE_DTS = (2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4)
+
+
+def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, **kw) -> str:
+    """Markdown: per case and timestep, the largest event error against the analytic engine (% of
+    its stride, over every stride) / tugline R^2; and the events' roughness in the step: the
+    largest second difference of any event time over six timesteps dt (1 ... 1.01), % of a stride
+    (a model switched at the next step boundary jumps by up to dt between neighbours)."""
+    lines = ["| case | " + " | ".join(f"dt {dt:g}" for dt in dts) + " | roughness at dt 1e-3 |",
+             "|---|" + "---|" * (len(dts) + 1)]
+    for name in names:
+        model, s0, k = load_case(name)
+        ref = AnalyticEngine().simulate(model, s0, k)
+        cells = []
+        for dt in dts:
+            tr = engine_class(timestep=dt, **kw).simulate(model, s0, k)
+            if not tr.success:
+                cells.append("failed")
+                continue
+            c = compare(ref, tr, model)
+            cells.append(f"{100 * c.event_error_max:.3f} % / {c.force_r2:.5f}")
+        ev = np.array([engine_class(timestep=1e-3 * f, **kw).simulate(model, s0, k).events[:, :-1].ravel()
+                       for f in np.linspace(1.0, 1.01, 6)])
+        rough = np.abs(np.diff(ev, 2, axis=0)).max() / ref.events[0, -1]
+        lines.append(f"| {name}{'' if (ROOT / 'fitting' / 'results' / f'{name}.json').is_file() else ' (gallop)'}, {k} "
+                     f"stride{'s' if k > 1 else ''} | " + " | ".join(cells) + f" | {100 * rough:.4f} % |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=int, default=7)
     p.add_argument("--case", action="append", default=None, help="a pinned gallop or a committed result (repeatable)")
     p.add_argument("--baseline-rev", default=None, help="also time the engine module of this git revision")
     p.add_argument("--quick", action="store_true", help="only the defaults and the earlier settings")
+    p.add_argument("--convergence", action="store_true", help="print the convergence-with-dt table instead")
     args = p.parse_args(argv)
+    if args.convergence:
+        names = args.case or list(CONVERGENCE_CASES)
+        print(f"event error (max over strides, % of a stride) / tugline R2 against the analytic engine; mujoco {mujoco.__version__}")
+        print(convergence_table(names))
+        if args.baseline_rev:
+            print(f"\nthe engine at {args.baseline_rev} (its settings but the timestep):")
+            Old = baseline_engine_class(args.baseline_rev)
+            print(convergence_table(names, engine_class=Old, solver="newton", contact_dampratio=4.0, leg_stop="limit"))
+        return 0
 
     names = args.case or list(DEFAULT_CASES)
     cases = [(n, *load_case(n)) for n in names]

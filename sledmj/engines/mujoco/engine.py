@@ -219,7 +219,6 @@ class _Run:
             self.nctrl = mujoco.mj_stateSize(m, _XFRC)
             self.ctrl = np.zeros((1, block_steps, self.nctrl))
             self.foot_cols = np.array([6 * int(b) for b in self.idx.b_feet])
-            self.last_pull: tuple[float, np.ndarray] | None = None
         self._q_swing = (self.q0 + self.idx.q_swing).astype(np.int64)
         self._q_spring = (self.q0 + self.idx.q_spring).astype(np.int64)
         self._v_swing = (self.v0 + self.idx.v_swing).astype(np.int64)
@@ -283,15 +282,25 @@ class _Run:
         return np.array([-f * rx, -f * rz])
 
     def feed_forward(self, row: np.ndarray, nstep: int) -> None:
-        """Fill the per-step foot forces of the next ``nstep`` steps from ``row`` (authors' swing)."""
-        t = float(row[0])
-        a = self.pull(row)
-        slope = np.zeros(2)
-        if self.last_pull is not None and t - self.last_pull[0] > 0.25 * self.dt:
-            slope = (a - self.last_pull[1]) / (t - self.last_pull[0])
-        self.last_pull = (t, a)
-        tk = self.dt * np.arange(nstep)
-        f = self.settings.foot_mass * (a[None, :] + tk[:, None] * slope[None, :])  # (nstep x 2)
+        """Fill the per-step foot forces of the next ``nstep`` steps from ``row`` (authors' swing).
+
+        The CoM-to-hitch vector is predicted over the block by its second-order Taylor expansion
+        from ``row`` (positions, velocities and the accelerations of a forward pass there), and the
+        tugline's pull is evaluated exactly on it at each step (dead band included): the force
+        then hardly depends on where blocks begin (an error third order in the block's length)."""
+        m, d, i = self.m, self.d, self.idx
+        mujoco.mj_setState(m, d, row, _SPEC)
+        d.xfrc_applied[:] = 0.0
+        mujoco.mj_forward(m, d)
+        q0, v0 = self.q0, self.v0
+        r0 = np.array([row[q0 + i.q_x] - row[q0 + i.q_load], row[q0 + i.q_z] - self.geom.H_L])
+        r1 = np.array([row[v0 + i.v_x] - row[v0 + i.v_load], row[v0 + i.v_z]])
+        r2 = np.array([d.qacc[i.v_x] - d.qacc[i.v_load], d.qacc[i.v_z]])
+        tk = self.dt * np.arange(nstep)[:, None]
+        r = r0 + r1 * tk + 0.5 * r2 * tk * tk  # (nstep x 2)
+        dist = np.sqrt(np.sum(r * r, axis=1))
+        pull = -self.geom.k_t * np.maximum(dist - self.geom.l_t, 0.0) / dist  # times r: the pull per unit mass
+        f = self.settings.foot_mass * pull[:, None] * r
         c = self.ctrl[0, :nstep]
         for col in self.foot_cols:
             c[:, col] = f[:, 0]
