@@ -127,3 +127,20 @@ def test_events_converge_with_the_timestep():
     a = MujocoEngine().simulate(sol.model, sol.state0, 1).events[0]
     b = MujocoEngine(timestep=2.5e-4).simulate(sol.model, sol.state0, 1).events[0]
     assert np.abs(a - b).max() / b[-1] < EVENT_TARGET
+
+
+def test_a_batch_of_perturbed_strides_equals_them_one_by_one():
+    """The perturbed models of a finite-difference Jacobian in one rollout call over two threads."""
+    sol = _result("ind1-rotl")
+    run = MujocoEngine().prepare(sol.model)
+    v0 = sol.model.params.valuesdict()
+    vals = [None, dict(v0, k=v0["k"] * 1.001), dict(v0, k_swing_FL_0=v0["k_swing_FL_0"] + 1e-3), None]
+    x0 = sol.state0.vector
+    states = [x0, x0, x0, x0 + 1e-4 * np.eye(16)[1]]
+    batch = run.simulate_batch(vals, states, 1, nthread=2)
+    for v, x, b in zip(vals, states, batch):
+        one = run.simulate(v, x, 1)
+        assert b.success and one.success
+        np.testing.assert_allclose(b.events, one.events, atol=1e-9)
+        np.testing.assert_allclose(b.residuals, one.residuals, atol=1e-8)
+    assert np.abs(batch[1].events - batch[0].events).max() > 1e-6  # the perturbation shows

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict
-from typing import ClassVar
+from typing import ClassVar, Sequence
 
 import mujoco
 import numpy as np
@@ -177,6 +177,32 @@ class MujocoRunner:
         if key != self._key or self._compiled is None:
             self._compiled, self._key = self.engine.compile(model), key
         return self.engine._simulate(model, State(np.asarray(state0, dtype=float)), strides, self._compiled)
+
+    def simulate_batch(self, values: "Sequence[Values | None]", states0: "Sequence[np.ndarray]", strides: int = 1,
+                       nthread: int = 2) -> list[Trajectory]:
+        """:meth:`simulate` of each ``(values[i], states0[i])``, the blocks of all of them in one
+        native rollout call over their models and ``nthread`` threads (:func:`simulate_batch`):
+        the perturbed strides of a finite-difference Jacobian at once. Trajectories as
+        :meth:`simulate` gives them, one by one."""
+        import copy
+
+        eng = self.engine
+        if strides < 1:
+            raise ValueError(f"strides must be >= 1, got {strides}")
+        runs, s0s, compiled = [], [], {}
+        for vals, s0 in zip(values, states0):
+            v = values_dict(self.model, vals)
+            model = Model(self.model.params.with_values({k: v[k] for k in self._names}), self.model.options)
+            if model.n_strides < strides:
+                model.swing_stiffness(strides)  # raises a ParameterError naming the missing stiffness
+            key = tuple(float(v[k]) for k in self._geometry)
+            m = compiled.get(key)
+            m = eng.compile(model) if m is None else copy.deepcopy(m)
+            compiled.setdefault(key, m)
+            runs.append(_Run(model, m, eng.settings, strides, eng.sample_interval, eng.block_steps,
+                             eng.max_stride_time, eng.adaptive_blocks))
+            s0s.append(State(np.asarray(s0, dtype=float)))
+        return simulate_batch(runs, s0s, nthread=nthread)
 
 
 class _Run:
@@ -546,47 +572,66 @@ class _Run:
         g.lo_armed |= (g.phase == STANCE) & (sc[2] <= last)
         g.blocked &= ~(sc[3] <= last)
 
-    def execute(self, state0: State) -> Trajectory:
-        cur = self.start(state0)
-        self.record(0.0, self.model_state(cur).copy(), cur[self.spring_cols].copy(), self.gait.stance().copy())
-        prev = self.signals(cur[None])
-        while not (self.done or self.failure):
-            n = self.block_length(cur) if self.adaptive else self.block
-            rows = self.roll(cur, n)
-            k, events = self.scan(rows, prev)
-            self.check(rows, k if k >= 0 else n - 1)
-            if self.failure:
-                break
-            if k < 0:
-                self.observe(n - 1)
-                self.record_rows(rows, float(cur[0]))
-                self.steps += n
-                cur = rows[-1].copy()
-                prev = self.signals(cur[None])
-                continue
-            switches = [e for e in events if e.kind != "ON"]
-            if not switches:
-                # contact switched on at row k (the foot is above the ground: nothing to locate)
-                self.observe(k)
-                self.record_rows(rows[: k + 1], float(cur[0]))
-                cur = rows[k].copy()
-                for ev in events:
-                    self.apply(ev, cur)
-                self.steps += k + 1
-                prev = self.signals(cur[None])
-                continue
-            # the first touchdown, liftoff or apex: restart from the row before its step with a
-            # sub-step to its instant; the rest of the block is discarded (a later event of the same
-            # step is found again from the new state)
-            ev = switches[0]
-            if k > 0:
-                self.observe(k - 1)
-                self.record_rows(rows[:k], float(cur[0]))
-            base = rows[k - 1] if k > 0 else cur
-            cur = self.locate(ev, base, rows)
+    def begin(self, state0: State) -> None:
+        """Set up the run at its start apex (:meth:`advance` then takes the blocks)."""
+        self.cur = self.start(state0)
+        self.record(0.0, self.model_state(self.cur).copy(), self.cur[self.spring_cols].copy(), self.gait.stance().copy())
+        self.prev = self.signals(self.cur[None])
+
+    @property
+    def finished(self) -> bool:
+        return self.done or bool(self.failure)
+
+    def next_length(self) -> int:
+        """Steps of the next block from the current state."""
+        return self.block_length(self.cur) if self.adaptive else self.block
+
+    def advance(self, rows: np.ndarray) -> None:
+        """Take the block ``rows`` (the states after each of its steps from the current state):
+        record it up to its first event, apply that event at its instant (a sub-step), and move
+        the current state there; the rest of the block is discarded."""
+        cur, prev = self.cur, self.prev
+        n = rows.shape[0]
+        k, events = self.scan(rows, prev)
+        self.check(rows, k if k >= 0 else n - 1)
+        if self.failure:
+            return
+        if k < 0:
+            self.observe(n - 1)
+            self.record_rows(rows, float(cur[0]))
+            self.steps += n
+            self.cur = rows[-1].copy()
+            self.prev = self.signals(self.cur[None])
+            return
+        switches = [e for e in events if e.kind != "ON"]
+        if not switches:
+            # contact switched on at row k (the foot is above the ground: nothing to locate)
+            self.observe(k)
+            self.record_rows(rows[: k + 1], float(cur[0]))
+            self.cur = rows[k].copy()
+            for ev in events:
+                self.apply(ev, self.cur)
             self.steps += k + 1
-            self.apply(ev, cur)
-            prev = self.signals(cur[None])
+            self.prev = self.signals(self.cur[None])
+            return
+        # the first touchdown, liftoff or apex: restart from the row before its step with a
+        # sub-step to its instant; the rest of the block is discarded (a later event of the same
+        # step is found again from the new state)
+        ev = switches[0]
+        if k > 0:
+            self.observe(k - 1)
+            self.record_rows(rows[:k], float(cur[0]))
+        base = rows[k - 1] if k > 0 else cur
+        self.cur = self.locate(ev, base, rows)
+        self.steps += k + 1
+        self.apply(ev, self.cur)
+        self.prev = self.signals(self.cur[None])
+
+    def execute(self, state0: State) -> Trajectory:
+        self.begin(state0)
+        while not self.finished:
+            n = self.next_length()
+            self.advance(self.roll(self.cur, n))
         return self.trajectory()
 
     def trajectory(self) -> Trajectory:
@@ -624,3 +669,39 @@ class _Run:
             message=self.failure or f"{self.n} stride(s) completed in {self.steps} steps",
             rhs_evaluations=self.steps,
         )
+
+
+def simulate_batch(runs: "list[_Run]", states0: "list[State]", nthread: int = 2) -> list[Trajectory]:
+    """Run several simulations in lockstep, each block of all of them in one ``mujoco.rollout``
+    call over their models and ``nthread`` threads (the perturbed models of a finite-difference
+    Jacobian: near one another, so one block length serves all; each run cuts the block at its
+    own first event and restarts from it)."""
+    for run, s0 in zip(runs, states0):
+        run.begin(s0)
+    if not runs:
+        return []
+    m0 = runs[0].m
+    datas = [mujoco.MjData(m0) for _ in range(max(1, nthread))]
+    pool = rollout.Rollout(nthread=nthread if nthread > 1 else 0)
+    try:
+        while True:
+            active = [r for r in runs if not r.finished]
+            if not active:
+                break
+            n = max(r.next_length() for r in active)
+            init = np.stack([r.cur for r in active])
+            out = np.empty((len(active), n, runs[0].nstate))
+            sens = np.empty((len(active), n, m0.nsensordata))
+            if active[0].authors_swing:
+                for r in active:
+                    r.feed_forward(r.cur, n)
+                ctrl = np.stack([r.ctrl[0, :n] for r in active])
+                pool.rollout([r.m for r in active], datas, init, ctrl, control_spec=_XFRC, nstep=n, state=out,
+                             sensordata=sens, skip_checks=True)
+            else:
+                pool.rollout([r.m for r in active], datas, init, nstep=n, state=out, sensordata=sens, skip_checks=True)
+            for i, r in enumerate(active):
+                r.advance(out[i])
+    finally:
+        pool.close()
+    return [r.trajectory() for r in runs]
