@@ -56,6 +56,8 @@ def run_map(solution, outer: str, outer_range: tuple[float, float], inner: str, 
             model = load_solution(out / "outer" / name / q["solution"]).model
             points.append({outer: q["value"], inner: continuation_parameter(inner, model).lam0,
                            "spectral_radius": q["spectral_radius"], "stable": q["stable"], "gait": q["gait"]})
-    return {"source": solution.name, "outer": outer, "inner": inner, "gait": outer_branches[0]["gait"],
+    start = {outer: continuation_parameter(outer, solution.model).lam0,
+             inner: continuation_parameter(inner, solution.model).lam0}
+    return {"source": solution.name, "outer": outer, "inner": inner, "gait": outer_branches[0]["gait"], "start": start,
             "points": points, "outer_reasons": [b["reason"] for b in outer_branches],
             "inner_branches": inner_branches}

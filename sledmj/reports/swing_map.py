@@ -48,19 +48,28 @@ def map_figure(maps: Sequence[dict[str, Any]], transitions: Sequence[dict[str, A
         r = np.array([p["spectral_radius"] for p in m["points"]], dtype=float)
         sc = zoom.scatter(h, f, c=r, cmap="viridis", vmin=vmin, vmax=vmax, s=8, marker="o")
         zoom.scatter(h, f, s=40, facecolors="none", edgecolors=GAIT_COLORS.get(m["gait"], "0.3"), linewidths=0.3)
-        start[m["gait"]] = (h[-1], f[-1]) if m["points"] else (0.0, 0.0)
+        start[m["gait"]] = (m["start"][INNER], m["start"][OUTER])
+        zoom.scatter(*start[m["gait"]], marker="*", s=160, color=GAIT_COLORS.get(m["gait"], "0.3"), edgecolors="black",
+                     zorder=4, label=f"{m['gait']} fit")
         wide.scatter(h, f, s=6, color=GAIT_COLORS.get(m["gait"], "0.3"), label=f"{m['gait']} (exists)")
     zoom.set_xlabel("hind-pair difference k_LH - k_RH")
     zoom.set_ylabel("fore-pair difference k_LF - k_RF")
     zoom.set_title("where each gallop exists (stride time pinned); colour: spectral radius")
     fig.colorbar(sc, ax=zoom, label="spectral radius (all > 1: unstable)")
+    zoom.legend(fontsize="x-small", frameon=False, loc="upper right")
+    ends = [(0.0, 0.0)]
     for t in transitions:
         g0, g1 = t["gaits"][0], t["gaits"][1]
         x0, y0 = start.get(g0, (0.0, 0.0))
         dh, df = t["change"]
+        ends += [(x0, y0), (x0 + dh, y0 + df)]
         wide.annotate("", xy=(x0 + dh, y0 + df), xytext=(x0, y0),
                       arrowprops={"arrowstyle": "->", "color": GAIT_COLORS.get(g1, "0.3"), "lw": 1.5})
-        wide.annotate(f"{g0}->{g1} fit", (x0 + dh, y0 + df), fontsize="small")
+        wide.annotate(f"{g0}->{g1} fit ({dh:+.1f}, {df:+.1f})", (x0 + dh, y0 + df), fontsize="small")
+    xs, ys = zip(*ends)
+    pad = 2.0
+    wide.set_xlim(min(xs) - pad, max(xs) + 4 * pad)
+    wide.set_ylim(min(ys) - pad, max(ys) + pad)
     wide.set_xlabel("hind-pair difference k_LH - k_RH")
     wide.set_ylabel("fore-pair difference k_LF - k_RF")
     wide.set_title("the committed transition fits' change of the two differences")
