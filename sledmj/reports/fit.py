@@ -22,6 +22,7 @@ import numpy as np
 
 from sledmj.atomic import atomic_write_text
 from sledmj.fit.cases import FitCase, list_cases, load_case
+from sledmj.reports.stability import stability_lines
 
 DPI = 80
 LIMBS = ("LH", "LF", "RF", "RH")
@@ -60,6 +61,8 @@ def write_fit_report(out_dir: str | Path, *, results_dir: str | Path, cases_dir:
         *intro_section(),
         *scores_section(inp),
         *delta_k_section(inp),
+        *stability_lines([(c.name, c.template_name, inp.results_dir / f"{c.name}.json") for c in inp.cases
+                          if c.kind == "gait" and inp.results[c.name] is not None]),
         *engines_section(inp),
         *mujoco_fits_section(inp),
         *floors_not_met_section(inp),
