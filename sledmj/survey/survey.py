@@ -1,0 +1,74 @@
+"""A recording's survey, end to end: windows -> starts -> Dask tasks -> result files -> summary.
+
+:func:`survey` is what ``python -m sledmj.survey`` runs (:mod:`sledmj.cli.survey`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from sledmj.data.recording import Recording
+from sledmj.survey.run import SurveyRun, result_file, run_survey
+from sledmj.survey.start import catalog, start_for
+from sledmj.survey.stats import summarise
+from sledmj.survey.task import LIMBS, SurveySettings
+from sledmj.survey.windows import Window, windows
+
+#: The keys of one ``windows`` entry of the ``--json`` output (the issue's list, plus a few).
+ENTRY_KEYS = ("key", "first_stride", "strides", "gaits", "boundary_stride", "transition", "fitted_gaits", "R2_T",
+              "R2_F", "R2_D", "R2_w", "residual_norm", "delta_k_swing", "delta_k_swing_ci", "identifiable",
+              "seconds", "stop")
+
+
+@dataclass
+class SurveyOutput:
+    windows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    run: SurveyRun
+    skipped_windows: tuple[tuple[int, str], ...]
+    seconds: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {"windows": self.windows, "summary": self.summary, "scheduler": self.run.scheduler,
+                "seconds": self.seconds, "ran": len(self.run.ran), "already_done": len(self.run.skipped),
+                "failed": self.run.failed,
+                "left_out": [{"first_stride": i, "reason": r} for i, r in self.skipped_windows]}
+
+
+def entry(res: dict[str, Any], out: Path) -> dict[str, Any]:
+    """One ``windows`` entry of the ``--json`` output from a window's result."""
+    e = {k: res.get(k) for k in ENTRY_KEYS}
+    ident = res.get("identifiable", {})
+    e["identifiable"] = {k: ident.get(f"delta_k_swing_{k}") for k in LIMBS} | {
+        "hind_pair": ident.get("hind_pair"), "fore_pair": ident.get("fore_pair"),
+        "parameters": sorted(n for n, v in ident.items() if v and not n.startswith(("delta_k_swing_", "hind", "fore")))}
+    e["result"] = str(result_file(out, res["key"]))
+    return e
+
+
+def survey(recording: Recording, out: str | Path, *, length: int = 2, select: tuple[int | None, int | None] | None = None,
+           keep: Callable[[Window], bool] | None = None, scheduler: str | None = None, workers: int | None = None,
+           settings: SurveySettings | None = None, results_dir: str | Path | None = None, policy: str = "gait",
+           seed: int = 0, progress: bool = True, task=None) -> SurveyOutput:
+    """Fit every window of ``recording`` (``length`` strides; ``select``: first strides ``A:B``;
+    ``keep``: a further filter), write each result under ``out`` and summarise them all."""
+    from sledmj import config
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    ws = windows(recording, length, select=select)
+    chosen = [w for w in ws.windows if keep is None or keep(w)]
+    cat = catalog(recording.path.name, results_dir or config.folder("results", check=False))
+    st = settings or SurveySettings()
+    jobs = []
+    for w in chosen:
+        sol, how, path = start_for(w.gaits, cat, w.boundary, policy=policy)
+        jobs.append((w.key, w.to_json(), {"solution": sol.to_json_dict(), "how": how, "path": path}))
+    run = run_survey(jobs, st.as_dict(), out, scheduler=scheduler, workers=workers, seed=seed, progress=progress,
+                     task=task)
+    results = [run.results[w.key] for w in chosen if w.key in run.results]
+    summary = summarise(results, seed=seed)
+    return SurveyOutput([entry(r, out) for r in results], summary, run, ws.skipped, time.perf_counter() - t0)
