@@ -35,7 +35,7 @@ def _engine():
 @pytest.fixture(scope="module")
 def rotl():
     sol = load_solution(RESULTS / "ind1-rotl.json")
-    return sol, floquet(sol.model, sol.state0, step=1e-5)
+    return sol, floquet(sol.model, sol.state0, method="fd", step=1e-5)
 
 
 def test_section_coordinates_round_trip_and_drop_x_and_dz():

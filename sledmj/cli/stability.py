@@ -40,13 +40,8 @@ def run(args: argparse.Namespace) -> int:
     sol = common.load_solution_source(args)
     if not (args.step > 0 and args.step < 0.1):
         raise common.UsageError(f"--step must be in (0, 0.1), got {args.step}")
-    jac = None
-    if args.method == "exact":
-        from sledmj.stability.exact import forward_state_jacobian
-
-        jac = forward_state_jacobian
     try:
-        f = floquet(sol.model, sol.state0, method=args.method, step=args.step, jacobian=jac)
+        f = floquet(sol.model, sol.state0, method=args.method, step=args.step)
     except ReturnMapError as exc:
         raise common.Failed(f"{sol.name}: the return map cannot be differentiated here: {exc}") from None
     if args.plot:

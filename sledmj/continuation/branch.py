@@ -24,7 +24,7 @@ from sledmj.atomic import atomic_write_json
 from sledmj.continuation.arclength import Branch, Inspection, Point, Settings, SpecialPoint, continue_branch
 from sledmj.continuation.gallop import GallopSystem, admissibility, continuation_parameter, gait_of
 from sledmj.io.solution import Solution
-from sledmj.stability.floquet import ReturnMapError, classify, floquet
+from sledmj.stability.floquet import ReturnMapError, floquet
 
 FORMAT = "sledmj.branch/1"
 #: Test functions whose sign change marks a special point, from the non-neutral multipliers.
@@ -69,12 +69,7 @@ class Inspector:
         if why:
             return Inspection(stop=why, info={"gait": gait})
         try:
-            jac = None
-            if self.method == "exact":
-                from sledmj.stability.exact import forward_state_jacobian
-
-                jac = forward_state_jacobian
-            f = floquet(sol.model, sol.state0, engine=self.system.engine, method=self.method, jacobian=jac)
+            f = floquet(sol.model, sol.state0, engine=self.system.engine, method=self.method)
         except ReturnMapError as exc:
             return Inspection(stop=f"solver failure (return map: {exc})", info={"gait": gait})
         return Inspection(tests=multiplier_tests(f.multipliers, f.neutral),

@@ -20,10 +20,9 @@ def analyse(path: Path):
     """The :class:`sledmj.stability.Floquet` of the gallop in result file ``path``."""
     from sledmj.io.solution import load_solution
     from sledmj.stability import floquet
-    from sledmj.stability.exact import forward_state_jacobian
 
     sol = load_solution(path)
-    return floquet(sol.model, sol.state0, method="exact", jacobian=forward_state_jacobian)
+    return floquet(sol.model, sol.state0)
 
 
 def stability_lines(results: Sequence[tuple[str, str, Path]]) -> list[str]:

@@ -185,7 +185,7 @@ def floquet(
     model: Model,
     state0: State,
     *,
-    method: str = "fd",
+    method: str = "exact",
     engine=None,
     step: float = 1e-5,
     neutral_tol: float = NEUTRAL_TOL,
@@ -193,10 +193,11 @@ def floquet(
 ) -> Floquet:
     """Floquet multipliers of the gallop through the apex ``state0`` of ``model``.
 
+    ``method="exact"`` (default): the full-state Jacobian ``dy_end/dy0`` (16 x 16) of one forward
+    stride, saltations included, from ``jacobian(model, state0)`` (default: the analytic engine's
+    forward-mode sensitivities, :func:`sledmj.stability.exact.forward_state_jacobian`).
     ``method="fd"``: central differences of the forward return map with relative ``step`` (each
     perturbed stride must keep the footfall order, else :class:`ReturnMapError`).
-    ``method="exact"``: ``jacobian(model, state0)`` must return the full-state Jacobian
-    ``dy_end/dy0`` (16 x 16) of one forward stride, saltations included.
     """
     t0 = time.perf_counter()
     if engine is None:
@@ -213,7 +214,7 @@ def floquet(
         M = monodromy_fd(pmap, s0, step=step)
     elif method == "exact":
         if jacobian is None:
-            raise ValueError("method='exact' needs a jacobian(model, state0) -> dy_end/dy0")
+            from sledmj.stability.exact import forward_state_jacobian as jacobian
         M = monodromy_from_state_jacobian(jacobian(model, State(from_section(s0))))
     else:
         raise ValueError(f"method must be 'fd' or 'exact', got {method!r}")
