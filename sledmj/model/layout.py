@@ -31,6 +31,10 @@ ALPHA: Final[tuple[int, int, int, int]] = (6, 8, 10, 12)
 DALPHA: Final[tuple[int, int, int, int]] = (7, 9, 11, 13)
 X_LOAD, DX_LOAD = 14, 15
 N_STATE: Final[int] = 16
+#: The position entries and, at the same place, their rates (``d/dt y[POSITION[m]] = y[RATE[m]]``).
+POSITION: Final[tuple[int, ...]] = (X, Z, PITCH, *ALPHA, X_LOAD)
+RATE: Final[tuple[int, ...]] = (DX, DZ, DPITCH, *DALPHA, DX_LOAD)
+assert sorted(POSITION + RATE) == list(range(N_STATE))
 
 #: State entry names, in the order of every state vector and of the ``state`` array of outputs.
 STATE_NAMES: Final[tuple[str, ...]] = (

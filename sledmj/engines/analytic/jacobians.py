@@ -3,8 +3,9 @@
 The derivatives are written out by hand from the formulas of :mod:`.dynamics` (see
 ``docs/derivatives.md`` for the derivation); there is no finite difference and no automatic
 differentiation here. Every gradient is taken with respect to the combined vector
-``z = (y[0:16], c[0:N_CONST])`` (:data:`NZ` entries, ``c`` at offset :data:`OFF_C`); the swing
-stiffnesses enter only the swing rows, linearly, and get their own (16 x 4) block.
+``z = (y, c)`` (:data:`NZ` entries: the state as named in :mod:`sledmj.model.layout`, then ``c``
+at offset :data:`OFF_C`); the swing stiffnesses enter only the swing rows, linearly, and get
+their own (state x 4) block.
 
 Non-smooth points of the model and what is returned there:
 
@@ -23,10 +24,12 @@ import numpy as np
 from numba import njit
 
 from sledmj.engines.analytic.dynamics import (
-    C_CONSISTENT, C_FRIC, C_HL, C_J, C_KF, C_KH, C_KT, C_L, C_LB, C_LT, C_ML, C_THS, N_CONST, tug_tension,
+    C_CONSISTENT, C_FRIC, C_HL, C_J, C_KF, C_KH, C_KT, C_L, C_LB, C_LT, C_ML, C_THS, N_CONST, _arm,
+    attachment_height,
 )
+from sledmj.model import layout as L
 
-NY = 16
+NY = L.N_STATE
 OFF_C = NY
 NZ = NY + N_CONST
 I_L = OFF_C + C_L
@@ -34,26 +37,25 @@ I_LB = OFF_C + C_LB
 
 
 @njit(cache=True, inline="always")
-def _arm(c, i):
-    if i == 0 or i == 2:
-        return -1.0, c[C_LB]
-    return 1.0, 1.0 - c[C_LB]
+def tug_vector(y, c):
+    """(r_x, r_z, d): the vector from the tugline's load point to the CoM, and its length."""
+    rx = y[L.X] - y[L.X_LOAD]
+    rz = y[L.Z] - c[C_HL]
+    return rx, rz, math.sqrt(rx * rx + rz * rz)
 
 
 @njit(cache=True)
 def tension_grad(y, c, g):
     """Tugline tension ``f_t`` and its gradient ``g`` (NZ) w.r.t. ``(y, c)``; 0 when slack."""
     g[:] = 0.0
-    rx = y[0] - y[14]
-    rz = y[2] - c[C_HL]
-    d = math.sqrt(rx * rx + rz * rz)
+    rx, rz, d = tug_vector(y, c)
     if d <= 0.0 or d <= c[C_LT]:
         return 0.0
     kt = c[C_KT]
     cp, sp = rx / d, rz / d
-    g[0] = kt * cp
-    g[14] = -kt * cp
-    g[2] = kt * sp
+    g[L.X] = kt * cp
+    g[L.X_LOAD] = -kt * cp
+    g[L.Z] = kt * sp
     g[OFF_C + C_HL] = -kt * sp
     g[OFF_C + C_KT] = d - c[C_LT]
     g[OFF_C + C_LT] = -kt
@@ -68,9 +70,7 @@ def _tension_xz_grad(y, c, gx, gz, tmode):
     of the taut branch: used on a piece of a step known to lie on one side of the kink)."""
     gx[:] = 0.0
     gz[:] = 0.0
-    rx = y[0] - y[14]
-    rz = y[2] - c[C_HL]
-    d = math.sqrt(rx * rx + rz * rz)
+    rx, rz, d = tug_vector(y, c)
     if d <= 0.0 or tmode == 0 or (tmode < 0 and d <= c[C_LT]):
         return 0.0, 0.0
     kt, lt = c[C_KT], c[C_LT]
@@ -80,15 +80,15 @@ def _tension_xz_grad(y, c, gx, gz, tmode):
     txx = kt * (1.0 - lt * rz * rz / d3)
     txz = kt * lt * rx * rz / d3
     tzz = kt * (1.0 - lt * rx * rx / d3)
-    gx[0] = txx
-    gx[14] = -txx
-    gx[2] = txz
+    gx[L.X] = txx
+    gx[L.X_LOAD] = -txx
+    gx[L.Z] = txz
     gx[OFF_C + C_HL] = -txz
     gx[OFF_C + C_KT] = (d - lt) * cp
     gx[OFF_C + C_LT] = -kt * cp
-    gz[0] = txz
-    gz[14] = -txz
-    gz[2] = tzz
+    gz[L.X] = txz
+    gz[L.X_LOAD] = -txz
+    gz[L.Z] = tzz
     gz[OFF_C + C_HL] = -tzz
     gz[OFF_C + C_KT] = (d - lt) * sp
     gz[OFF_C + C_LT] = -kt * sp
@@ -99,29 +99,28 @@ def _tension_xz_grad(y, c, gx, gz, tmode):
 def _length_grad(y, c, i, gL):
     """Stance length ``L = h / cos psi`` of leg i and its gradient."""
     s, li = _arm(c, i)
-    th = y[4]
-    psi = y[6 + 2 * i] + th
+    th = y[L.PITCH]
+    psi = y[L.ALPHA[i]] + th
     cp, sp = math.cos(psi), math.sin(psi)
-    h = y[2] + s * li * math.sin(th)
-    L = h / cp
+    length = attachment_height(y, c, i) / cp
     gL[:] = 0.0
-    gL[2] = 1.0 / cp
-    gL[4] = s * li * math.cos(th) / cp + L * sp / cp
-    gL[6 + 2 * i] = L * sp / cp
+    gL[L.Z] = 1.0 / cp
+    gL[L.PITCH] = s * li * math.cos(th) / cp + length * sp / cp
+    gL[L.ALPHA[i]] = length * sp / cp
     gL[I_LB] = -math.sin(th) / cp
-    return L
+    return length
 
 
 @njit(cache=True)
 def foot_height_grad(y, c, i, g):
     """Gradient of the foot height ``h_i - l cos(alpha_i + theta)`` (NZ)."""
     s, li = _arm(c, i)
-    th = y[4]
-    psi = y[6 + 2 * i] + th
+    th = y[L.PITCH]
+    psi = y[L.ALPHA[i]] + th
     g[:] = 0.0
-    g[2] = 1.0
-    g[4] = s * li * math.cos(th) + c[C_L] * math.sin(psi)
-    g[6 + 2 * i] = c[C_L] * math.sin(psi)
+    g[L.Z] = 1.0
+    g[L.PITCH] = s * li * math.cos(th) + c[C_L] * math.sin(psi)
+    g[L.ALPHA[i]] = c[C_L] * math.sin(psi)
     g[I_LB] = -math.sin(th)
     g[I_L] = -math.cos(psi)
 
@@ -139,40 +138,40 @@ def liftoff_grad(y, c, i, g):
 def apex_grad(g):
     """Gradient of the apex function ``dz`` (NZ)."""
     g[:] = 0.0
-    g[3] = 1.0
+    g[L.DZ] = 1.0
 
 
 @njit(cache=True)
 def stance_rate_grad(y, c, i, g):
-    """Gradient (NZ) of the touchdown reset value ``stance_rate(y, c, i)`` (row ``7 + 2i`` of dR)."""
+    """Gradient (NZ) of the touchdown reset value ``stance_rate(y, c, i)`` (row ``L.DALPHA[i]`` of dR)."""
     s, li = _arm(c, i)
-    th, dth = y[4], y[5]
+    th, dth = y[L.PITCH], y[L.DPITCH]
     sth, cth = math.sin(th), math.cos(th)
-    psi = y[6 + 2 * i] + th
+    psi = y[L.ALPHA[i]] + th
     cp, sp = math.cos(psi), math.sin(psi)
     gL = np.empty(NZ)
-    L = _length_grad(y, c, i, gL)
-    vhx = y[1] - s * li * dth * sth
-    vhz = y[3] + s * li * dth * cth
+    length = _length_grad(y, c, i, gL)
+    vhx = y[L.DX] - s * li * dth * sth
+    vhz = y[L.DZ] + s * li * dth * cth
     P = vhx * cp + vhz * sp
     dPpsi = -vhx * sp + vhz * cp
     g[:] = 0.0
     # grad P = cp grad vhx + sp grad vhz + dPpsi grad psi
-    g[1] = cp
-    g[3] = sp
-    g[5] = cp * (-s * li * sth) + sp * (s * li * cth)
-    g[4] = cp * (-s * li * dth * cth) + sp * (-s * li * dth * sth) + dPpsi
-    g[6 + 2 * i] = dPpsi
+    g[L.DX] = cp
+    g[L.DZ] = sp
+    g[L.DPITCH] = cp * (-s * li * sth) + sp * (s * li * cth)
+    g[L.PITCH] = cp * (-s * li * dth * cth) + sp * (-s * li * dth * sth) + dPpsi
+    g[L.ALPHA[i]] = dPpsi
     g[I_LB] = cp * (dth * sth) + sp * (-dth * cth)
     # r = -P / L - dth
     for j in range(NZ):
-        g[j] = -(g[j] - P / L * gL[j]) / L
-    g[5] -= 1.0
+        g[j] = -(g[j] - P / length * gL[j]) / length
+    g[L.DPITCH] -= 1.0
 
 
 @njit(cache=True)
 def rhs_jac(y, c, stance, ksw, J, Jk):
-    """Jacobian of :func:`.dynamics.rhs`: ``J`` (16 x NZ) w.r.t. ``(y, c)``, ``Jk`` (16 x 4) w.r.t. ``ksw``."""
+    """Jacobian of :func:`.dynamics.rhs`: ``J`` (NY x NZ) w.r.t. ``(y, c)``, ``Jk`` (NY x 4) w.r.t. ``ksw``."""
     rhs_jac_w(y, c, stance, ksw, J, Jk, np.empty((N_WORK, NZ)), -1)
 
 
@@ -185,7 +184,7 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
     (see :func:`_tension_xz_grad`), for the compiled loops."""
     J[:, :] = 0.0
     Jk[:, :] = 0.0
-    th, dth = y[4], y[5]
+    th, dth = y[L.PITCH], y[L.DPITCH]
     sth, cth = math.sin(th), math.cos(th)
     gx = w[0]
     gz = w[1]
@@ -204,15 +203,15 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
     for i in range(4):
         if stance[i]:
             s, li = _arm(c, i)
-            ia = 6 + 2 * i
+            ia = L.ALPHA[i]
             a = y[ia]
             psi = a + th
             cp, sp = math.cos(psi), math.sin(psi)
             ca, sa = math.cos(a), math.sin(a)
             kk = C_KH if (i == 0 or i == 2) else C_KF
             k = c[kk]
-            L = _length_grad(y, c, i, gL)
-            f = k * (l - L)
+            length = _length_grad(y, c, i, gL)
+            f = k * (l - length)
             fx -= f * sp
             fz += f * cp
             tau += s * f * li * ca
@@ -222,7 +221,7 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
                 gfx[j] -= sp * gf
                 gfz[j] += cp * gf
                 gtau[j] += s * li * ca * gf
-            gfk = l - L
+            gfk = l - length
             gfx[OFF_C + kk] -= sp * gfk
             gfz[OFF_C + kk] += cp * gfk
             gtau[OFF_C + kk] += s * li * ca * gfk
@@ -230,9 +229,9 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
             gfz[I_L] += cp * k
             gtau[I_L] += s * li * ca * k
             # the psi dependence of sin/cos psi, and the arm's own terms in the torque
-            gfx[4] -= f * cp
+            gfx[L.PITCH] -= f * cp
             gfx[ia] -= f * cp
-            gfz[4] -= f * sp
+            gfz[L.PITCH] -= f * sp
             gfz[ia] -= f * sp
             gtau[I_LB] -= f * ca
             gtau[ia] -= s * f * li * sa
@@ -253,19 +252,19 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
     gddz[OFF_C + C_THS] += math.sin(ths)
     gddth[OFF_C + C_CONSISTENT] = 0.0
     # kinematic rows
-    J[0, 1] = 1.0
-    J[2, 3] = 1.0
-    J[4, 5] = 1.0
-    J[14, 15] = 1.0
+    J[L.X, L.DX] = 1.0
+    J[L.Z, L.DZ] = 1.0
+    J[L.PITCH, L.DPITCH] = 1.0
+    J[L.X_LOAD, L.DX_LOAD] = 1.0
     for j in range(NZ):
-        J[1, j] = gddx[j]
-        J[3, j] = gddz[j]
-        J[5, j] = gddth[j]
+        J[L.DX, j] = gddx[j]
+        J[L.DZ, j] = gddz[j]
+        J[L.DPITCH, j] = gddth[j]
     ml = c[C_ML]
     for j in range(NZ):
-        J[15, j] = gx[j] / ml
-    J[15, OFF_C + C_FRIC] -= 1.0 / ml
-    J[15, OFF_C + C_ML] -= (tx - c[C_FRIC]) / (ml * ml)
+        J[L.DX_LOAD, j] = gx[j] / ml
+    J[L.DX_LOAD, OFF_C + C_FRIC] -= 1.0 / ml
+    J[L.DX_LOAD, OFF_C + C_ML] -= (tx - c[C_FRIC]) / (ml * ml)
     consistent = c[C_CONSISTENT] != 0.0
     if consistent:
         sfx = fx - tx
@@ -277,23 +276,23 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
     gq = w[10]
     for i in range(4):
         s, li = _arm(c, i)
-        ia = 6 + 2 * i
+        ia = L.ALPHA[i]
+        row = L.DALPHA[i]
         a = y[ia]
-        da = y[ia + 1]
+        da = y[row]
         psi = a + th
         cp, sp = math.cos(psi), math.sin(psi)
-        J[ia, ia + 1] = 1.0
-        row = ia + 1
+        J[ia, row] = 1.0
         if stance[i]:
-            vhx = y[1] - s * li * dth * sth
-            vhz = y[3] + s * li * dth * cth
+            vhx = y[L.DX] - s * li * dth * sth
+            vhz = y[L.DZ] + s * li * dth * cth
             ahx = ddx + s * li * (-ddth * sth - dth * dth * cth)
             ahz = ddz + s * li * (ddth * cth - dth * dth * sth)
-            L = _length_grad(y, c, i, gL)
+            length = _length_grad(y, c, i, gL)
             dpsi = da + dth
             W = vhx * sp - vhz * cp
             N = -(ahx * cp + ahz * sp) + 2.0 * dpsi * W
-            ddpsi = N / L
+            ddpsi = N / length
             # grad N, dense part: -(cp grad ahx + sp grad ahz), grad ahx = gddx - s li sth gddth + ...
             for j in range(NZ):
                 gp[j] = -(cp * (gddx[j] - s * li * sth * gddth[j]) + sp * (gddz[j] + s * li * cth * gddth[j]))
@@ -304,27 +303,27 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
             ahz4 = s * li * (-ddth * sth - dth * dth * cth)
             ahz5 = s * li * (-2.0 * dth * sth)
             ahzb = -(ddth * cth - dth * dth * sth)
-            gp[4] -= cp * ahx4 + sp * ahz4
-            gp[5] -= cp * ahx5 + sp * ahz5
+            gp[L.PITCH] -= cp * ahx4 + sp * ahz4
+            gp[L.DPITCH] -= cp * ahx5 + sp * ahz5
             gp[I_LB] -= cp * ahxb + sp * ahzb
             # psi dependence of -(ahx cp + ahz sp)
             dpsiA = -(-ahx * sp + ahz * cp)
-            gp[4] += dpsiA
+            gp[L.PITCH] += dpsiA
             gp[ia] += dpsiA
             # 2 W grad dpsi
-            gp[ia + 1] += 2.0 * W
-            gp[5] += 2.0 * W
+            gp[row] += 2.0 * W
+            gp[L.DPITCH] += 2.0 * W
             # 2 dpsi grad W; grad W = sp grad vhx - cp grad vhz + (vhx cp + vhz sp) grad psi
             t2 = 2.0 * dpsi
-            gp[1] += t2 * sp
-            gp[3] += t2 * (-cp)
-            gp[5] += t2 * (sp * (-s * li * sth) - cp * (s * li * cth))
+            gp[L.DX] += t2 * sp
+            gp[L.DZ] += t2 * (-cp)
+            gp[L.DPITCH] += t2 * (sp * (-s * li * sth) - cp * (s * li * cth))
             gW4 = sp * (-s * li * dth * cth) - cp * (-s * li * dth * sth) + (vhx * cp + vhz * sp)
-            gp[4] += t2 * gW4
+            gp[L.PITCH] += t2 * gW4
             gp[ia] += t2 * (vhx * cp + vhz * sp)
             gp[I_LB] += t2 * (sp * (dth * sth) - cp * (-dth * cth))
             for j in range(NZ):
-                J[row, j] = (gp[j] - ddpsi * gL[j]) / L - gddth[j]
+                J[row, j] = (gp[j] - ddpsi * gL[j]) / length - gddth[j]
         else:
             ca, sa = math.cos(a), math.sin(a)
             ks = ksw[i]
@@ -340,16 +339,11 @@ def rhs_jac_w(y, c, stance, ksw, J, Jk, w, tmode):
             gq[I_L] += (-ddth * s * li * sa / (l * l) - (sfx * cp + sfz * sp) / (l * l) - 2.0 * ks * a / (l * l * l)
                         + s * dth * dth * li * ca / (l * l))
             dpq = (-sfx * sp + sfz * cp) / l
-            gq[4] += dpq
+            gq[L.PITCH] += dpq
             gq[ia] += dpq
-            gq[5] += -2.0 * s * dth * li * ca / l
+            gq[L.DPITCH] += -2.0 * s * dth * li * ca / l
             for j in range(NZ):
                 J[row, j] = -gq[j]
             Jk[row, i] = -a / (l * l)
     for r in range(NY):
         J[r, OFF_C + C_CONSISTENT] = 0.0
-
-
-@njit(cache=True)
-def tension_value(y, c):
-    return tug_tension(y, c)[0]

@@ -20,14 +20,13 @@ from sledmj.engines.analytic import sensitivity_core as sc
 from sledmj.engines.analytic import sensitivity_forward as sf
 from sledmj.engines.analytic.residuals import stride_residuals
 from sledmj.model import LEGS, SCHEDULE_COLUMNS, STATE_NAMES, Model, Schedule, State
+from sledmj.model import layout as L
 from sledmj.model.parameters import k_pre_name, k_swing_name, n_strides_of
 from sledmj.model.system import L_B_CLAMP
 
 OK = sc.OK
-#: MODEL.md section 6: residuals 0-7 are the foot heights at BL_TD, FL_TD, BL_LO, FL_LO, BR_TD, FR_TD,
-#: BR_LO, FR_LO (indices into the schedule order), 14-26 start minus end of states 1..13.
-FOOT_ORDER = np.array([0, 2, 1, 3, 4, 6, 5, 7])
-_PERIODIC = np.arange(1, 14)
+NY = L.N_STATE
+N_EV = L.N_EVENT_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -116,45 +115,45 @@ def _swing_columns(model: Model, names: tuple[str, ...], strides: int) -> np.nda
 def _local_to_global(S_start, dcdp, kcols, n, ncol_local, n_glob, P, ev_raw=None, T=None):
     """(ncol_local x G) map of stride n's local columns to ``[y0 | p | tau]``."""
     M = np.zeros((ncol_local, n_glob))
-    M[:16] = S_start
-    M[sc.COL_C:sc.COL_C + dyn.N_CONST, 16:16 + P] = dcdp
+    M[:NY] = S_start
+    M[sc.COL_C:sc.COL_C + dyn.N_CONST, NY:NY + P] = dcdp
     for i in range(4):
-        M[sc.COL_KPRE + i, 16 + kcols[n, 0, i]] += 1.0
-        M[sc.COL_KPOST + i, 16 + kcols[n, 1, i]] += 1.0
+        M[sc.COL_KPRE + i, NY + kcols[n, 0, i]] += 1.0
+        M[sc.COL_KPOST + i, NY + kcols[n, 1, i]] += 1.0
     if ev_raw is not None:
-        base = 16 + P + 9 * n
-        for e in range(8):  # ev = mod(raw, T) = raw - floor(raw / T) T
+        base = NY + P + N_EV * n
+        for e in range(L.N_EVENTS):  # ev = mod(raw, T) = raw - floor(raw / T) T
             M[sc.COL_TAU + e, base + e] = 1.0
-            M[sc.COL_TAU + e, base + 8] = -math.floor(ev_raw[e] / T)
-        M[sc.COL_TAU + 8, base + 8] = 1.0
+            M[sc.COL_TAU + e, base + L.T_STRIDE] = -math.floor(ev_raw[e] / T)
+        M[sc.COL_TAU + L.T_STRIDE, base + L.T_STRIDE] = 1.0
     return M
 
 
 def _grad_tension(y, c):
     g = np.empty(jac.NZ)
     ft = jac.tension_grad(np.ascontiguousarray(y, dtype=float), c, g)
-    return ft, g[:16], g[16:]
+    return ft, g[:NY], g[jac.OFF_C:]
 
 
 def _residual_jacobian(y_start, y_end, S0, S1, dfoot, c, dcdp, P):
-    """(27 x G) derivative of :func:`.residuals.stride_residuals` from the chained sensitivities."""
+    """(N_RESIDUALS x G) derivative of :func:`.residuals.stride_residuals` from the chained sensitivities."""
     G = S0.shape[1]
-    R = np.zeros((27, G))
-    R[0:8] = dfoot[FOOT_ORDER]
-    R[8] = S1[3]
+    R = np.zeros((L.N_RESIDUALS, G))
+    R[L.FOOT_RESIDUALS] = dfoot[L.FOOT_EVENT]
+    R[L.R_APEX_DZ] = S1[L.DZ]
     _, gy1, gc1 = _grad_tension(y_end, c)
     _, gy0, gc0 = _grad_tension(y_start, c)
-    R[9] = gy1 @ S1 - gy0 @ S0
-    R[9, 16:16 + P] += (gc1 - gc0) @ dcdp
-    R[10] = S0[15] - S1[15]
+    R[L.R_TENSION] = gy1 @ S1 - gy0 @ S0
+    R[L.R_TENSION, NY:NY + P] += (gc1 - gc0) @ dcdp
+    R[L.R_DX_LOAD] = S0[L.DX_LOAD] - S1[L.DX_LOAD]
 
     def dist_grad(y, S):
-        rx, z = y[0] - y[14], y[2]
+        rx, z = y[L.X] - y[L.X_LOAD], y[L.Z]
         d = math.hypot(rx, z)
-        return (rx * (S[0] - S[14]) + z * S[2]) / d
+        return (rx * (S[L.X] - S[L.X_LOAD]) + z * S[L.Z]) / d
 
-    R[13] = dist_grad(y_start, S0) - dist_grad(y_end, S1)
-    R[14:27] = S0[_PERIODIC] - S1[_PERIODIC]
+    R[L.R_TUG_DISTANCE] = dist_grad(y_start, S0) - dist_grad(y_end, S1)
+    R[L.PERIODIC_RESIDUALS] = S0[L.PERIODIC_STATE] - S1[L.PERIODIC_STATE]
     return R
 
 
@@ -179,8 +178,8 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
     prescribed = schedule is not None
     if prescribed and schedule.n_strides < strides:
         raise ValueError(f"schedule holds {schedule.n_strides} strides, {strides} requested")
-    n_tau = 9 * strides if prescribed else 0
-    G = 16 + P + n_tau
+    n_tau = N_EV * strides if prescribed else 0
+    G = NY + P + n_tau
     if grid is None:
         g_arr = np.zeros(0)
         g_order = np.zeros(0, dtype=np.int64)
@@ -193,12 +192,12 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
     dtens_loc = np.zeros((g_arr.size, ncl))
     dtens = np.full((g_arr.size, G), np.nan)
     y = np.array(state0.vector, dtype=float)
-    S_glob = np.zeros((16, G))
-    S_glob[:, :16] = np.eye(16)
-    residuals = np.full((strides, 27), np.nan)
-    R = np.full((strides, 27, G), np.nan)
-    events = np.full((strides, 9), np.nan)
-    dev = np.full((strides, 9, G), np.nan)
+    S_glob = np.zeros((NY, G))
+    S_glob[:, :NY] = np.eye(NY)
+    residuals = np.full((strides, L.N_RESIDUALS), np.nan)
+    R = np.full((strides, L.N_RESIDUALS, G), np.nan)
+    events = np.full((strides, N_EV), np.nan)
+    dev = np.full((strides, N_EV, G), np.nan)
     h, t, gi = 0.01, 0.0, 0
     status, flags, msg_extra = OK, 0, ""
     table = schedule.as_array()[:strides] if prescribed else None
@@ -208,31 +207,31 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
         if status not in (OK, sc.SIMULTANEOUS, sc.GRAZING, sc.LIFTOFF_AT_APEX):
             break
         y_start = y.copy()
-        S_loc = np.zeros((16, ncl))
-        S_loc[:, :16] = np.eye(16)
-        foot = np.zeros(8)
-        dfoot = np.zeros((8, ncl))
+        S_loc = np.zeros((NY, ncl))
+        S_loc[:, :NY] = np.eye(NY)
+        foot = np.zeros(L.N_EVENTS)
+        dfoot = np.zeros((L.N_EVENTS, ncl))
         gi0 = gi
         try:
             if prescribed:
-                T = float(table[n, 8])
-                raw = np.asarray(table[n, :8], dtype=float)
+                T = float(table[n, L.T_STRIDE])
+                raw = np.asarray(table[n, :L.N_EVENTS], dtype=float)
                 ev = np.mod(raw, T)
                 h, st, gi, fl = sc.prescribed_stride_sens(y, t, c, T, ev, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
                                                           S_loc, foot, dfoot, g_arr, gi, tens, dtens_loc)
                 M = _local_to_global(S_glob, dcdp, kcols, n, ncl, G, P, raw, T)
                 if fl:
                     st = st if st != OK else sc.SIMULTANEOUS
-                events[n, :8], events[n, 8] = ev, T
+                events[n, :L.N_EVENTS], events[n, L.T_STRIDE] = ev, T
             else:
-                ev = np.zeros(8)
-                dev_loc = np.zeros((9, ncl))
+                ev = np.zeros(L.N_EVENTS)
+                dev_loc = np.zeros((N_EV, ncl))
                 h, st, gi, fl, T = sf.forward_stride_sens(y, t, c, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
                                                           max_stride_time, event_tol, S_loc, ev, dev_loc, foot, dfoot,
                                                           g_arr, gi, tens, dtens_loc)
                 T = float(T)
                 M = _local_to_global(S_glob, dcdp, kcols, n, ncl, G, P)
-                events[n, :8], events[n, 8] = ev, T
+                events[n, :L.N_EVENTS], events[n, L.T_STRIDE] = ev, T
                 dev[n] = dev_loc @ M
                 if fl:
                     msg_extra = f"; {fl} simultaneous event pair(s) handled as one instant (their jumps commute)"
@@ -252,23 +251,23 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
         t += T
     if status == OK and gi < g_arr.size:
         status = sc.GRID_OUTSIDE
-    R = R.reshape(strides * 27, G)
+    R = R.reshape(strides * L.N_RESIDUALS, G)
     inv = np.empty_like(g_order)
     inv[g_order] = np.arange(g_order.size)
     event_names = tuple(f"{col}_{n}" for n in range(strides) for col in SCHEDULE_COLUMNS) if prescribed else None
     kw = {}
     if prescribed:
-        kw.update(event_names=event_names, dy_end_dtau=S_glob[:, 16 + P:], dres_dtau=R[:, 16 + P:])
+        kw.update(event_names=event_names, dy_end_dtau=S_glob[:, NY + P:], dres_dtau=R[:, NY + P:])
     else:
-        kw.update(devents_dy0=dev[:, :, :16], devents_dp=dev[:, :, 16:16 + P])
+        kw.update(devents_dy0=dev[:, :, :NY], devents_dp=dev[:, :, NY:NY + P])
     if grid is not None:
-        kw.update(grid=np.asarray(grid, dtype=float).reshape(-1), tension=tens[inv], dtension_dy0=dtens[inv, :16],
-                  dtension_dp=dtens[inv, 16:16 + P])
+        kw.update(grid=np.asarray(grid, dtype=float).reshape(-1), tension=tens[inv], dtension_dy0=dtens[inv, :NY],
+                  dtension_dp=dtens[inv, NY:NY + P])
         if prescribed:
-            kw["dtension_dtau"] = dtens[inv, 16 + P:]
+            kw["dtension_dtau"] = dtens[inv, NY + P:]
     return Jacobians(
         mode="prescribed" if prescribed else "forward", state_names=tuple(STATE_NAMES), param_names=names,
-        y_end=y, dy_end_dy0=S_glob[:, :16], dy_end_dp=S_glob[:, 16:16 + P], residuals=residuals.reshape(-1),
-        dres_dy0=R[:, :16], dres_dp=R[:, 16:16 + P], status=int(status),
+        y_end=y, dy_end_dy0=S_glob[:, :NY], dy_end_dp=S_glob[:, NY:NY + P], residuals=residuals.reshape(-1),
+        dres_dy0=R[:, :NY], dres_dp=R[:, NY:NY + P], status=int(status),
         message=sc.MESSAGES[status] + msg_extra, events=events, **kw,
     )

@@ -2,19 +2,19 @@
 
 The state is stepped exactly as in :mod:`.core` (same calls, same absolute times, same step-size
 control on the state alone), so states, events and residuals equal the engine's. After each
-accepted step the sensitivity ``S = dy/dtheta`` (16 x ncol) is pushed through the differentiated
+accepted step the sensitivity ``S = dy/dtheta`` (NY x ncol) is pushed through the differentiated
 Runge-Kutta stages of that step::
 
     dY_s = S + h sum_r a_sr dK_r,   dK_s = df/dy(Y_s) dY_s + df/dtheta(Y_s),   S+ = S + h sum_r b_r dK_r
 
 (the exact derivative of the step map at fixed ``h``; jumps at the events: docs/derivatives.md).
-Local columns of ``S`` (the Python layer chains strides): ``0:16`` start state, ``16:28`` ``c``,
-``28:32`` ``k_pre``, ``32:36`` ``k_post``; prescribed mode: ``36:45`` the 8 event times and ``T``.
+Local columns of ``S`` (the Python layer chains strides): the start state (``0:NY``, as the state),
+``c`` from :data:`COL_C`, ``k_pre`` from :data:`COL_KPRE`, ``k_post`` from :data:`COL_KPOST`; in
+prescribed mode the stride's event row (8 event times and ``T``, as ``layout.TD/LO/T_STRIDE``)
+from :data:`COL_TAU`.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numba import njit
@@ -25,11 +25,15 @@ from sledmj.engines.analytic.core import EV_LO, EV_TD, _degenerate
 from sledmj.engines.analytic.integrator import (
     A, B, C, D, N_EXT, N_POW, N_STAGES, NY, attempt_step, dense_coefficients, dense_eval, rk_stages,
 )
+from sledmj.model import layout as L
 
 NZ = jac.NZ
-COL_C, COL_KPRE, COL_KPOST, COL_TAU = 16, 28, 32, 36
-NCOL_FORWARD = 36
-NCOL_PRESCRIBED = 45
+COL_C = L.N_STATE
+COL_KPRE = COL_C + dyn.N_CONST
+COL_KPOST = COL_KPRE + 4
+COL_TAU = COL_KPOST + 4
+NCOL_FORWARD = COL_TAU
+NCOL_PRESCRIBED = COL_TAU + L.N_EVENT_COLUMNS
 
 OK, STEP_TOO_SMALL, NO_EVENT, DEGENERATE = 0, 2, 3, 4
 GRAZING, LIFTOFF_AT_APEX, SIMULTANEOUS, GRID_OUTSIDE = 5, 6, 7, 8
@@ -72,10 +76,10 @@ def _stage_sens(s, y, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys, tmode
 def _apply_jac(J, Jk, dY, out, kcol):
     """``out = J_y dY + J_c`` (c columns) ``+ J_k`` (the swing stiffness column in use per leg)."""
     ncol = dY.shape[1]
-    for p in range(0, NY, 2):  # position rows: d/dt x = v
+    for m in range(len(L.POSITION)):  # position rows: d/dt x = v
         for q in range(ncol):
-            out[p, q] = dY[p + 1, q]
-    for r in range(1, NY, 2):
+            out[L.POSITION[m], q] = dY[L.RATE[m], q]
+    for r in L.RATE:
         for q in range(ncol):
             out[r, q] = 0.0
         for k in range(NY):
@@ -86,7 +90,7 @@ def _apply_jac(J, Jk, dY, out, kcol):
         for m in range(NZ - NY):
             out[r, COL_C + m] += J[r, NY + m]
     for i in range(4):
-        out[7 + 2 * i, kcol[i]] += Jk[7 + 2 * i, i]
+        out[L.DALPHA[i], kcol[i]] += Jk[L.DALPHA[i], i]
 
 
 @njit(cache=True)
@@ -163,9 +167,7 @@ def _grid_in_step(y, ynew, t0, h, c, stance, ksw, K, Sold, S, kcol, dK, dY, dF, 
 
 @njit(cache=True)
 def _slack(y, c):
-    rx = y[0] - y[14]
-    rz = y[2] - c[dyn.C_HL]
-    return math.sqrt(rx * rx + rz * rz) <= c[dyn.C_LT]
+    return jac.tug_vector(y, c)[2] <= c[dyn.C_LT]
 
 
 @njit(cache=True)
@@ -188,9 +190,7 @@ def _crosses_kink(y, ynew, h, c, K, ys):
 @njit(cache=True)
 def _kink_value(F, y, t0, h, x, c, tmp):
     dense_eval(F, y, t0, h, t0 + x * h, tmp)
-    rx = tmp[0] - tmp[14]
-    rz = tmp[2] - c[dyn.C_HL]
-    return math.sqrt(rx * rx + rz * rz) - c[dyn.C_LT]
+    return jac.tug_vector(tmp, c)[2] - c[dyn.C_LT]
 
 
 @njit(cache=True)
@@ -265,9 +265,7 @@ def _sub_step(y, s_len, c, stance, ksw, K1, y1, tmp):
     """One DOP853 step of length ``s_len`` from ``y`` (stages into ``K1``, end into ``y1``); returns d - l_t at the end."""
     dyn.rhs(y, c, stance, ksw, K1[0])
     rk_stages(y, 0.0, s_len, c, stance, ksw, K1, y1, tmp)
-    rx = y1[0] - y1[14]
-    rz = y1[2] - c[dyn.C_HL]
-    return math.sqrt(rx * rx + rz * rz) - c[dyn.C_LT]
+    return jac.tug_vector(y1, c)[2] - c[dyn.C_LT]
 
 
 @njit(cache=True)
@@ -371,7 +369,7 @@ def _integrate_to(y, t, t1, h, c, stance, ksw, rtol, atol, max_step, K, ynew, tm
 def _touchdown(y, c, i, S, g):
     """Rate reset of leg i with ``S <- dR S`` (+ dR/dc); ``y`` is reset in place."""
     jac.stance_rate_grad(y, c, i, g)
-    row = 7 + 2 * i
+    row = L.DALPHA[i]
     ncol = S.shape[1]
     new = np.zeros(ncol)
     for k in range(NY):
@@ -388,7 +386,7 @@ def _touchdown(y, c, i, S, g):
 def _reset_of_f(fm, g, i, out):
     """``dR/dy f-`` of the touchdown of leg i (``g`` from :func:`.jacobians.stance_rate_grad`)."""
     out[:] = fm
-    out[7 + 2 * i] = np.dot(g[:NY], fm)
+    out[L.DALPHA[i]] = np.dot(g[:NY], fm)
 
 
 @njit(cache=True)
@@ -420,10 +418,10 @@ def _row_dot(g, S, fm, out):
 @njit(cache=True)
 def prescribed_stride_sens(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max_step, S, foot_res, dfoot,
                            grid, gi, tens, dtens):
-    """One prescribed stride (as :func:`.core.prescribed_stride`) with its sensitivity ``S`` (16 x 45).
+    """One prescribed stride (as :func:`.core.prescribed_stride`) with its sensitivity ``S`` (NY x NCOL_PRESCRIBED).
 
     ``S`` holds the start's sensitivity on entry (normally ``[I | 0]``) and the end's on return;
-    ``dfoot`` (8 x 45) gets the foot heights' derivatives. Returns (h_next, status, grid index, flags):
+    ``dfoot`` (8 events x NCOL_PRESCRIBED) gets the foot heights' derivatives. Returns (h_next, status, grid index, flags):
     flags = 1 when two events share an instant (their jumps need not commute).
     """
     K = np.empty((N_EXT, NY))
@@ -451,18 +449,18 @@ def prescribed_stride_sens(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max
     for i in range(4):
         ksw[i] = kpre[i]
         kcol[i] = COL_KPRE + i
-        if ev[2 * i + 1] < ev[2 * i]:
+        if ev[L.LO[i]] < ev[L.TD[i]]:
             wrapped[i] = 1
             stance[i] = 1
     order = np.argsort(ev, kind="mergesort")
     flags = 0
-    for q in range(7):
+    for q in range(L.N_EVENTS - 1):
         if ev[order[q + 1]] == ev[order[q]]:
             flags = 1
     tloc = 0.0
-    for q in range(8):
+    for q in range(L.N_EVENTS):
         e = order[q]
-        i = e // 2
+        i = L.EVENT_LEG[e]
         te = ev[e]
         h, status, gi = _integrate_to(y, t_start + tloc, t_start + te, h, c, stance, ksw, rtol, atol, max_step,
                                       K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w, ys, grid, gi, tens, dtens)
@@ -475,7 +473,7 @@ def prescribed_stride_sens(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max
         gf = _row_dot(g, S, fm, row)
         dfoot[e, :] = row
         dfoot[e, COL_TAU + e] += gf
-        if e % 2 == 0:
+        if L.EVENT_IS_TD[e]:
             stance[i] = 1
             jac.stance_rate_grad(y, c, i, g)
             _reset_of_f(fm, g, i, rf)
@@ -494,5 +492,5 @@ def prescribed_stride_sens(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max
     if status == OK:
         dyn.rhs(y, c, stance, ksw, fm)
         for j in range(NY):
-            S[j, COL_TAU + 8] += fm[j]
+            S[j, COL_TAU + L.T_STRIDE] += fm[j]
     return h, status, gi, flags

@@ -25,6 +25,7 @@ from sledmj.engines.analytic.sensitivity_core import (
     COL_KPOST, COL_KPRE, DEGENERATE, GRAZING, GRAZING_TOL, LIFTOFF_AT_APEX, NO_EVENT, NZ, OK, SIMULTANEOUS,
     STEP_TOO_SMALL, _event_grad, _reset_of_f, _row_dot, _take_step, _touchdown,
 )
+from sledmj.model import layout as L
 
 
 @njit(cache=True)
@@ -79,7 +80,7 @@ def _jump(S, rf, fp, dtv):
 def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_max, xtol, S, ev_out, dev,
                         foot_res, dfoot, grid, gi, tens, dtens):
     """Event-driven stride (as :func:`.core.forward_stride`, every foot starting in the air) with its
-    sensitivity ``S`` (16 x 36), the event times' derivatives ``dev`` (9 x 36: 8 events, stride time)
+    sensitivity ``S`` (NY x NCOL_FORWARD), the event times' derivatives ``dev`` (an event row: 8 events, stride time)
     and saltation matrices at every touchdown, liftoff and the final apex.
 
     Events of different legs found at the same instant (the second one's event function already
@@ -114,7 +115,7 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
     status = OK
     n_sim = 0
     last_lo = -np.inf
-    for k in range(8):
+    for k in range(L.N_EVENTS):
         ev_out[k] = np.nan
         foot_res[k] = 0.0
     for i in range(4):
@@ -123,7 +124,7 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
     t = t_start
     dyn.rhs(y, c, stance, ksw, K[0])
     for i in range(4):
-        if dyn.foot_height(y, c, i) > 0 and y[6 + 2 * i] + y[4] > 0:
+        if dyn.foot_height(y, c, i) > 0 and y[L.ALPHA[i]] + y[L.PITCH] > 0:
             armed[i] = 1
     while t < t_start + t_max:
         t_new, h_used, h_next, n_rhs, ok = attempt_step(y, t, min(h, max_step), t_start + t_max, c, stance, ksw,
@@ -151,8 +152,8 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
                 if te < best_t:
                     best_t, best_kind, best_leg = te, kind, i
         if all_done and stance[0] + stance[1] + stance[2] + stance[3] == 0:
-            if y[3] > 0.0 and ynew[3] <= 0.0:
-                te = _locate(F, y, t, h_used, t, t_new, y[3], ynew[3], c, EV_APEX, 0, tmp, xtol)
+            if y[L.DZ] > 0.0 and ynew[L.DZ] <= 0.0:
+                te = _locate(F, y, t, h_used, t, t_new, y[L.DZ], ynew[L.DZ], c, EV_APEX, 0, tmp, xtol)
                 if te < best_t:
                     best_t, best_kind, best_leg = te, EV_APEX, 0
         if best_kind < 0:
@@ -164,7 +165,7 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
             for j in range(NY):
                 K[0, j] = K[N_STAGES, j]
             for i in range(4):
-                if stance[i] == 0 and armed[i] == 0 and dyn.foot_height(y, c, i) > 0 and y[6 + 2 * i] + y[4] > 0:
+                if stance[i] == 0 and armed[i] == 0 and dyn.foot_height(y, c, i) > 0 and y[L.ALPHA[i]] + y[L.PITCH] > 0:
                     armed[i] = 1
             if _degenerate(y, c, stance):
                 return h, DEGENERATE, gi, n_sim, np.nan
@@ -178,11 +179,11 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
         t = best_t
         if best_kind == EV_APEX:
             dyn.rhs(y, c, stance, ksw, fp)
-            if abs(fp[3]) <= GRAZING_TOL:
+            if abs(fp[L.DZ]) <= GRAZING_TOL:
                 status = GRAZING
             for q in range(ncol):
-                dtv[q] = -S[3, q] / fp[3]
-                dev[8, q] = dtv[q]
+                dtv[q] = -S[L.DZ, q] / fp[L.DZ]
+                dev[L.T_STRIDE, q] = dtv[q]
             for j in range(NY):
                 for q in range(ncol):
                     S[j, q] += fp[j] * dtv[q]
@@ -230,14 +231,14 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
             if kind == EV_TD:
                 armed[i] = 0
                 done_td[i] = 1
-                e = 2 * i
+                e = L.TD[i]
             else:
                 done_lo[i] = 1
                 last_lo = t
                 if started[i] == 0:
                     ksw[i] = kpost[i]
                     kcol[i] = COL_KPOST + i
-                e = 2 * i + 1
+                e = L.LO[i]
             dyn.rhs(y, c, stance, ksw, fp)
             _jump(S, rf, fp, dtv)
             if np.isnan(ev_out[e]):
