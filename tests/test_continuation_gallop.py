@@ -58,6 +58,12 @@ def test_every_point_is_a_periodic_stride_on_re_simulation(hind_branch):
 
         assert np.linalg.norm(tr.residuals[0, L.SOLVER_RESIDUALS]) <= 1e-8
         assert s.schedule.durations[0] == pytest.approx(sol.schedule.durations[0], abs=1e-12)  # pinned
+        # independently, the event-driven run from the point's apex state comes back to it
+        fwd = eng.simulate(s.model, s.state0, 1)
+        from sledmj.stability.floquet import to_section
+
+        assert np.linalg.norm(to_section(fwd.states[-1]) - to_section(s.state0.vector)) <= 1e-8
+        np.testing.assert_allclose(fwd.events[0], s.schedule.as_array()[0], atol=1e-8)
 
 
 def test_the_fold_is_where_brute_force_finds_the_orbits_end(hind_branch):
