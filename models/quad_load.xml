@@ -24,7 +24,7 @@
     is damped except by constraints, so semi-implicit Euler equals implicitfast. Elliptic cones
     with a large impratio make friction nearly rigid (the model's feet do not slip). PGS: a few
     sweeps solve these few rows (Newton spends ~28 line-search evaluations a step on them).
-    Measurements: docs/mujoco-model.md, sections 2-3.
+    Measurements: docs/mujoco-model.md, sections 3-4.
   -->
   <option timestep="1e-3" integrator="Euler" gravity="0.0998334 0 -0.9950042"
           cone="elliptic" impratio="100" solver="PGS" iterations="8" ls_iterations="50"
@@ -73,7 +73,7 @@
            softness by the effective mass, so a light foot pressed by the leg sinks
            ~ (1 - d) F (ratio tc)^2 / m_f: time constant tc = 2 steps, impedance d = 0.99-0.999,
            damping ratio 2 (the engine stops the foot at its touchdown instant, so it does not bounce). Measurements:
-           docs/mujoco-model.md, sections 2-3. -->
+           docs/mujoco-model.md, sections 3-4. -->
       <geom type="sphere" size="0.002" mass="1e-4" contype="1" conaffinity="0" condim="3"
             friction="2 0 0" solref="2e-3 2" solimp="0.99 0.999 0.001" group="2"/>
     </default>

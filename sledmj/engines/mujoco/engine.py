@@ -1,26 +1,39 @@
 """The MuJoCo engine: event-driven (forward) simulation of ``models/quad_load.xml``.
 
-The physics advances in blocks of native steps (:func:`mujoco.rollout.rollout`, one call per
-block, no Python in the step loop), which return the state after every step. The block's rows
-are scanned for the first event (:mod:`sledmj.engines.mujoco.events`); the simulation restarts
-from that row with the model changed in place, and the rest of the block is discarded:
+The physics advances in blocks of native steps (one persistent :class:`mujoco.rollout.Rollout`,
+one call per block, no Python in the step loop), which return the state after every step. A
+compiled scan (:func:`sledmj.engines.mujoco.events.scan_rows`) finds the block's first event;
+for a touchdown, liftoff or apex the run restarts from the row *before* the event's step with a
+sub-step to the event's instant (the linear crossing of its gating function, refined by one
+secant step) and changes the model there, in place; the rest of the block is discarded. So no
+switch waits for a step boundary, and the events move smoothly with the timestep and the
+parameters. A block ends one step after the next event predicted from the current state
+(:func:`~sledmj.engines.mujoco.events.steps_to_event`), at most ``block_steps``.
 
 * touchdown: the leg's hinge stiffness is set to 0 (the model has no torque about a stance
-  foot; the swing spring acts only in swing), and the foot is given zero velocity by resetting
-  its leg's rates -- the model's touchdown reset of a massless leg; without it the foot's
-  momentum (``m_foot`` times the swing speed) would kick the torso at every touchdown;
+  foot), its slide becomes the leg spring, and the foot is given zero velocity by resetting its
+  leg's rates -- the model's touchdown reset of a massless leg -- and put a hair
+  (:data:`TOUCHDOWN_DEPTH`) into the ground, so that its contact acts from the next step;
 * liftoff: the hinge stiffness becomes that swing's ``k_post * m_foot``, the foot's contact is
-  switched off (gating) and the leg spring's extension rate is zeroed (the rigid swing leg);
-* re-emergence ahead of the hip: the foot's contact is switched on.
+  switched off (gating), the slide is held at rest length again (the rigid swing leg: a stiff,
+  critically damped spring, or the MJCF's stop with ``leg_stop="limit"``) and its extension reset;
+* re-emergence ahead of the hip: the foot's contact is switched on (at the row: the foot is
+  above the ground, so the instant changes nothing).
+
+The model's options are honoured: the load friction law (in the compiled model) and the swing
+option: with ``swing="authors"`` (the default) each foot is given ``m_foot`` times the tugline's
+acceleration of the torso, per step through the rollout's control input, so that the feet swing
+as if the tugline did not pull the hip (the authors' swing equation); ``"consistent"`` is the
+plain physics.
 
 The torso's mass is ``1 - 4 m_foot``, so that the whole body has the model's mass. What remains
 of the foot mass (the swinging feet's reaction on the torso) moves events about linearly in
-``m_foot``. Why the settings are what they are (foot mass, timestep, integrator, solver,
-contact), with their measurements: ``docs/mujoco-model.md``.
+``m_foot``. Why the settings are what they are, with their measurements: ``docs/mujoco-model.md``.
 
-Output samples are taken every ``sample_interval`` (plus every event, twice, and every stride
-end); at each regular sample a forward pass on a probe ``MjData`` gives the tugline tension from
-the tendon length and the ground reactions from the solved contact forces.
+Output samples are the first states at or past each multiple of ``sample_interval`` (plus every
+event, twice, and every stride end); the tugline tension comes from the model state
+(:func:`sledmj.model.kinematics.tug_tension`) and a stance leg's ground reaction is its spring
+force along the leg (exact for a massless foot, O(m_foot) here).
 """
 
 from __future__ import annotations
@@ -80,16 +93,17 @@ class MujocoEngine:
 
     Keyword settings (model units):
 
-    foot_mass: mass of each foot; the analytic model is the limit ``foot_mass -> 0``. 1e-4
-        keeps every touchdown and liftoff within ~2e-3 of a stride of the analytic engine over
-        two strides, and the tugline tension at R^2 > 0.998, on every validation case; 1e-3
-        (the MODEL.md prototype's value) moves stride times by up to 1 % and misses R^2 0.99 on
-        a sensitive transition (``python -m sledmj.validate``).
-    timestep: MuJoCo step; 5e-4 is the largest that keeps events converged (to ~2e-4 of a
-        stride against 1e-4) and gives one stride in ~30 ms (``benchmarks/bench_mujoco.py``).
+    foot_mass: mass of each foot; the analytic model is the limit ``foot_mass -> 0``; 1e-4 puts
+        the events within 0.035-0.09 % of a stride of the analytic engine at dt 1e-4, about
+        linear in the foot mass (``docs/mujoco-model.md``).
+    timestep: MuJoCo step; 1e-3 keeps every committed result within 0.17 % of a stride of the
+        analytic engine and the sensitive two-stride gallops within 0.36 %
+        (``python benchmarks/bench_mujoco.py --convergence``).
     sample_interval: spacing of the regular output samples (events, twice, and stride ends are
         always samples).
-    block_steps: steps per native rollout call (an event restarts the block).
+    block_steps: the most steps of one native rollout call.
+    adaptive_blocks: end each block one step after the next predicted event (else every block
+        has ``block_steps`` steps): fewer steps computed and thrown away after an event.
     max_stride_time: a stride that has not ended after this long fails.
     Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact, resets).
 
