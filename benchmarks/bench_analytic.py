@@ -6,7 +6,8 @@ Prints, for every anchor solution (prescribed mode at the conformance tolerance 
 median wall time per stride and the RHS evaluations per stride; the same stride integrated by
 ``scipy.integrate.solve_ivp(method="DOP853")`` calling the same compiled right-hand side (the
 Python-loop baseline); forward (event-driven) mode; and the periodic-orbit solve of each
-gallop of the committed Individual 1 templates.
+gallop of both dogs' committed templates, with exact Jacobians (the default) beside finite
+differences (``jacobian="fd"``, the path of before) and ``method="trf"``, in the same run.
 """
 
 from __future__ import annotations
@@ -83,15 +84,20 @@ def main() -> None:
         per.append(t_pre)
         print(f"{f.stem:34s} {1e3 * t_pre:9.3f} {1e3 * t_nd:9.3f} {nfev:10.0f} {1e3 * t_sp:9.1f} {1e3 * t_fw:10.3f}")
     print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
-    print("\nperiodic-orbit solve, Individual 1 templates, Table-I start (s); default method (Broyden-updated")
-    print("Jacobians, two levels) beside method='trf' (scipy least_squares stages, fresh Jacobians):")
+    print("\nperiodic-orbit solve from the built guess (s): exact Jacobians (default, Broyden-updated between")
+    print("exact rebuilds), exact at every iteration (refresh=True), finite differences (jacobian='fd', before),")
+    print("and method='trf' with exact and with FD Jacobians:")
+    variants = (("exact", {}), ("exact-fresh", {"refresh": True}), ("fd", {"jacobian": "fd"}),
+                ("trf", {"method": "trf"}), ("trf-fd", {"method": "trf", "jacobian": "fd"}))
+    for ind in (1, 2):
+        tpi = load_templates(ROOT / "fitting" / "templates" / f"individual_{ind}.json")
+        for gait, g in tpi.gaits.items():
+            for label, kw in variants:
+                r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean,
+                                   force_mean=float(np.mean(g.force_mean)), **kw)
+                print(f"  ind{ind} {gait:6s} {label:11s} {r.seconds:6.2f} s  |R| = {r.residual_norm:.1e}  gait {r.gait:5s} "
+                      f"strides simulated {r.evaluations:5d}  {r.message}", flush=True)
     tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
-    for gait, g in tp.gaits.items():
-        for method in ("broyden", "trf"):
-            r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)),
-                               method=method)
-            print(f"  {gait:6s} {method:8s} {r.seconds:6.2f} s  |R| = {r.residual_norm:.1e}  strides simulated "
-                  f"{r.evaluations:5d}  {r.message}")
     if args.jitter:
         print(f"\nperiodic solve (default method) from {args.jitter} jittered starts per gallop (seeds 0..{args.jitter - 1}):")
         for gait, g in tp.gaits.items():
@@ -99,7 +105,7 @@ def main() -> None:
             model = Model.default()
             state, sched = initial_guess(model, g.timing_mean, g.duration_mean, force_mean=fm)
             times, ok = [], 0
-            for seed in range(args.jitter):
+            for seed in range(args.jitter):  # default method (exact Jacobians)
                 noise = 1.0 + 1e-6 * np.random.default_rng(seed).standard_normal(16)
                 r = solve_periodic(model, g.timing_mean, g.duration_mean, force_mean=fm,
                                    guess=(State(np.asarray(state.vector) * noise), sched))

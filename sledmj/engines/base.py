@@ -100,6 +100,10 @@ class Runner(Protocol):
     mode). It gives the same trajectory as ``simulate`` of the equivalent objects, without
     building them (the analytic runner's array fast path; the MuJoCo runner reuses its compiled
     model while the geometry does not change).
+
+    A runner of an engine with ``capabilities.derivatives`` also has ``jacobians(values, state0,
+    strides, table, *, grid=None)``: the same strides with their exact derivatives; callers go
+    through :func:`jacobians`, which refuses an engine without them.
     """
 
     engine: "Engine"

@@ -9,8 +9,8 @@ Plan of one fit (every step deterministic for a given seed):
    derivative-free method converge in thousands rather than tens of thousands of evaluations).
    Restarts after the first are perturbed (Gaussian, from a generator seeded with ``(seed, run
    index)``); a run that improves the stage by less than ``min_improvement`` ends it. Any NLopt
-   algorithm may be chosen; gradient-based ones (``LD_*``) get forward-difference gradients
-   ``2 J^T r`` of the residual vector; ``AUGLAG``/``MLSL`` take ``local_algorithm``; global ones
+   algorithm may be chosen; gradient-based ones (``LD_*``) get the gradient ``2 J^T r`` of the
+   residual vector (exact where the Jacobian is, forward differences otherwise); ``AUGLAG``/``MLSL`` take ``local_algorithm``; global ones
    (``GN_*``) run on the bounded, unwhitened vector.
 2. **Projection.** Gauss-Newton minimum-norm steps on the consistency residuals ``R`` alone
    (all decision variables free, bounds kept) bring the best point onto ``|R| <= tol``: a true

@@ -401,7 +401,9 @@ def solve_periodic_once(
     elif method == "broyden":
         x, J, r = x0, None, None
         for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
+            tj = None if template_jac is None else (lambda z, w=w: template_jac(z, w))
             st = levenberg_marquardt(pf.resid_stage, x, lo, hi, extra=lambda z, w=w: template_terms(z, w), jac0=J, f0=r,
+                                     extra_jac=tj,
                                      max_iter=stage_iterations, max_jac=stage_jacobians, jac=jac, ftol=stage_ftol, refresh=refresh,
                                      xtol=stage_ftol)
             x, J, r = st.x, st.jac, st.fun

@@ -176,6 +176,7 @@ def levenberg_marquardt(
     marquardt: bool = True,
     jac: Callable[[np.ndarray], np.ndarray] | None = None,
     refresh: bool = True,
+    extra_jac: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> SolverResult:
     """Minimise ``0.5 |fun(x)|^2 + 0.5 |extra(x)|^2`` for ``lo <= x <= hi``.
 
@@ -192,6 +193,7 @@ def levenberg_marquardt(
     ``jac``: the exact Jacobian of ``fun``, taken at every accepted iterate (``max_jac`` then
     does not limit it; nothing is differenced or secant-updated); with ``refresh=False`` it only
     replaces the finite-difference rebuilds (Broyden updates in between, ``max_jac`` rebuilds).
+    ``extra_jac``: the Jacobian of ``extra`` (else re-differenced at each iterate).
     """
     x0 = np.asarray(x0, dtype=float)
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
@@ -209,7 +211,10 @@ def levenberg_marquardt(
     for _ in range(max_iter):
         if J is None:
             J, fresh = F.jacobian(x, f), True
-        Je = fd_jacobian(cheap, x, e, lo, hi, rel_step) if e.size else np.zeros((0, x.size))
+        if not e.size:
+            Je = np.zeros((0, x.size))
+        else:
+            Je = np.asarray(extra_jac(x), dtype=float) if extra_jac is not None else fd_jacobian(cheap, x, e, lo, hi, rel_step)
         A = np.vstack([J, Je])
         r = np.concatenate([f, e])
         H = A.T @ A
