@@ -46,8 +46,6 @@ def write_report(doc: dict[str, Any], folder: str | Path) -> list[Path]:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from sledmj.survey.stats import contrasts
-
         fig, axes = plt.subplots(2, 1, figsize=(12, 6), sharex=True)
         colours = {"RotL": "tab:blue", "TranR": "tab:orange", "RotR": "tab:green", "TranL": "tab:red"}
         for ax, pair in zip(axes, ("hind", "fore")):
@@ -63,8 +61,9 @@ def write_report(doc: dict[str, Any], folder: str | Path) -> list[Path]:
             ax.set_ylabel(f"{pair} contrast\n({'LH-RH' if pair == 'hind' else 'LF-RF'}) of Δk_swing")
         for w in ws:
             axes[1].axvspan(w["boundary_stride"] - 0.5, w["boundary_stride"] + 0.5, ymin=0, ymax=0.05,
-                            color=colours.get(w["gaits"][0], "0.5"), lw=0)
-        axes[1].set_xlabel("boundary (stride before it); ribbon: gait; black: gait change, grey: same-gait control")
+                            color=colours.get(w["gaits"][w["boundary_stride"] - w["first_stride"]], "0.5"), lw=0)
+        axes[1].set_xlabel("boundary (stride before it); ribbon: that stride's gait (" + ", ".join(
+            f"{g} {c[4:]}" for g, c in colours.items()) + "); black: gait change, grey: same-gait control")
         fig.tight_layout()
         out.append(atomic_write(folder / "delta_k_along.png", lambda p: fig.savefig(p, dpi=120, format="png")))
         plt.close(fig)
