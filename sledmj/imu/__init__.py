@@ -34,14 +34,15 @@ metrics; every recording in the canonical frame and clock, with mirror augmentat
 same torch build and thread count -- by (``--data`` pointing at the published recordings)::
 
     # trained on the first 55 % of Individual 1; its last 45 % is the held-out block
-    python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv --out models/imu/stance_individual_1.pt
+    python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv --out models/imu/stance_individual_1.pt --max-minutes 45
     # the same for Individual 2
-    python -m sledmj.imu train Individual_2_GX010293_125_Hz.csv --out models/imu/stance_individual_2.pt
+    python -m sledmj.imu train Individual_2_GX010293_125_Hz.csv --out models/imu/stance_individual_2.pt --max-minutes 45
     # both training blocks together (one model for the published recordings)
     python -m sledmj.imu train Individual_1_GX010290_120_Hz.csv Individual_2_GX010293_125_Hz.csv \
-        --out models/imu/stance_both.pt
+        --out models/imu/stance_both.pt --max-minutes 45
 
-(``--mirror-tta``: see ``docs/imu-experiments.md`` section 8) and scored with
+(``--max-minutes 45`` only lets every member finish its 1200 steps on a loaded 2-core machine;
+``--mirror-tta`` is off, by the rule of ``docs/imu-experiments.md`` section 8) and scored with
 ``python -m sledmj.imu evaluate RECORDING.csv --model MODEL --json`` (held-out block of a training
 recording; all of a recording the model never saw, e.g. Individual 2 with
 ``stance_individual_1.pt``: leave-one-dog-out).
