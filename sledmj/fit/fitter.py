@@ -104,7 +104,10 @@ class OptimizerSettings:
         or ``"nlopt"`` (``algorithm``). lm_iterations: iterations of one Levenberg-Marquardt run;
         lm_restarts: its restarts per stage (at most ``restarts``); lm_ftol: its relative tolerance
         on the cost change and on the step (a Levenberg-Marquardt run converges in tens of steps
-        where a derivative-free one needs thousands of evaluations, so the defaults differ).
+        where a derivative-free one needs thousands of evaluations, so the defaults differ);
+        lm_damping: its initial damping (relative to the diagonal of ``J^T J``); None: 1e-3 for a
+        gait, 1 for a transition (measured on the committed cases: from the cold start a
+        transition's first long steps land in other basins, RotL->TranL's in a non-gallop).
     """
 
     algorithm: str = "LN_BOBYQA"
@@ -130,6 +133,7 @@ class OptimizerSettings:
     lm_iterations: int = 40
     lm_restarts: int = 2
     lm_ftol: float = 1e-6
+    lm_damping: float | None = None
 
     def __post_init__(self) -> None:
         algorithm_id(self.algorithm)
@@ -137,8 +141,9 @@ class OptimizerSettings:
             raise ValueError(f"derivatives must be 'exact' or 'fd', got {self.derivatives!r}")
         if self.method not in ("auto", "lm", "nlopt"):
             raise ValueError(f"method must be 'auto', 'lm' or 'nlopt', got {self.method!r}")
-        if self.lm_iterations < 1 or self.lm_restarts < 0 or not self.lm_ftol > 0:
-            raise ValueError("lm_iterations must be >= 1, lm_restarts >= 0 and lm_ftol > 0")
+        if self.lm_iterations < 1 or self.lm_restarts < 0 or not self.lm_ftol > 0 or not (
+                self.lm_damping is None or self.lm_damping > 0):
+            raise ValueError("lm_iterations must be >= 1, lm_restarts >= 0, lm_ftol and lm_damping > 0")
         if self.algorithm.upper() in NEEDS_LOCAL and not self.local_algorithm:
             raise ValueError(f"algorithm {self.algorithm} needs local_algorithm (e.g. 'LN_BOBYQA')")
         if self.local_algorithm:
@@ -388,6 +393,7 @@ class Fitter:
 
         check()
         x0 = np.clip(np.asarray(start, dtype=float), p.lower, p.upper)
+        damping = st.lm_damping if st.lm_damping is not None else (1.0 if p.kind == "transition" else 1e-3)
         res = 5
         try:
             if perturb is not None and st.restart_sigma > 0:
@@ -397,7 +403,7 @@ class Fitter:
                 S = vt.T / np.sqrt(sv**2 + floor**2)
                 x0 = np.clip(x0 + S @ (perturb.normal(size=sv.size) * st.restart_sigma), p.lower, p.upper)
             ok = levenberg_marquardt(fun, x0, p.lower, p.upper, jac=jac, max_iter=st.lm_iterations,
-                                     ftol=st.lm_ftol, xtol=st.lm_ftol).success
+                                     ftol=st.lm_ftol, xtol=st.lm_ftol, lam0=damping).success
             res = 1 if ok else 5
         except _RunBudget:
             res = int(nlopt.FORCED_STOP)
