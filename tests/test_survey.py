@@ -166,3 +166,41 @@ def test_cli_refuses_bad_input(tmp_path, data_dir, capsys):
     assert main([IND2_CSV, "--data", str(data_dir), "--out", str(RESULTS)]) == 2
     assert main(["nope.csv", "--data", str(data_dir), "--out", str(tmp_path)]) == 2
     assert main([IND2_CSV, "--data", str(data_dir), "--out", str(tmp_path), "--controls", "3"]) == 2
+
+
+def test_swapped_pairs():
+    from sledmj.survey.profile import swapped_pairs
+
+    assert swapped_pairs("RotL->TranR") == ["hind"] and swapped_pairs("TranR->RotL") == ["hind"]
+    assert swapped_pairs("RotL->TranL") == ["fore"] and swapped_pairs("RotR->TranR") == ["fore"]
+    assert swapped_pairs("TranR->TranL") == ["hind", "fore"] and swapped_pairs("RotL->RotL") == []
+
+
+def test_held_contrast_holds_the_pair_contrast():
+    """The profile's wrapper: its extra row holds the hind contrast where asked, its Jacobian row is exact."""
+    from sledmj.fit.problem import FitProblem
+    from sledmj.fit.terms import CostWeights
+    from sledmj.survey.profile import HeldContrast, contrast_gradient
+    from sledmj.survey.start import catalog, start_for
+
+    cat = catalog(IND1_CSV, RESULTS)
+    sol, _, _ = start_for(("RotL", "RotL", "TranR"), cat, 1)
+    from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.fit.scores import Target, simulated_force
+
+    tr = AnalyticEngine(dense=True).simulate(sol.model, sol.state0, 3, sol.schedule)
+    grid = np.linspace(0, 1, 11)
+    target = Target(tr.schedule.normalised_timing(), tr.events[:3, 8], (grid,) * 3,
+                    tuple(simulated_force(tr, [grid] * 3)), (40,) * 3)
+    p = FitProblem.from_solution(sol, target, CostWeights(residual=1e4), kind="transition")
+    g, off = contrast_gradient(p, "hind", 1)
+    x = p.x0()
+    vals = p.decision_values(x)
+    want = (vals["k_swing_BL_1"] - vals["k_swing_BL_0"]) - (vals["k_swing_BR_1"] - vals["k_swing_BR_0"])
+    assert float(g @ x) + off == pytest.approx(want)
+    h = HeldContrast(p, g, want + 3.0)
+    h.offset = off
+    r = h.residuals(x)
+    assert r.size == p.layout.size + 1 and r[-1] == pytest.approx(-3.0 * 1e3)
+    r2, J = h.jacobian(x)
+    assert J.shape == (r.size, p.n) and np.allclose(J[-1], 1e3 * g)

@@ -4,7 +4,7 @@
 
     python -m sledmj.survey RECORDING [--data DIR] [--window 2] [--select A:B]
         [--boundaries all|changes] [--controls N] [--start gait|matching]
-        [--scheduler ADDRESS] [--workers N] [--max-time S] [--seed N]
+        [--scheduler ADDRESS] [--workers N] [--max-time S] [--seed N] [--profile]
         --out DIR [--json] [--report DIR]
 
 Every window of ``--window`` consecutive recorded strides (``--select A:B``: first strides
@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results-dir", default=None, help="the committed fits the windows start from (default fitting/results)")
     p.add_argument("--out", required=True, help="folder of the per-window result files")
     p.add_argument("--report", metavar="DIR", default=None, help="write the summary (Markdown) and figures there")
+    p.add_argument("--profile", action="store_true",
+                   help="also profile the swapped pair's Delta k_swing contrast of every usable gait-change window")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     common.add_json(p, "the windows, the summary and the scheduler")
     p.set_defaults(runner=run)
@@ -113,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
     keep = _keep(args, recording)
     out = survey(recording, args.out, length=args.window, select=select, keep=keep, scheduler=args.scheduler,
                  workers=args.workers, settings=SurveySettings(max_time=args.max_time),
-                 results_dir=args.results_dir, policy=args.start, seed=args.seed, progress=not args.no_progress)
+                 results_dir=args.results_dir, policy=args.start, seed=args.seed, progress=not args.no_progress,
+                 profiles=args.profile)
     doc = out.to_json()
     if args.report:
         from sledmj.survey.report import write_report

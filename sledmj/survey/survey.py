@@ -52,7 +52,7 @@ def entry(res: dict[str, Any], out: Path) -> dict[str, Any]:
 def survey(recording: Recording, out: str | Path, *, length: int = 2, select: tuple[int | None, int | None] | None = None,
            keep: Callable[[Window], bool] | None = None, scheduler: str | None = None, workers: int | None = None,
            settings: SurveySettings | None = None, results_dir: str | Path | None = None, policy: str = "gait",
-           seed: int = 0, progress: bool = True, task=None) -> SurveyOutput:
+           seed: int = 0, progress: bool = True, task=None, profiles: bool = False) -> SurveyOutput:
     """Fit every window of ``recording`` (``length`` strides; ``select``: first strides ``A:B``;
     ``keep``: a further filter), write each result under ``out`` and summarise them all."""
     from sledmj import config
@@ -71,4 +71,40 @@ def survey(recording: Recording, out: str | Path, *, length: int = 2, select: tu
                      task=task)
     results = [run.results[w.key] for w in chosen if w.key in run.results]
     summary = summarise(results, seed=seed)
+    if profiles:
+        summary["profiles"] = profile_changes(results, {w.key: w for w in chosen}, out, scheduler=scheduler,
+                                              workers=workers, seed=seed, progress=progress)
     return SurveyOutput([entry(r, out) for r in results], summary, run, ws.skipped, time.perf_counter() - t0)
+
+
+def profile_changes(results: list[dict[str, Any]], by_key: dict[str, Window], out: Path, *, scheduler=None,
+                    workers=None, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Profiles (:mod:`sledmj.survey.profile`) of the pairs whose touchdown order swaps, for every
+    usable gait-change window, written to ``<out>/profiles/<key>-<pair>.json`` (reruns skip them)."""
+    from sledmj.survey.profile import profile_task, swapped_pairs
+    from sledmj.survey.stats import usable
+
+    jobs = []
+    for r in results:
+        if not r.get("change") or not usable(r)[0]:
+            continue
+        for pair in swapped_pairs(r["transition"]):
+            k = f"{r['key']}-{pair}"
+            jobs.append((k, by_key[r["key"]].to_json(), {"key": k, "pair": pair, "result": r}))
+    run = run_survey(jobs, {}, out / "profiles", scheduler=scheduler, workers=workers, seed=seed,
+                     progress=progress, task=profile_task)
+    rows = []
+    for k, _, _ in jobs:
+        p = run.results.get(k)
+        if p is None:
+            continue
+        iv = p.get("interval")
+        rows.append({"key": k, "transition": p["transition"], "pair": p["pair"], "estimate": p["estimate"],
+                     "interval": iv, "excludes_zero": iv is not None and (iv[0] > 0 or iv[1] < 0)})
+    by_type: dict[str, dict[str, int]] = {}
+    for r in rows:
+        t = by_type.setdefault(f"{r['transition']} {r['pair']}", {"profiles": 0, "bounded": 0, "excludes_zero": 0})
+        t["profiles"] += 1
+        t["bounded"] += r["interval"] is not None
+        t["excludes_zero"] += r["excludes_zero"]
+    return {"windows": rows, "by_type": by_type, "failed": run.failed}
