@@ -40,8 +40,9 @@ def cold_start(case: FitCase, target: Target) -> tuple[Solution, dict[str, Any]]
     free = [n for n in (STEADY_FREE if steady else DEFAULT_FREE) if one[n].vary]
     force_mean = float(np.mean(target.force[0]))
     t0 = time.perf_counter()
-    # the trust-region homotopy (method="trf"): slower than the default, but its stages end nearer
-    # their minima, and the transition fits are sensitive to where their start lands
+    # the trust-region homotopy (method="trf"): its stages end nearer their minima, and the
+    # transition fits are sensitive to where their start lands; with the exact Jacobians (the
+    # default) it is as fast as the Broyden homotopy (benchmarks/bench_analytic.py)
     res = solve_periodic(Model(one), target.timing[0], float(target.durations[0]), free_params=free,
                          force_mean=force_mean, name=case.name, method="trf")
     info = {"periodic_solver": res.message, "residual_norm": res.residual_norm, "gait": res.gait,
