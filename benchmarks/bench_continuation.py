@@ -35,7 +35,7 @@ def main() -> None:
     from _timing import median_time
 
     from sledmj.stability import floquet
-    from sledmj.stability.exact import forward_state_jacobian
+    from sledmj.stability.floquet import forward_state_jacobian
 
     for method in ("exact", "fd"):
         jac = forward_state_jacobian if method == "exact" else None

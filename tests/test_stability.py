@@ -161,7 +161,7 @@ def test_exact_monodromy_matches_the_finite_difference_return_map(case):
     """Forward-mode sensitivities (saltation at every event, the apex end moving) against central
     differences of the return map: agreement to the finite differences' own accuracy (the step study
     above puts it near 1e-6 of max |M|)."""
-    from sledmj.stability.exact import forward_state_jacobian
+    from sledmj.stability.floquet import forward_state_jacobian
 
     sol = load_solution(RESULTS / f"{case}.json")
     fe = floquet(sol.model, sol.state0, method="exact", jacobian=forward_state_jacobian)

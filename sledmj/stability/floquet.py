@@ -170,6 +170,20 @@ class Floquet:
         }
 
 
+def forward_state_jacobian(model: Model, state0: State, *, rtol: float = 1e-12, atol: float = 1e-12) -> np.ndarray:
+    """``d y_end / d y0`` (16 x 16) of one event-driven stride from the apex ``state0``.
+
+    From the analytic engine's forward-mode sensitivities: saltation at every touchdown and
+    liftoff, and the stride end (the apex) moving with the start (``docs/derivatives.md``).
+    """
+    from sledmj.engines.analytic.sensitivity import stride_jacobians
+
+    jac = stride_jacobians(model, state0, 1, None, rtol=rtol, atol=atol)
+    if jac.status != 0:
+        raise ReturnMapError(jac.message)
+    return np.asarray(jac.dy_end_dy0)
+
+
 def classify(M: np.ndarray, *, neutral_tol: float = NEUTRAL_TOL) -> tuple[np.ndarray, int, float]:
     """(multipliers sorted by modulus, index of the neutral one or -1, spectral radius of the rest)."""
     mult = np.linalg.eigvals(M)
@@ -195,7 +209,7 @@ def floquet(
 
     ``method="exact"`` (default): the full-state Jacobian ``dy_end/dy0`` (16 x 16) of one forward
     stride, saltations included, from ``jacobian(model, state0)`` (default: the analytic engine's
-    forward-mode sensitivities, :func:`sledmj.stability.exact.forward_state_jacobian`).
+    forward-mode sensitivities, :func:`forward_state_jacobian`).
     ``method="fd"``: central differences of the forward return map with relative ``step`` (each
     perturbed stride must keep the footfall order, else :class:`ReturnMapError`).
     """
@@ -214,7 +228,7 @@ def floquet(
         M = monodromy_fd(pmap, s0, step=step)
     elif method == "exact":
         if jacobian is None:
-            from sledmj.stability.exact import forward_state_jacobian as jacobian
+            jacobian = forward_state_jacobian
         M = monodromy_from_state_jacobian(jacobian(model, State(from_section(s0))))
     else:
         raise ValueError(f"method must be 'fd' or 'exact', got {method!r}")
