@@ -58,7 +58,7 @@ def map_figure(maps: Sequence[dict[str, Any]], transitions: Sequence[dict[str, A
         zoom.scatter(h, f, s=40, facecolors="none", edgecolors=GAIT_COLORS.get(m["gait"], "0.3"), linewidths=0.3)
         start[m["gait"]] = (m["start"][INNER], m["start"][outer])
         zoom.scatter(*start[m["gait"]], marker="*", s=160, color=GAIT_COLORS.get(m["gait"], "0.3"), edgecolors="black",
-                     zorder=4, label=f"{m['gait']} fit")
+                     zorder=4, label=f"{m['source']} fit ({m['gait']})")
         if wide is not None:
             wide.scatter(h, f, s=6, color=GAIT_COLORS.get(m["gait"], "0.3"), label=f"{m['gait']} (exists)")
     zoom.set_xlabel(LABELS[INNER])
