@@ -22,8 +22,10 @@ def test_interrupted_fit_resumes_to_the_same_result(tmp_path):
     ref = Fitter(problem, SETTINGS, progress=False).run(x0)
     assert ref.stop == "completed" and len(ref.runs) == 3
 
+    inside_second = ref.runs[0]["evaluations"] + 5  # simulations when the first run has ended, and a few more
+
     def interrupt(evals: int, cost: float) -> None:
-        if evals > 400:  # inside the second run
+        if evals > inside_second:
             raise KeyboardInterrupt
 
     ckpt = Checkpoint(tmp_path / "fit.checkpoint.json")

@@ -23,7 +23,7 @@ bounds and varies, except ``l_b`` (fixed by default, docs/model.md section 4). E
     [weights]               # cost = timing (1-R2_T) + force (1-R2_F) + duration (1-R2_D) + residual |R|^2
     timing = 5.0
 
-    [optimizer]             # fields of sledmj.fit.fitter.OptimizerSettings
+    [optimizer]             # fields of sledmj.fit.settings.OptimizerSettings
     algorithm = "LN_BOBYQA"
     penalties = [1e2, 1e4, 1e6]
 

@@ -1,0 +1,65 @@
+"""The projection of a fit's best point onto ``R = 0`` (Gauss-Newton minimum-norm steps)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sledmj.fit.problem import FitProblem
+from sledmj.solvers.steps import held_min_norm_step
+
+
+@dataclass(frozen=True)
+class ProjectionResult:
+    x: np.ndarray
+    norm_before: float
+    norm_after: float
+    iterations: int
+    evaluations: int
+    success: bool
+    message: str
+
+
+def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: int = 40) -> ProjectionResult:
+    """Gauss-Newton minimum-norm steps on the consistency residuals until ``|R| <= tol``.
+
+    All decision variables move (scaled units, bounds kept), each step to the nearest point of
+    the linearised solution set. The steps use the problem's independent residual rows
+    (:attr:`FitProblem.newton_rows`; success is judged on all of them) and a truncated
+    pseudo-inverse: when a step fails, the cutoff on small singular values rises (1e-10 -> 1e-6)
+    before the step is damped, since near-dependent rows (energy balance) carry only noise.
+    """
+    e0 = problem.evaluations
+    x = np.array(x, dtype=float)
+    rows = problem.newton_rows
+    r = problem.consistency(x)
+    n0 = float(np.linalg.norm(r))
+    norm = n0
+    it = 0
+    msg = "converged"
+    while norm > tol:
+        if it >= max_iter:
+            msg = f"not converged after {max_iter} steps"
+            break
+        it += 1
+        _, J = problem.jacobian(x, r, consistency_only=True, step=1e-7)
+        accepted = False
+        for rcond in (1e-10, 1e-8, 1e-6):
+            dx = held_min_norm_step(J[rows], -r[rows], x, problem.lower, problem.upper, rcond)
+            lam = 1.0
+            while lam > 1e-3:
+                xn = np.clip(x + lam * dx, problem.lower, problem.upper)
+                rn = problem.consistency(xn)
+                nn = float(np.linalg.norm(rn))
+                if nn < norm:
+                    accepted = True
+                    break
+                lam *= 0.5
+            if accepted:
+                break
+        if not accepted:
+            msg = f"stalled at |R| = {norm:.2e}"
+            break
+        x, r, norm = xn, rn, nn
+    return ProjectionResult(x, n0, norm, it, problem.evaluations - e0, norm <= tol, msg)
