@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import pytest
 
 from sledmj.errors import ParameterError
@@ -115,3 +117,14 @@ def test_every_committed_case_is_physical():
     from sledmj.fit.cases import CASES_DIR, list_cases, load_case
 
     assert [load_case(n, CASES_DIR).name for n in list_cases(CASES_DIR)]
+
+
+def test_the_analytic_engine_refuses_an_unphysical_model_by_name():
+    from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.errors import ParameterError
+    from sledmj.model import Model, State
+
+    model = Model.default()
+    bad = model.with_params(model.params.set("M_L", min=-1.0, value=-0.1))
+    with pytest.raises(ParameterError, match="M_L"):
+        AnalyticEngine().simulate(bad, State(np.zeros(16)), 1)

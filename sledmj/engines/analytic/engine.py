@@ -116,11 +116,12 @@ class AnalyticEngine:
         """Simulate ``strides`` strides from the apex ``state0`` (see :class:`sledmj.engines.Engine`).
 
         Forward mode (``schedule=None``) starts with every foot in the air, as at the apex of
-        the longest aerial phase.
+        the longest aerial phase. An unphysical model is refused by name (:meth:`Model.validate`).
         """
         if strides < 1:
             raise ValueError(f"strides must be >= 1, got {strides}")
         require(self, mode="forward" if schedule is None else "prescribed")
+        model.validate()
         if schedule is not None and schedule.n_strides < strides:
             raise ValueError(f"schedule holds {schedule.n_strides} strides, {strides} requested")
         table = None if schedule is None else schedule.as_array()[:strides]
