@@ -6,7 +6,7 @@ Equations: the 23 independent periodicity and event residuals (:data:`layout.SOL
 Why these:
 
 * a periodic stride with every foot on the ground at its events needs
-  ``mu cos(theta_s) = sin(theta_s)`` (MODEL.md section 6), so the energy parameter ``mu`` is
+  ``mu cos(theta_s) = sin(theta_s)`` (docs/model.md section 6), so the energy parameter ``mu`` is
   solved for (``theta_s`` when the continuation parameter is ``mu`` itself);
 * at fixed parameters the periodic gallops form a one-parameter family (the Floquet multiplier
   at +1, ``docs/stability.md``); pinning the stride time picks one member.

@@ -137,7 +137,7 @@ class Engine(Protocol):
     ``simulate(model, state0, strides, schedule=None)``:
 
     * with a ``schedule`` (prescribed mode, the authors' method): integrate each stride between
-      the given event times and report the 27 residuals of MODEL.md section 6 per stride;
+      the given event times and report the 27 residuals of docs/model.md section 6 per stride;
     * without one (forward mode): event-driven; touchdowns and liftoffs are located where they
       happen and the stride ends at the apex of the torso after the last liftoff.
 

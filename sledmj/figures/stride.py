@@ -59,7 +59,7 @@ def plot_body(traj: Trajectory, *, ax: "Axes | None" = None) -> "Axes":
 def dense_leg_forces(model: Model, traj: Trajectory, n: int = 800) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, leg force (n x 4), stance (n x 4)) on a fine uniform grid, from sampled states.
 
-    Leg forces are a function of the state and the contact configuration (MODEL.md section 5),
+    Leg forces are a function of the state and the contact configuration (docs/model.md section 5),
     so any engine's trajectory can be drawn smoothly (:func:`sledmj.model.kinematics.leg_force`);
     stance comes from the trajectory's samples.
     """
@@ -167,7 +167,7 @@ def plot_stick_strip(model: Model, traj: Trajectory, *, frames: int = 9, ax: "Ax
     ax.set_ylim(-0.25, 1.35)
     ax.axis("off")
     ax.set_title("Stick figures across the sequence: stance legs solid, swing legs dashed at rest length\n"
-                 "(a massless swing leg passes below the ground mid-swing, MODEL.md section 5); tugline red when taut",
+                 "(a massless swing leg passes below the ground mid-swing, docs/model.md section 5); tugline red when taut",
                  fontsize=8)
     return ax
 

@@ -1,4 +1,4 @@
-"""Fitting the quadruped-load model to the sled dogs' templates with NLopt (MODEL.md section 7).
+"""Fitting the quadruped-load model to the sled dogs' templates with NLopt (docs/model.md section 7).
 
 ``python -m sledmj.fit [CASE ...] [--all] [--engine analytic|mujoco] [--report DIR] [--json]``
 (:mod:`sledmj.cli.fit`). The pieces, one concept each:

@@ -43,7 +43,7 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
                              samples: int = ADMISSIBILITY_SAMPLES) -> np.ndarray:
     """Where a prescribed stride sequence breaks the event-driven (forward) mode's rules, per sample.
 
-    Checked: a swing foot that has re-emerged ahead of the hip (MODEL.md section 5) and dips
+    Checked: a swing foot that has re-emerged ahead of the hip (docs/model.md section 5) and dips
     below the ground again before its prescribed touchdown, a stance leg longer than its rest
     length before its prescribed liftoff, or a torso already descending between the last liftoff
     and the stride-ending apex. ``traj`` needs a dense output; ``geometry`` gives the leg length

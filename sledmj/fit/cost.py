@@ -1,6 +1,6 @@
 """The fitting cost: a decision vector -> simulated strides -> template misfit plus consistency.
 
-The cost of MODEL.md section 7, ``w_t |t_sim - t_exp|^2 + w_f |F_sim - F_exp|^2 + w_d |T_sim -
+The cost of docs/model.md section 7, ``w_t |t_sim - t_exp|^2 + w_f |F_sim - F_exp|^2 + w_d |T_sim -
 T_exp|^2 + w_r |R|^2``, with each template term divided by its target's total sum of squares,
 so that it *is* ``1 - R2`` of the matching score (sledmj's scorer, :mod:`sledmj.fit.scores`):
 

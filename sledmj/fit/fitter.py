@@ -14,7 +14,7 @@ Plan of one fit (every step deterministic for a given seed):
    (``GN_*``) run on the bounded, unwhitened vector.
 2. **Projection.** Gauss-Newton minimum-norm steps on the consistency residuals ``R`` alone
    (all decision variables free, bounds kept) bring the best point onto ``|R| <= tol``: a true
-   periodic orbit for a single stride (MODEL.md section 6). With the last penalty weight large,
+   periodic orbit for a single stride (docs/model.md section 6). With the last penalty weight large,
    the step is tiny and the scores barely move; both are recorded.
 
 **Derivatives** (``derivatives``, ``method``). Where the problem's engine has derivatives (the

@@ -240,7 +240,7 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
         "occurrence": "mean" if case.occurrence is None else case.occurrence,
         "engine": case.engine, "mode": case.mode, "steady": case.steady,
         "scores": {k: scores[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm")},
-        "residual_definition": ("norm of the 25 active periodicity residuals (MODEL.md section 6)" if case.kind == "gait"
+        "residual_definition": ("norm of the 25 active periodicity residuals (docs/model.md section 6)" if case.kind == "gait"
                                 else "norm of each stride's 9 event-consistency residuals (feet on the ground at "
                                      "their events, dz = 0 at the apex); the start-minus-end entries measure the gait change"),
         "cost": ev.cost, "cost_terms": ev.terms, "gaits": list(ev.gaits),

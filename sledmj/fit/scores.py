@@ -1,4 +1,4 @@
-"""Scores of a simulated stride sequence against an experimental target (MODEL.md section 7).
+"""Scores of a simulated stride sequence against an experimental target (docs/model.md section 7).
 
 * ``R2_T``: R^2 of the concatenated timing vectors (stride n's entries offset by n, from 0);
 * ``R2_F``: R^2 of the tugline tension against the experimental mean profile, both on the same

@@ -1,4 +1,4 @@
-"""Sensitivity of a transition fit to each leg's Delta k_swing (MODEL.md section 7).
+"""Sensitivity of a transition fit to each leg's Delta k_swing (docs/model.md section 7).
 
 For each leg, ``Delta k_swing`` (the paper's: ``k_swing_<leg>_0 - k_pre_<leg>``, see
 :func:`sledmj.model.parameters.delta_k_swing`) is scaled by ``1 + p`` for ``p`` from -5 % to

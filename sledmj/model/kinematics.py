@@ -1,5 +1,5 @@
 """Geometry of the model written once, in numpy: attachment points, foot heights, leg angles,
-stance lengths, the tugline, and the 27 stride residuals (MODEL.md sections 5-6).
+stance lengths, the tugline, and the 27 stride residuals (docs/model.md sections 5-6).
 
 Every function takes a state (16) or states (N x 16, or any ``(..., 16)``) indexed by
 :mod:`sledmj.model.layout` and a :class:`Geometry` (the constants the geometry needs), and
@@ -80,7 +80,7 @@ def leg_angle_to_vertical(states, leg: int) -> np.ndarray:
 
 
 def foot_height(states, geom: Geometry, leg: int) -> np.ndarray:
-    """Height of leg ``leg``'s foot at rest length: ``h_i - l cos(alpha_i + theta)`` (MODEL.md section 6)."""
+    """Height of leg ``leg``'s foot at rest length: ``h_i - l cos(alpha_i + theta)`` (docs/model.md section 6)."""
     return attachment_height(states, geom, leg) - geom.l * np.cos(leg_angle_to_vertical(states, leg))
 
 
@@ -120,7 +120,7 @@ def residual_tug_distance(states) -> np.ndarray:
 
 
 def stride_residuals(y_start, y_end, foot_heights: np.ndarray, geom: Geometry) -> np.ndarray:
-    """(27) residuals of one stride (MODEL.md section 6, :data:`~sledmj.model.layout.RESIDUAL_NAMES`).
+    """(27) residuals of one stride (docs/model.md section 6, :data:`~sledmj.model.layout.RESIDUAL_NAMES`).
 
     y_start, y_end: (16) states at the stride's start and end apex. foot_heights: (8) the foot
     height of each event's leg at that event, in event-table order (``BL_TD, BL_LO, FL_TD, ...``).

@@ -4,7 +4,7 @@ This is the one module that knows which integer index holds what (in the spirit 
 enums mirrored as Python constants). Everything else indexes by these names; the numba kernels
 import the same integer constants, which numba folds in at compile time.
 
-State (16), MODEL.md section 4, legs ``BL, FL, BR, FR``::
+State (16), docs/model.md section 4, legs ``BL, FL, BR, FR``::
 
     x, dx, z, dz, pitch, dpitch, alpha_BL, dalpha_BL, alpha_FL, dalpha_FL,
     alpha_BR, dalpha_BR, alpha_FR, dalpha_FR, x_load, dx_load
@@ -13,7 +13,7 @@ Event table of a stride (9 columns; a :class:`~sledmj.model.Schedule` row plus t
 
     BL_TD, BL_LO, FL_TD, FL_LO, BR_TD, BR_LO, FR_TD, FR_LO, t_stride
 
-Residuals of a stride (27), MODEL.md section 6: see :data:`RESIDUAL_NAMES`.
+Residuals of a stride (27), docs/model.md section 6: see :data:`RESIDUAL_NAMES`.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ assert all(EVENT_NAMES[ANAT_FROM_MODEL[TIMING_TD[j]]] == f"{LIMB_TO_LEG[limb]}_T
            and EVENT_NAMES[ANAT_FROM_MODEL[TIMING_LO[j]]] == f"{LIMB_TO_LEG[limb]}_LO" for j, limb in enumerate(LIMBS))
 
 # --- residuals -------------------------------------------------------------------------------------
-#: Names of the 27 per-stride residuals (MODEL.md section 6), in order.
+#: Names of the 27 per-stride residuals (docs/model.md section 6), in order.
 RESIDUAL_NAMES: Final[tuple[str, ...]] = (
     "foot_BL_TD", "foot_FL_TD", "foot_BL_LO", "foot_FL_LO",
     "foot_BR_TD", "foot_FR_TD", "foot_BR_LO", "foot_FR_LO",

@@ -184,7 +184,7 @@ class Parameters(Mapping[str, Parameter]):
 
 
 # --------------------------------------------------------------------------------------------
-# The model's parameter set (MODEL.md section 4, Table I)
+# The model's parameter set (docs/model.md section 4, Table I)
 # --------------------------------------------------------------------------------------------
 
 #: name -> (Table-I start value, min, max, unit, meaning)

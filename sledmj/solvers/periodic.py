@@ -1,6 +1,6 @@
 """Periodic gallops: the residual function and a periodic-orbit solver that builds its own guess.
 
-A single periodic stride is a zero of the 27 residuals of MODEL.md section 6 (two of which,
+A single periodic stride is a zero of the 27 residuals of docs/model.md section 6 (two of which,
 the load height and its rate, are identically 0 here and are left out). The solver
 
 1. builds an initial apex state and event times from the template's timing vector and
@@ -18,7 +18,7 @@ orbit with them held, then frees them from it: two smaller problems converge whe
 one, from the built guess, often does not (RotL of Individual 1).
 
 Periodic orbits need ``mu cos(theta_s) = sin(theta_s)`` when every foot residual is zero
-(energy), so ``mu`` is freed, and quadruped parameters as well (:data:`DEFAULT_FREE`; MODEL.md
+(energy), so ``mu`` is freed, and quadruped parameters as well (:data:`DEFAULT_FREE`; docs/model.md
 section 6 reports that with states and times alone the solver stalls on a fold). Newton's method
 from a homotopy end point does not always converge, so :func:`solve_periodic` retries with other
 homotopy schedules (:data:`RETRY_SCHEDULES`); each attempt is deterministic.
@@ -57,7 +57,7 @@ from sledmj.solvers.steps import fd_jacobian, levenberg_marquardt, newton_min_no
 __all__ = ["ACTIVE_RESIDUALS", "DEFAULT_FREE", "PeriodicResult", "SOLVER_RESIDUALS", "gait_of_timing",
            "initial_guess", "periodic_functions", "periodic_residuals", "solve_periodic", "solve_periodic_once"]
 
-#: Parameters the solver frees by default: ``mu`` (energy balance, MODEL.md section 6), the leg and
+#: Parameters the solver frees by default: ``mu`` (energy balance, docs/model.md section 6), the leg and
 #: torso parameters, and the stride's eight swing stiffnesses, which set each swing's duration.
 #: With ``mu`` and ``k_r`` alone the orbit nearest a template is often another gallop.
 DEFAULT_FREE: tuple[str, ...] = (

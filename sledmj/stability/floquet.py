@@ -1,7 +1,7 @@
 """Floquet stability of a periodic gallop: the monodromy of the apex-to-apex return map.
 
 The Poincaré section is the apex of the torso (``dz = 0``, falling through it), where every
-stride starts and ends (MODEL.md section 1). One stride of the event-driven (forward) mode maps
+stride starts and ends (docs/model.md section 1). One stride of the event-driven (forward) mode maps
 an apex state to the next; the section coordinates drop what the section or an exact symmetry
 fixes (``docs/stability.md``):
 

@@ -1,4 +1,4 @@
-"""The right-hand side of the quadruped-load model (MODEL.md section 5), compiled with numba.
+"""The right-hand side of the quadruped-load model (docs/model.md section 5), compiled with numba.
 
 Everything here works on flat arrays for speed; the named objects live in :mod:`sledmj.model`
 and :func:`pack_constants` is the one place that maps them to these arrays.
@@ -89,7 +89,7 @@ def attachment_height(y, c, i):
 
 @njit(cache=True)
 def foot_height(y, c, i):
-    """Height of leg i's foot at rest length: ``h_i - l cos(alpha_i + theta)`` (MODEL.md section 6)."""
+    """Height of leg i's foot at rest length: ``h_i - l cos(alpha_i + theta)`` (docs/model.md section 6)."""
     return attachment_height(y, c, i) - c[C_L] * math.cos(y[L.ALPHA[i]] + y[L.PITCH])
 
 

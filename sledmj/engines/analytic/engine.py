@@ -1,4 +1,4 @@
-"""The analytic engine: the hybrid SLIP-load model integrated to high precision (MODEL.md 4-6)."""
+"""The analytic engine: the hybrid SLIP-load model integrated to high precision (docs/model.md 4-6)."""
 
 from __future__ import annotations
 

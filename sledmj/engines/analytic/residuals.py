@@ -1,4 +1,4 @@
-"""The 27 per-stride residuals of MODEL.md section 6 for the analytic engine: the one definition
+"""The 27 per-stride residuals of docs/model.md section 6 for the analytic engine: the one definition
 is :func:`sledmj.model.kinematics.stride_residuals`, here fed from the constant array ``c``."""
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
-"""Contact gating and sub-step location of touchdown, liftoff and apex (MODEL.md section 5).
+"""Contact gating and sub-step location of touchdown, liftoff and apex (docs/model.md section 5).
 
 The logic here is pure: it scans :class:`Signals` (one row per MuJoCo step, as returned by a
 native multi-step rollout) and says where the first thing happens, without touching MuJoCo.
 
-Gating (the choice made for MODEL.md section 5's touchdown rule): a swinging foot's ground
+Gating (the choice made for docs/model.md section 5's touchdown rule): a swinging foot's ground
 contact is *off* from its liftoff until the foot is above the ground and ahead of its hip or
 shoulder (``h > 0`` and ``psi = alpha + theta > 0``), i.e. until its re-emergence after the
 mid-swing dip below the ground that a rest-length leg makes; it is then *on* until the next

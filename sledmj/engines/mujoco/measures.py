@@ -1,4 +1,4 @@
-"""Model quantities computed from states with the model's own formulas (MODEL.md sections 5-6).
+"""Model quantities computed from states with the model's own formulas (docs/model.md sections 5-6).
 
 These are what the analytic engine reports, evaluated on MuJoCo states: foot heights of the
 rigid rest-length leg, tugline tension, and the 27 per-stride residuals. The formulas are
@@ -34,7 +34,7 @@ def tug_tension(model: Model, states: np.ndarray) -> np.ndarray:
 
 
 def stride_residuals(model: Model, start: np.ndarray, end: np.ndarray, event_states: np.ndarray) -> np.ndarray:
-    """The 27 residuals of one stride (MODEL.md section 6, :data:`RESIDUAL_NAMES`).
+    """The 27 residuals of one stride (docs/model.md section 6, :data:`RESIDUAL_NAMES`).
 
     start, end: (16) states at the stride's start and end apex.
     event_states: (4 x 2 x 16) state of each leg (model order) at its touchdown and liftoff.
