@@ -144,3 +144,27 @@ def test_a_batch_of_perturbed_strides_equals_them_one_by_one():
         np.testing.assert_allclose(b.events, one.events, atol=1e-9)
         np.testing.assert_allclose(b.residuals, one.residuals, atol=1e-8)
     assert np.abs(batch[1].events - batch[0].events).max() > 1e-6  # the perturbation shows
+
+
+@pytest.mark.parametrize("name", ["ind1-tranr-rotl", "ind1-rotl-tranr", "ind1-rotl-tranl"])
+def test_committed_mujoco_transition_fit(name):
+    """A MuJoCo fit of a transition (stride-wise swing stiffnesses, forward mode, started from the
+    analytic fit) meets its R2_w floor and re-simulates on MuJoCo to its stored scores."""
+    from sledmj.fit.cases import load_case
+    from sledmj.fit.pipeline import build_target
+    from sledmj.fit.scores import score
+
+    path = RESULTS / f"{name}-mujoco.json"
+    if not path.is_file():
+        pytest.skip(f"no MuJoCo fit {path.name} committed")
+    sol = load_solution(path)
+    assert sol.schedule is None and sol.meta["mode"] == "forward" and sol.meta["engine"] == "mujoco"
+    assert sol.n_strides == 2 and sol.meta["targets_met"]["R2_w"]
+    traj = MujocoEngine().simulate(sol.model, sol.state0, 2)
+    assert traj.success
+    case = load_case(name)
+    sc = score(traj, build_target(case)).as_dict()
+    for k in ("R2_T", "R2_F", "R2_D", "R2_w"):
+        assert sc[k] == pytest.approx(sol.meta["scores"][k], abs=1e-6), k
+    assert sc["R2_w"] >= case.targets["R2_w"]
+    assert gaits_of(traj.events) == list(build_target(case).gait_sequence)
