@@ -54,6 +54,8 @@ class HeldContrast(FitProblem):
         if consistency_only:
             return super().jacobian(x, r0, residual_weight=residual_weight, step=step, consistency_only=True)
         r, J = super().jacobian(x, None, residual_weight=residual_weight, step=step)
+        if r.size == self.layout.size + 1:  # differenced through :meth:`residuals`: the row is already in
+            return r, J
         return np.append(r, self._held(x)), np.vstack([J, math.sqrt(self.w) * self.g])
 
     def with_engine(self, engine):
