@@ -26,7 +26,6 @@ raised (recorded in ``<out>/<key>.error.json``).
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 
 from sledmj.cli import common

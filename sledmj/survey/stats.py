@@ -19,7 +19,6 @@ bootstrap interval.
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from typing import Any, Iterable, Sequence
 

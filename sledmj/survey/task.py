@@ -13,7 +13,7 @@ file (the caller writes the result, :mod:`sledmj.survey.run`).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
