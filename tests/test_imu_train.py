@@ -304,8 +304,8 @@ def test_mirror_augmentation_doubles_the_sources_and_is_consistent(ind1) -> None
 # ------------------------------------------------------------------ committed models (slow)
 
 MODELS = ROOT / "models" / "imu"
-OWN_FLOOR = (0.87, 0.90)  # issue 16 asks 0.875 / 0.90; Individual 1's measures 0.872 (docs/imu-experiments.md 8.4)
-CROSS_FLOOR = (0.72, 0.0)  # the target is 0.85 both ways; measured 0.727 and (see 8.4), not met
+OWN_FLOOR = (0.87, 0.90)  # issue 16 asks 0.875 / 0.90; they measure 0.872 / 0.905 (docs/imu-experiments.md 8.4)
+CROSS_FLOOR = (0.72, 0.72)  # the target is 0.85 both ways; measured 0.727 and 0.732 (8.4): not met
 
 
 def _score(model_file: str, rec) -> dict:
