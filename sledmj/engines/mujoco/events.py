@@ -199,7 +199,7 @@ KIND_NAMES = ("", "ON", "TD", "LO", "APEX")
 @njit(cache=True)
 def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, phase, blocked, lo_armed,
               complete, prev_h, prev_q, prev_dz, out_kind, out_frac, out_first_compressed, out_first_left):
-    """:meth:`GaitTracker.scan` and the signals of :meth:`_Run.signals`, compiled, on FULLPHYSICS
+    """:meth:`GaitTracker.scan` and the signals of :meth:`sledmj.engines.mujoco.run._Run.signals`, compiled, on FULLPHYSICS
     rows ``rows[:nrows]`` (``q_*``/``v_*``: column of that coordinate in a row).
 
     Writes, per leg, ``out_kind`` (``K_*``: the leg's event at the returned row, or ``K_NONE``)
