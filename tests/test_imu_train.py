@@ -232,7 +232,7 @@ def test_committed_model_meets_the_held_out_targets(ind1) -> None:
     assert ev["footfalls_tested"] >= 300
     assert ev["order_accuracy"] >= 0.95
     assert ev["timing_error_samples"]["median_all"] <= 1.0
-    assert ev["iou_mean"] >= 0.87  # issue 6's target; the committed ensemble measures 0.875
+    assert ev["iou_mean"] >= 0.87  # issue 6's target; the committed ensemble measures 0.872 (issue 16 recipe)
     # gait counts and transition matrix from inferred labels: equal to the video's here (0 and 0, 84
     # strides); a little room for another torch build's rounding
     assert ev["gait_comparison"]["gait_count_abs_diff"] <= 2 and ev["gait_comparison"]["transition_abs_diff"] <= 4
