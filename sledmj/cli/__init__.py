@@ -24,6 +24,7 @@ TOOLS: dict[str, tuple[str, str]] = {
     "imu": ("imu", "stance from the harness IMU (train, predict, evaluate, delay)"),
     "stability": ("stability", "Floquet multipliers of a periodic stride (its monodromy matrix)"),
     "continuation": ("continuation", "continue a periodic gallop in one parameter (a branch of solutions)"),
+    "survey": ("survey", "fit every window of recorded strides on Dask, with intervals and the Delta k test"),
 }
 
 
