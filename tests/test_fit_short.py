@@ -41,7 +41,9 @@ def test_other_nlopt_algorithms_run(algorithm):
 
 def test_time_and_budget_limits_stop_cleanly():
     problem = quick_problem()
-    st = replace(QUICK, restarts=5, max_evaluations=10**6, max_run_evaluations=10**5, max_time=0.5)
+    # far more work than the time allows (31 local runs), so the time limit is what stops it on any machine
+    st = replace(QUICK, restarts=30, max_evaluations=10**6, max_run_evaluations=10**5, max_time=0.3,
+                 min_improvement=0.0)
     res = Fitter(problem, st, progress=False).run(problem.x0())
     assert res.stop == "max_time"  # how long past max_time it stops: python benchmarks/bench_fit.py
     assert res.evaluation.cost <= problem.cost(problem.x0(), residual_weight=1e2)
