@@ -218,7 +218,9 @@ def engines_section(inp: ReportInputs) -> list[str]:
         "",
         "Every result is re-simulated in the forward (event-driven) mode on both engines from its initial state and "
         "parameters. `events` is the largest event-time difference from the fitted stride sequence, in stride "
-        "fractions; R² are the scores of that trajectory.",
+        "fractions; R² are the scores of that trajectory. These re-simulations are stored in each result when it is "
+        "fitted (its `cross_engine`), so a result fitted before an engine changed shows that engine as it was: "
+        "`python -m sledmj.validate` re-checks every result on today's engines.",
         "",
         "Admissibility (largest violation of the forward mode's rules along the fitted sequence: a foot below "
         "ground after re-emerging ahead of the hip and before its touchdown, a stretched stance leg, a falling torso "
