@@ -176,6 +176,10 @@ def _fit_starts(results_dir: Path, templates_path: Path, gait: str) -> list[tupl
     return out
 
 
+#: How the validation's gallops are solved (see :func:`solved_gallops`).
+SOLVE = {"jacobian": "fd"}
+
+
 def solved_gallops(templates_dir: Path | None = None, *, reference_dir: Path | None = None,
                    results_dir: Path | None = None, friction: float | None = None, log=None,
                    with_reference: bool = True) -> list[Case | Unsolved]:
@@ -207,19 +211,25 @@ def solved_gallops(templates_dir: Path | None = None, *, reference_dir: Path | N
             force = float(np.mean(tpl.force_mean))
             timing, duration = tpl.timing_mean, tpl.duration_mean
 
+            # The validated gallops are the orbits the finite-difference solve lands on (SOLVE): the
+            # exact-Jacobian default reaches other orbits of the same templates from the same starts,
+            # and of those Individual 1 TranR's second stride does not reach an apex on MuJoCo (the
+            # orbit is unstable, spectral radius ~2.5, so two strides amplify the engines' difference).
             def built():
-                res = solve_periodic(Model(default_parameters(1), CONSISTENT), timing, duration, force_mean=force, name=name)
+                res = solve_periodic(Model(default_parameters(1), CONSISTENT), timing, duration, force_mean=force, name=name,
+                                     **SOLVE)
                 if not res.success:  # continuation in the swing option: from the authors' orbit
-                    base = solve_periodic(Model(default_parameters(1)), timing, duration, force_mean=force, name=name)
+                    base = solve_periodic(Model(default_parameters(1)), timing, duration, force_mean=force, name=name,
+                                          **SOLVE)
                     if base.success:
                         b = base.solution
                         res = solve_periodic(Model(b.model.params, CONSISTENT), timing, duration,
-                                             guess=(b.state0, b.schedule), name=name)
+                                             guess=(b.state0, b.schedule), name=name, **SOLVE)
                 return res
 
             def from_solution(sol):
                 return lambda: solve_periodic(Model(sol.model.params, CONSISTENT), timing, duration,
-                                              guess=(sol.state0, sol.schedule), name=name)
+                                              guess=(sol.state0, sol.schedule), name=name, **SOLVE)
 
             starts = [("the built guess", built)]
             if with_reference:
