@@ -60,7 +60,8 @@ def main() -> int:
 
     from sledmj.data import load_recording, published_paths
     from sledmj.imu.model import StanceModel
-    from sledmj.imu.train import TrainConfig, predict, train
+    from sledmj.imu.predict import predict
+    from sledmj.imu.train import TrainConfig, train
 
     data = args.data or os.environ.get("SLEDMJ_DATA") or ROOT.parent / "shared" / "data" / "sled-dogs"
     paths = published_paths(data)

@@ -19,7 +19,8 @@ torch = pytest.importorskip("torch")
 from sledmj.data import load_recording  # noqa: E402
 from sledmj.imu.metrics import evaluate_stance  # noqa: E402
 from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, n_parameters  # noqa: E402
-from sledmj.imu.train import TrainConfig, evaluation_block, predict, train  # noqa: E402
+from sledmj.imu.predict import evaluation_block, predict  # noqa: E402
+from sledmj.imu.train import TrainConfig, train  # noqa: E402
 from sledmj.imu.windows import Block  # noqa: E402
 
 IND1 = "Individual_1_GX010290_120_Hz.csv"

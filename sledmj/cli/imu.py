@@ -188,7 +188,7 @@ def run_train(args: argparse.Namespace) -> int:
 
 def run_predict(args: argparse.Namespace) -> int:
     from sledmj.imu.labels import write_labels
-    from sledmj.imu.train import predict
+    from sledmj.imu.predict import predict
 
     model, model_path = _model(args)
     rec, labelled = _load_any(args.recording, args)
@@ -215,7 +215,7 @@ def _evaluate(model, rec, block) -> dict[str, Any]:
     from dataclasses import replace
 
     from sledmj.imu.metrics import evaluate_stance
-    from sledmj.imu.train import evaluation_block, predict
+    from sledmj.imu.predict import evaluation_block, predict
 
     block, why = evaluation_block(model, rec, block)
     pred = predict(model, rec, block=block)
@@ -337,7 +337,7 @@ def run_delay(args: argparse.Namespace) -> int:
         entry = {"recording": rec.name, "file": rec.path.name, "video_labels": video.to_json()}
         text = [format_profile(video, f"{rec.name}, video labels")]
         if model is not None:
-            from sledmj.imu.train import predict
+            from sledmj.imu.predict import predict
 
             inferred = recording_delay(rec, stance=predict(model, rec).stance, segments=args.segments)
             entry["inferred_labels"] = inferred.to_json()

@@ -139,7 +139,7 @@ def write_imu_figure(
     from sledmj.data.locate import published_paths
     from sledmj.data.recording import load_recording
     from sledmj.imu.model import StanceModel
-    from sledmj.imu.train import evaluation_block, predict
+    from sledmj.imu.predict import evaluation_block, predict
 
     root = Path(__file__).resolve().parents[2]
     net = StanceModel.load(model or root / "models" / "imu" / "stance_individual_1.pt")

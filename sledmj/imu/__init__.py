@@ -8,7 +8,8 @@ are numpy-only and import without it.
 * :mod:`sledmj.imu.windows` -- per-recording standardisation of ``ax, ay, az, gx, gy, gz``,
   contiguous time blocks, windows and stitching;
 * :mod:`sledmj.imu.model` -- :class:`StanceNet` (conv front end + bidirectional GRU), ensembles, model files;
-* :mod:`sledmj.imu.train` -- imbalance-aware training on a training block, prediction, leak checks;
+* :mod:`sledmj.imu.train` -- imbalance-aware training on a training block, leak checks;
+* :mod:`sledmj.imu.predict` -- prediction in the canonical frame, the block a model is scored on;
 * :mod:`sledmj.imu.metrics` -- footfall IoU, touchdown order, TD/LO timing, gait comparison;
 * :mod:`sledmj.imu.labels` -- probabilities to labels, labels to a recording CSV;
 * :mod:`sledmj.imu.alignment` -- does the labelling drift against the IMU along a recording
@@ -64,8 +65,8 @@ _TORCH_NAMES = {
     "StanceModel": "sledmj.imu.model",
     "StanceNet": "sledmj.imu.model",
     "TrainConfig": "sledmj.imu.train",
-    "evaluation_block": "sledmj.imu.train",
-    "predict": "sledmj.imu.train",
+    "evaluation_block": "sledmj.imu.predict",
+    "predict": "sledmj.imu.predict",
     "train": "sledmj.imu.train",
 }
 

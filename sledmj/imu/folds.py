@@ -8,7 +8,7 @@ the last 70 % and scores the first 30 % (0.5 s guard gaps). Nothing of the recor
         [--no-mirror] [--no-canonical] [--out DIR] [--json]
 
 Each fold prints the mean stance IoU with and without mirror test-time averaging
-(:func:`sledmj.imu.train.predict`, ``mirror_tta``).
+(:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
 """
 
 from __future__ import annotations
@@ -38,7 +38,8 @@ def training_block_only(recording, config) -> Any:
 
 def run_fold(recording, fold: str, config, model_config, out: Path | None = None) -> dict[str, Any]:
     from sledmj.imu.metrics import evaluate_stance
-    from sledmj.imu.train import TrainConfig, evaluation_block, predict, train
+    from sledmj.imu.predict import evaluation_block, predict
+    from sledmj.imu.train import TrainConfig, train
 
     inner = training_block_only(recording, TrainConfig())
     cfg = dataclasses.replace(config, test_fraction=0.3, test_at="end" if fold == "A" else "start")

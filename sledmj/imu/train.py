@@ -37,9 +37,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from sledmj.imu.labels import binarise
 from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, TrainedRecording, n_parameters
-from sledmj.imu.frame import (Alignment, canonical_imu, from_canonical_clock, mirror_features, mirror_stance,
+from sledmj.imu.frame import (Alignment, canonical_imu, mirror_features, mirror_stance,
                               recording_alignment, to_canonical_clock)
 from sledmj.imu.windows import Block, Standardiser, features, imu_matrix, samples_for, split_blocks
 
@@ -419,97 +418,10 @@ def train(
                        n_parameters=sum(n_parameters(n) for n in nets), message=message)
 
 
-# ------------------------------------------------------------------------- using
-
-
-@dataclass(frozen=True, eq=False)
-class Prediction:
-    """Inferred stance of one recording (or one block of it).
-
-    Attributes:
-        block: the samples predicted.
-        probability: ``(len(block), 4)`` stance probabilities, ``LH, LF, RF, RH``.
-        stance: ``(len(block), 4)`` int8 labels after :func:`binarise`.
-        seconds: wall-clock time of feature extraction + network + labels, s.
-        alignment: the recording's frame and clock the prediction used (None: raw frame, legacy model).
-    """
-
-    block: Block
-    probability: np.ndarray
-    stance: np.ndarray
-    seconds: float
-    alignment: Alignment | None = None
-
-    def full_stance(self, n: int) -> np.ndarray:
-        """``(n, 4)`` stance with the predicted block filled in (zeros, i.e. swing, elsewhere)."""
-        out = np.zeros((n, 4), dtype=np.int8)
-        out[self.block.slice] = self.stance
-        return out
-
-
-def predict(model: StanceModel, recording: Recording, *, block: Block | None = None,
-            alignment: Alignment | None = None, mirror_tta: bool | None = None) -> Prediction:
-    """Infer the stance of ``recording`` (default: all of it) from its IMU alone.
-
-    A model trained in the canonical frame (``settings["frame"] == "canonical"``) sees the
-    recording in that frame (``alignment``, default :func:`sledmj.imu.frame.recording_alignment`),
-    and its output is moved from the canonical clock back onto the recording's label clock.
-    ``mirror_tta`` (default: the model's ``settings["mirror_tta"]``, else off) also runs the
-    network on the mirrored recording and averages its left/right-swapped probabilities in.
-    """
-    t0 = time.perf_counter()
-    torch.set_num_threads(int(model.settings.get("train", {}).get("threads", 2)))
-    block = Block(0, recording.n_samples) if block is None else block
-    s = model.settings
-    canonical = s.get("frame") == "canonical"
-    if canonical and alignment is None:
-        alignment = recording_alignment(recording)
-    x = canonical_features(recording, alignment if canonical else None)
-    prob = model.predict_proba(x, block=block)
-    if mirror_tta is None:
-        mirror_tta = bool(s.get("mirror_tta", False))
-    if mirror_tta:
-        prob = 0.5 * (prob + mirror_stance(model.predict_proba(mirror_features(x), block=block)))
-    if canonical and alignment is not None:
-        prob = from_canonical_clock(prob, alignment, recording.measured_rate_hz)
-    stance = binarise(prob, threshold=s["threshold"], min_stance=s["min_stance"], min_swing=s["min_swing"])
-    return Prediction(block=block, probability=prob, stance=stance, seconds=time.perf_counter() - t0,
-                      alignment=alignment if canonical else None)
-
-
-def evaluation_block(model: StanceModel, recording: Recording, requested: Block | None = None) -> tuple[Block, str]:
-    """The block to score ``model`` on in ``recording``, and why, refusing any leak.
-
-    A recording the model never saw is scored whole (or on ``requested``). For a training
-    recording the default is its held-out test block; a requested block that overlaps the
-    training block is refused.
-
-    Raises:
-        ValueError: the requested block overlaps training samples, or the recording was
-            trained on whole (no held-out block).
-    """
-    record = model.training_record(Path(recording.path).name, recording.n_samples)
-    if record is None:
-        return (requested or Block(0, recording.n_samples)), "unseen recording"
-    train_block = Block(*record.train_block)
-    if requested is None:
-        if record.test_block is None:
-            raise ValueError(
-                f"{recording.path}: the model was trained on all of this recording; there is no held-out block to score"
-            )
-        return Block(*record.test_block), "held-out block"
-    if requested.overlaps(train_block):
-        raise ValueError(
-            f"{recording.path}: block [{requested.start}, {requested.stop}) overlaps the model's training block "
-            f"[{train_block.start}, {train_block.stop}); scoring it would leak training data"
-        )
-    return requested, "requested block (disjoint from training)"
-
-
 def iter_info(result: TrainResult) -> dict[str, Any]:
     """A JSON-ready summary of a training run."""
     return {"seconds": result.seconds, "steps_done": result.steps_done, "n_parameters": result.n_parameters,
             "message": result.message, "loss_history": [list(h) for h in result.loss_history]}
 
 
-__all__ = ["Prediction", "TrainConfig", "TrainResult", "evaluation_block", "iter_info", "plan_split", "predict", "train"]
+__all__ = ["TrainConfig", "TrainResult", "iter_info", "plan_split", "train"]
