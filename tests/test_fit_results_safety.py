@@ -37,8 +37,9 @@ evaluations = {prefit}
 penalties = [1e2, 1e4]
 restarts = {restarts}
 max_evaluations = {evals}
-max_run_evaluations = 600
+max_run_evaluations = {run_evals}
 seed = 2
+{optimizer_extra}
 
 [targets]
 R2_T = 0.5
@@ -47,11 +48,19 @@ residual_norm = 1e-6
 """
 
 
-def _cases(tmp_path: Path, name: str = "tiny-rotl", *, evals: int = 1500, restarts: int = 0, prefit: int = 100) -> Path:
+#: Optimiser settings of a fit that runs until it is stopped: NLopt with no tolerances to end a run and
+#: no skipped restarts (the default exact-Jacobian Levenberg-Marquardt fit of this case ends in ~2 s,
+#: before a Ctrl-C sent a second after its first checkpoint arrives).
+ENDLESS = 'method = "nlopt"\nmin_improvement = 0\nftol_rel = 0\nxtol_rel = 0'
+
+
+def _cases(tmp_path: Path, name: str = "tiny-rotl", *, evals: int = 1500, restarts: int = 0, prefit: int = 100,
+           run_evals: int = 600, optimizer_extra: str = "") -> Path:
     cases = tmp_path / "cases"
     cases.mkdir(exist_ok=True)
     (cases / f"{name}.toml").write_text(CASE.format(name=name, templates=TEMPLATES, evals=evals, restarts=restarts,
-                                                    prefit=prefit))
+                                                    prefit=prefit, run_evals=run_evals,
+                                                    optimizer_extra=optimizer_extra))
     return cases
 
 
@@ -147,7 +156,8 @@ def test_resume_is_announced_and_fresh_ignores_it(tmp_path):
 
 
 def test_a_second_fit_of_the_same_result_is_refused_and_ctrl_c_writes_a_partial(tmp_path):
-    cases, results = _cases(tmp_path, "slow-rotl", evals=200000, restarts=20), tmp_path / "results"
+    cases = _cases(tmp_path, "slow-rotl", evals=200000, restarts=20, run_evals=20000, optimizer_extra=ENDLESS)
+    results = tmp_path / "results"
     env = {k: v for k, v in os.environ.items() if k != "SLEDMJ_RESULTS"}
     env["PYTHONPATH"] = str(ROOT)
     first = subprocess.Popen([sys.executable, "-m", "sledmj.fit", "slow-rotl", "--cases-dir", str(cases),
