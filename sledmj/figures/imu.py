@@ -135,20 +135,22 @@ def write_imu_figure(
     n_strides: int = 4,
     dpi: int = 100,
 ) -> list[Path]:
-    """Run the committed Individual 1 model on its held-out block; write ``imu_stance.png``."""
+    """Run a saved model (default: the default model of ``predict``, ``models/imu/stance_both.pt``) on
+    Individual 1's held-out block; write ``imu_stance.png``."""
     from sledmj.data.locate import published_paths
     from sledmj.data.recording import load_recording
     from sledmj.imu.model import StanceModel
     from sledmj.imu.predict import evaluation_block, predict
 
     root = Path(__file__).resolve().parents[2]
-    net = StanceModel.load(model or root / "models" / "imu" / "stance_individual_1.pt")
+    path = Path(model) if model else root / "models" / "imu" / "stance_both.pt"
+    net = StanceModel.load(path)
     rec = load_recording(published_paths(data)[0])
     block, why = evaluation_block(net, rec)
     pred = predict(net, rec, block=block)
     fig = imu_stance_figure(
         rec, pred.full_stance(rec.n_samples), n_strides=n_strides, within=(block.start, block.stop),
-        title=f"{rec.name}, {why} (never seen in training): stance from video vs from the harness IMU",
+        title=f"{rec.name}, {why} (never seen in training): stance from video vs from the harness IMU ({path.name})",
     )
     return save(fig, out_dir, "imu_stance", ("png",), dpi=dpi)
 
