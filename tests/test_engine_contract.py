@@ -219,3 +219,36 @@ def test_the_same_stride_agrees_between_the_engines():
     assert abs(m.events[0, T_STRIDE] - T) / T < EVENT_TOLERANCE
     u = np.linspace(0.0, 1.0, 101)
     assert r2(a.tension_at(u * T), m.tension_at(u * m.events[0, T_STRIDE])) >= TENSION_R2
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("name, value, rule", [("M_L", -0.1, "positive"), ("k", 0.0, "positive"),
+                                               ("l_b", 1.2, r"in \[0, 1\]"), ("k_swing_FR_0", -2.0, "positive")])
+def test_an_unphysical_model_is_refused_by_name_in_one_line(engine, gallop, name, value, rule):
+    """Both engines run ``Model.validate`` before simulating: a bad parameter (its bounds widened,
+    so only physics refuses it) is a one-line :class:`ParameterError` naming it, not a traceback
+    from the integrator or MuJoCo's compiler."""
+    from sledmj.errors import ParameterError
+
+    model = gallop.model_for(1)
+    bad = model.with_params(model.params.set(name, min=-1e9, max=1e9).set(name, value=value))
+    with pytest.raises(ParameterError, match=rf"parameter '{name}' \(.*\) must be {rule}, got {value:g}") as info:
+        get_engine(engine).simulate(bad, gallop.state0, 1)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_the_simulate_command_refuses_an_unphysical_model_in_one_line_on_each_engine(engine, tmp_path, capsys):
+    import json
+
+    from sledmj.cli.simulate import main
+
+    d = json.loads((RESULTS_DIR / f"{CROSS_RESULT}.json").read_text())
+    d["parameters"]["k_t"].update(value=-1.0, min=-5.0)
+    bad = tmp_path / "neg.json"
+    bad.write_text(json.dumps(d))
+    out = tmp_path / "o.npz"
+    assert main(["--solution", str(bad), "--engine", engine, "--mode", "forward", "--out", str(out), "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "parameter 'k_t' (tugline stiffness) must be non-negative, got -1" in err[0], err
+    assert not out.exists()

@@ -133,9 +133,11 @@ class MujocoEngine:
 
         Every leg starts in swing: for a solution whose schedule has a stance spanning the start
         apex, :func:`check_start` raises :class:`StanceAtStartError` naming the leg. A
-        ``schedule`` (the prescribed mode) raises :class:`~sledmj.errors.UnsupportedError`.
+        ``schedule`` (the prescribed mode) raises :class:`~sledmj.errors.UnsupportedError`. An
+        unphysical model is refused by name (:meth:`Model.validate`, as the analytic engine does).
         """
         require(self, mode="forward" if schedule is None else "prescribed")
+        model.validate()
         return self._simulate(model, state0, strides, None)
 
     def prepare(self, model: Model) -> "MujocoRunner":
