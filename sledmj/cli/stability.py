@@ -6,7 +6,7 @@
         [--method exact|fd] [--step H] [--plot F.png] [--json]
 
     python -m sledmj.stability margin --solution F.json [--case NAME] [--targets 2 1.5 1.2 1]
-        [--weights 10 100 1000 10000] [--samples N] [--out F.json [--overwrite]] [--json]
+        [--weights 10 100 1000 10000] [--samples N] [--cold-starts N] [--out F.json [--overwrite]] [--json]
 
 ``--json`` prints ``multipliers`` (``[re, im]``, largest modulus first), ``moduli``,
 ``neutral`` (index of the multiplier taken as the neutral family direction, or -1),
@@ -20,7 +20,8 @@ each ``--targets`` value the fit's cost plus ``w_s sum max(0, |lambda| - target)
 ``--weights`` value in turn, the trade-off curve of the Table II scores against the spectral
 radius, every verdict checked against perturbed forward runs; ``--samples N`` also refits ``N``
 perturbed starts without the margin (:func:`sledmj.stability.optima.sample_optima`) for the
-spread of the spectral radius over near-equal optima. ``--out`` writes the whole record as JSON
+spread of the spectral radius over near-equal optima, and ``--cold-starts N`` fits the case
+from its cold start with seeds 1..N (:func:`sledmj.stability.optima.sample_cold_starts`). ``--out`` writes the whole record as JSON
 (atomically; an existing file only with ``--overwrite``); ``--json`` prints it.
 """
 
@@ -91,6 +92,8 @@ def build_margin_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-iter", type=common.positive_int, default=25, help="iterations of each LM run (default 25)")
     p.add_argument("--samples", type=common.non_negative_int, default=0,
                    help="refits from perturbed starts without the margin (default 0)")
+    p.add_argument("--cold-starts", type=common.non_negative_int, default=0,
+                   help="also fit the case from its cold start with seeds 1..N (default 0)")
     p.add_argument("--seed", type=common.non_negative_int, default=0, help="seed of the samples' perturbations")
     p.add_argument("--out", default=None, metavar="F.json", help="write the record here (atomically)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
@@ -109,7 +112,7 @@ def run_margin(args: argparse.Namespace) -> int:
     from sledmj.atomic import atomic_write_json, json_safe
     from sledmj.fit import load_case
     from sledmj.stability.margin import DEFAULT_WEIGHTS, tradeoff
-    from sledmj.stability.optima import case_problem, sample_optima, spread
+    from sledmj.stability.optima import case_problem, sample_cold_starts, sample_optima, spread
 
     common.refuse_overwrite(args.out, [("the solution", args.solution)])
     if args.out is not None and Path(args.out).exists() and not args.overwrite:
@@ -131,12 +134,14 @@ def run_margin(args: argparse.Namespace) -> int:
                      max_iter=args.max_iter, note=note)
     doc = {"case": case.name, "solution": str(args.solution), "targets_floors": dict(case.targets),
            "weights": list(args.weights or DEFAULT_WEIGHTS), "max_iter": args.max_iter, **curve}
-    if args.samples:
-        samples = sample_optima(problem, case, x0, samples=args.samples, seed=args.seed, note=note)
+    if args.samples or args.cold_starts:
+        samples = sample_optima(problem, case, x0, samples=args.samples, seed=args.seed, note=note) if args.samples else []
+        if args.cold_starts:
+            samples += sample_cold_starts(case, range(1, args.cold_starts + 1), note=note)
         doc["samples"] = samples
         start = {"sample": "start", "sigma": 0.0, **curve["start"]}
         doc["spread"] = spread([start, *samples])
-    doc.update(samples_requested=args.samples, seed=args.seed, cpu_seconds=time.process_time() - t0,
+    doc.update(samples_requested=args.samples, cold_starts=args.cold_starts, seed=args.seed, cpu_seconds=time.process_time() - t0,
                code_version=__version__, git_commit=commit)
     doc = json_safe(doc)
     if args.out is not None:

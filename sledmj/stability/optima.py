@@ -12,6 +12,9 @@ Marquardt stage at the result's penalty weight with no restarts, projects onto `
 takes the exact Floquet verdict of the periodic orbit reached. The spread of the spectral radius
 over the samples within ``0.005`` of the best ``R2_w`` is the "fits' choice" among near-equal
 optima (``docs/stability.md`` section 5).
+
+:func:`sample_cold_starts` samples further away: the whole fit of the case from its cold start
+(:func:`sledmj.fit.fit_case`, nothing written), once per seed of the fitter's restarts.
 """
 
 from __future__ import annotations
@@ -65,7 +68,7 @@ def whitening(problem: FitProblem, x: np.ndarray, floor: float = 1e-3) -> np.nda
 
 
 def sample_optima(problem: FitProblem, case: FitCase, x0: np.ndarray, *, samples: int = 12,
-                  sigmas: Sequence[float] = (0.3, 1.0, 3.0), seed: int = 0,
+                  sigmas: Sequence[float] = (0.3, 1.0, 3.0, 10.0), seed: int = 0,
                   note: Callable[[str], None] | None = None) -> list[dict]:
     """``samples`` refits from perturbed starts (see the module docstring), each a record with the
     sample's ``sigma``, its scores, floors met, spectral radius and its forward check."""
@@ -107,3 +110,26 @@ def spread(records: Sequence[dict], *, near: float = NEAR_EQUAL) -> dict:
             "rho_min": min(rhos), "rho_max": max(rhos), "rho_all": sorted(rhos),
             "any_stable": any(r["stable"] for r in near_eq),
             "forward_checks_agree": all(bool(r["forward"].get("agrees")) for r in near_eq)}
+
+
+def sample_cold_starts(case: FitCase, seeds: Sequence[int], *, note: Callable[[str], None] | None = None) -> list[dict]:
+    """The case fitted from its cold start once per seed (:func:`sledmj.fit.fit_case`, nothing
+    written, no cross-engine check), each a record as :func:`sample_optima`'s."""
+    from sledmj.fit import fit_case
+
+    out = []
+    for seed in seeds:
+        t0 = time.process_time()
+        res = fit_case(case, write=False, progress=False, seed=int(seed), cross_check=False, note=lambda _t: None)
+        problem = case_problem(res.solution, case)
+        pt = assess(problem, problem.x0(), target=float("inf"), weight=0.0, floors=case.check)
+        rec = {"sample": f"cold start, seed {seed}", "sigma": None, "seed": int(seed), **pt.to_json_dict(),
+               "evaluations": int(res.row.get("evaluations", 0)), "cpu_seconds": time.process_time() - t0,
+               "stop": res.stop}
+        for key in ("target", "weight", "reached", "monodromies", "lm", "projection"):
+            rec.pop(key, None)
+        out.append(rec)
+        if note is not None:
+            note(f"cold start (seed {seed}): rho {pt.spectral_radius:.4f}, R2_w {pt.scores['R2_w']:.4f}, "
+                 f"|R| {pt.scores['residual_norm']:.1e} ({rec['cpu_seconds']:.1f} s CPU)")
+    return out
