@@ -1,19 +1,22 @@
 """Speed of the analytic engine: seconds per stride, RHS evaluations, periodic-orbit solves.
 
-Run: ``python benchmarks/bench_analytic.py [--reference ../shared/reference] [--repeat 50]``
+Run: ``python benchmarks/bench_analytic.py [--reference ../shared/reference] [--repeat 50] [--jitter 0]``
 
 Prints, for every anchor solution (prescribed mode at the conformance tolerance 1e-10), the
 median wall time per stride and the RHS evaluations per stride; the same stride integrated by
 ``scipy.integrate.solve_ivp(method="DOP853")`` calling the same compiled right-hand side (the
 Python-loop baseline); forward (event-driven) mode; and the periodic-orbit solve of each
-gallop of both dogs' committed templates, with exact Jacobians (the default) beside finite
-differences (``jacobian="fd"``, the path of before) and ``method="trf"``, in the same run.
+gallop of both dogs' committed templates from the built guess (:data:`BUILT_GUESS` says what that
+means), with exact Jacobians (the default) beside finite differences (``jacobian="fd"``, the path
+of before), ``method="trf"`` and the direct exact Newton solve, in the same run, CPU and wall time
+(``--periodic exact,fd`` picks variants; ``--periodic-only`` skips the anchors).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import time
 from pathlib import Path
 
 import numpy as np
@@ -61,17 +64,88 @@ def scipy_stride(sol, rtol: float) -> None:
     solve_ivp(f, (t, T), y, method="DOP853", rtol=rtol, atol=rtol)
 
 
+#: periodic-solve variants: ``solve_periodic`` keyword arguments (``direct``: see :func:`direct_newton`)
+VARIANTS: dict[str, dict] = {
+    "exact": {},  # the default: exact Jacobians, Broyden-updated between exact rebuilds
+    "exact-fresh": {"refresh": True},  # a fresh exact Jacobian at every iterate
+    "fd": {"jacobian": "fd"},  # finite differences (the path of before; sledmj.validate's)
+    "trf": {"method": "trf"},  # scipy's trust-region homotopy, exact Jacobians (the fits' cold start)
+    "trf-fd": {"method": "trf", "jacobian": "fd"},
+    "direct": {},
+}
+
+BUILT_GUESS = ("'from the built guess': Table-I default parameters (Model.default()), the apex state and event\n"
+               "times built by sledmj.solvers.periodic.initial_guess from the template's mean timing, mean stride\n"
+               "time and mean tugline force alone (no fitted values, no jitter); numba kernels compiled and warmed\n"
+               "before timing; CPU = time.process_time of the whole solve_periodic call, wall beside it")
+
+
+def direct_newton(g, fm: float):
+    """Exact minimum-norm Newton on the residuals alone from the built guess (no template pull,
+    no homotopy, DEFAULT_FREE): what the direct solve gives. Returns (|R|, timing rms, gait,
+    strides simulated, exact Jacobians, message)."""
+    from sledmj.solvers.periodic import DEFAULT_FREE, gait_of_timing, periodic_functions, periodic_residuals
+    from sledmj.solvers.steps import newton_min_norm
+
+    pf = periodic_functions(Model.default(), g.timing_mean, g.duration_mean, free_params=DEFAULT_FREE, force_mean=fm)
+    nw = newton_min_norm(pf.resid, pf.x0, pf.lo, pf.hi, tol=0.3e-9, max_iter=40, jac=pf.jac)
+    m, s, sch = pf.split(nw.x)
+    tv = sch.normalised_timing()[0]
+    rms = float(np.sqrt(np.mean(((tv - g.timing_mean + 0.5) % 1.0 - 0.5) ** 2)))
+    rn = float(np.linalg.norm(periodic_residuals(m, s, sch, pf.engine)))
+    return rn, rms, gait_of_timing(tv), pf.count[0], pf.jac_count[0], nw.message
+
+
+def periodic_section(variants) -> None:
+    """Every gallop of both dogs' committed templates, each variant in turn, CPU and wall time."""
+    g0 = load_templates(ROOT / "fitting" / "templates" / "individual_1.json").gaits["RotR"]
+    for kw in ({}, {"jacobian": "fd"}):  # warm-up: compile/load every kernel the solves call
+        solve_periodic(Model.default(), g0.timing_mean, g0.duration_mean, free_params=("mu",), max_newton=1,
+                       stage_iterations=2, **kw)
+    print("\nperiodic-orbit solve of every gallop from the built guess, variants in the same run:")
+    print(BUILT_GUESS)
+    print("(exact: the default, exact Jacobians Broyden-updated in between; fd: finite differences; trf: the fits'\n"
+          " cold start; direct: exact Newton on R alone, no template pull; timing rms: distance of the orbit's\n"
+          " events to the template's, stride fractions; strides: simulated; jac: exact Jacobians; runs: attempts)")
+    print(f"  {'gallop':11s} {'variant':11s} {'CPU s':>6s} {'wall s':>6s} {'|R|':>8s} {'gait':5s} {'timing rms':>10s} "
+          f"{'strides':>7s} {'jac':>4s} {'runs':>4s}  message")
+    for ind in (1, 2):
+        tpi = load_templates(ROOT / "fitting" / "templates" / f"individual_{ind}.json")
+        for gait, g in tpi.gaits.items():
+            fm = float(np.mean(g.force_mean))
+            for label in variants:
+                c0, w0 = time.process_time(), time.perf_counter()
+                if label == "direct":
+                    rn, rms, got, nsim, njac, msg = direct_newton(g, fm)
+                    runs = 1
+                else:
+                    r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, **VARIANTS[label])
+                    rn, rms, got, nsim, njac, runs, msg = (r.residual_norm, r.timing_rms, r.gait, r.evaluations,
+                                                           r.jacobians, r.attempts, r.message)
+                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+                print(f"  ind{ind} {gait:6s} {label:11s} {cpu:6.2f} {wall:6.2f} {rn:8.1e} {got:5s} {rms:10.4f} "
+                      f"{nsim:7d} {njac:4d} {runs:4d}  {msg}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reference", type=Path, default=ROOT.parent / "shared" / "reference")
     ap.add_argument("--repeat", type=int, default=50)
     ap.add_argument("--jitter", type=int, default=6, metavar="N",
                     help="periodic solves from N starts: the built guess with its state scaled by 1 + 1e-6 N(0, 1)")
+    ap.add_argument("--periodic", default="exact,fd,trf,direct", metavar="V,V",
+                    help=f"periodic-solve variants, in the same run (of {', '.join(VARIANTS)}; empty: none)")
+    ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
     args = ap.parse_args()
+    args.periodic = [v for v in args.periodic.split(",") if v]
+    bad = [v for v in args.periodic if v not in VARIANTS]
+    if bad:
+        ap.error(f"--periodic: unknown variant(s) {', '.join(bad)} (choose from {', '.join(VARIANTS)})")
     eng = AnalyticEngine(rtol=1e-10, atol=1e-10)
     eng_nodense = AnalyticEngine(rtol=1e-10, atol=1e-10, dense=False)
-    files = sorted((args.reference / "anchor-solutions").glob("*.mat"))
-    print(f"{'solution':34s} {'ms/stride':>9s} {'no dense':>9s} {'RHS/stride':>10s} {'scipy ms':>9s} {'forward ms':>10s}")
+    files = [] if args.periodic_only else sorted((args.reference / "anchor-solutions").glob("*.mat"))
+    if files:
+        print(f"{'solution':34s} {'ms/stride':>9s} {'no dense':>9s} {'RHS/stride':>10s} {'scipy ms':>9s} {'forward ms':>10s}")
     per = []
     for f in files:
         sol = read_anchor(f).solution
@@ -83,23 +157,14 @@ def main() -> None:
         t_fw = median_time(lambda: eng.simulate(sol.model, sol.state0, 1), max(3, args.repeat // 5))
         per.append(t_pre)
         print(f"{f.stem:34s} {1e3 * t_pre:9.3f} {1e3 * t_nd:9.3f} {nfev:10.0f} {1e3 * t_sp:9.1f} {1e3 * t_fw:10.3f}")
-    print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
-    print("\nperiodic-orbit solve from the built guess (s): exact Jacobians (default, Broyden-updated between")
-    print("exact rebuilds), exact at every iteration (refresh=True), finite differences (jacobian='fd', before),")
-    print("and method='trf' with exact and with FD Jacobians:")
-    variants = (("exact", {}), ("exact-fresh", {"refresh": True}), ("fd", {"jacobian": "fd"}),
-                ("trf", {"method": "trf"}), ("trf-fd", {"method": "trf", "jacobian": "fd"}))
-    for ind in (1, 2):
-        tpi = load_templates(ROOT / "fitting" / "templates" / f"individual_{ind}.json")
-        for gait, g in tpi.gaits.items():
-            for label, kw in variants:
-                r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean,
-                                   force_mean=float(np.mean(g.force_mean)), **kw)
-                print(f"  ind{ind} {gait:6s} {label:11s} {r.seconds:6.2f} s  |R| = {r.residual_norm:.1e}  gait {r.gait:5s} "
-                      f"strides simulated {r.evaluations:5d}  {r.message}", flush=True)
+    if per:
+        print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
+    if args.periodic:
+        periodic_section(args.periodic)
     tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
     if args.jitter:
-        print(f"\nperiodic solve (default method) from {args.jitter} jittered starts per gallop (seeds 0..{args.jitter - 1}):")
+        print(f"\nperiodic solve (default method) from {args.jitter} jittered starts per Individual 1 gallop "
+              f"(the built guess's state times 1 + 1e-6 N(0, 1), seeds 0..{args.jitter - 1}; CPU s):")
         for gait, g in tp.gaits.items():
             fm = float(np.mean(g.force_mean))
             model = Model.default()
@@ -107,9 +172,10 @@ def main() -> None:
             times, ok = [], 0
             for seed in range(args.jitter):  # default method (exact Jacobians)
                 noise = 1.0 + 1e-6 * np.random.default_rng(seed).standard_normal(16)
+                c0 = time.process_time()
                 r = solve_periodic(model, g.timing_mean, g.duration_mean, force_mean=fm,
                                    guess=(State(np.asarray(state.vector) * noise), sched))
-                times.append(r.seconds)
+                times.append(time.process_time() - c0)
                 ok += r.success
             print(f"  {gait:6s} converged {ok}/{args.jitter}  median {statistics.median(times):.2f} s  "
                   f"max {max(times):.2f} s  over 2 s: {sum(t > 2.0 for t in times)}")

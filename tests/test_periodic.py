@@ -105,5 +105,8 @@ def test_finite_difference_path_is_kept_and_finds_the_same_gallop():
     b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, **kw)
     assert a.success and b.success and a.gait == b.gait == "TranR"
     assert a.residual_norm <= 1e-9 and b.residual_norm <= 1e-9
+    # the counters the benchmark prints: exact Jacobians only on the exact path, differences as strides
+    assert b.jacobians > 0 and a.jacobians == 0
+    assert a.evaluations > b.evaluations and a.attempts >= 2 and b.attempts >= 2  # steady level, then the refinement
     with pytest.raises(ValueError, match="jacobian"):
         solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="broyden")

@@ -142,7 +142,13 @@ def periodic_residuals(model: Model, state0: State, schedule: Schedule, engine: 
 
 @dataclass(frozen=True)
 class PeriodicResult:
-    """Outcome of :func:`solve_periodic`."""
+    """Outcome of :func:`solve_periodic`.
+
+    ``residual_norm``: |R| of every active residual (dimensionless, docs/model.md section 6);
+    ``timing_rms``: RMS of the event times' distance to the template (stride fractions);
+    ``duration_error``: stride time minus the template's (s); ``evaluations``: strides simulated;
+    ``seconds``: wall time of the solve (s).
+    """
 
     solution: Solution
     residual_norm: float
@@ -155,6 +161,10 @@ class PeriodicResult:
     evaluations: int
     seconds: float
     history: list[float] = field(default_factory=list)
+    #: exact Jacobians taken (stride sensitivities; 0 on the finite-difference path, whose
+    #: differences are counted in ``evaluations``) and the :func:`solve_periodic_once` runs made
+    jacobians: int = 0
+    attempts: int = 1
 
 
 #: Homotopy schedules tried in turn until one converges (template weights of stage 2).
@@ -216,16 +226,18 @@ def solve_periodic(
     """
     t0 = time.perf_counter()
     free = tuple(DEFAULT_FREE if free_params is None else free_params)
-    evaluations = 0
+    evaluations = n_jac = attempts = 0
     best: PeriodicResult | None = None
 
     def attempt(m: Model, names: Sequence[str], schedule_list, guess=None) -> PeriodicResult:
-        nonlocal evaluations, best
+        nonlocal evaluations, n_jac, attempts, best
         last = None
         for weights in schedule_list:
             res = solve_periodic_once(m, timing, duration, free_params=names, guess=guess,
                                       template_weights=tuple(weights), **options)
             evaluations += res.evaluations
+            n_jac += res.jacobians
+            attempts += 1
             if best is None or (res.success and not best.success) or (not best.success and res.residual_norm < best.residual_norm):
                 best = res
             last = res
@@ -247,7 +259,7 @@ def solve_periodic(
         done = attempt(model, free, schedules, guess)
     out = done if done.success else best
     assert out is not None
-    return replace(out, evaluations=evaluations, seconds=time.perf_counter() - t0)
+    return replace(out, evaluations=evaluations, jacobians=n_jac, attempts=attempts, seconds=time.perf_counter() - t0)
 
 
 def periodic_functions(model: Model, timing: Sequence[float], duration: float, *,
@@ -260,7 +272,8 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
     ``free_params`` free, the state but ``x`` and ``dz``, and the events; its bounds), ``resid(x)``
     (:data:`SOLVER_RESIDUALS`), ``template_terms(x, w)``, ``jac(x)`` and ``template_jac(x, w)``
     (their exact Jacobians; None with ``jacobian="fd"`` or an engine without derivatives),
-    ``split(x)`` (the model, state and schedule of ``x``), ``count`` (simulations), ``engine``
+    ``split(x)`` (the model, state and schedule of ``x``), ``count`` (simulations), ``jac_count``
+    (exact Jacobians), ``engine``
     and ``model``.
     """
     target = np.asarray(timing, dtype=float)
@@ -273,6 +286,7 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
     lo, hi = space.bounds(scaled=True)
     x0 = np.clip(space.as_vector(scaled=True), lo + 1e-9, hi - 1e-9)
     count = [0]
+    jac_count = [0]
     dmap = DecisionMap(space, 1)
     runner = fast.prepare(model)
 
@@ -307,6 +321,7 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
         lo_u, hi_u = dmap.lower, dmap.upper
 
         def jac(x: np.ndarray) -> np.ndarray:
+            jac_count[0] += 1
             values, y0, table = dmap.arrays(x)
             try:
                 jj = jacobians(jrunner, values, y0, 1, table)
@@ -326,7 +341,8 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
             out = np.vstack([w * d_ev[list(ANAT_FROM_MODEL)], w * ev_rows[T_STRIDE] / duration])
             return out * inside
 
-    return SimpleNamespace(engine=fast, model=model, x0=x0, lo=lo, hi=hi, count=count, split=split, resid=resid,
+    return SimpleNamespace(engine=fast, model=model, x0=x0, lo=lo, hi=hi, count=count, jac_count=jac_count,
+                           split=split, resid=resid,
                            resid_stage=resid_stage,
                            template_terms=template_terms, jac=jac, template_jac=template_jac, dmap=dmap)
 
@@ -443,5 +459,5 @@ def solve_periodic_once(
         solution=sol, residual_norm=rn, success=ok, message=msg, gait=gait, target_gait=target_gait,
         timing_rms=float(np.sqrt(np.mean(((tv - target + 0.5) % 1.0 - 0.5) ** 2))),
         duration_error=float(sch.durations[0] - duration), evaluations=count[0],
-        seconds=time.perf_counter() - t0, history=history,
+        seconds=time.perf_counter() - t0, history=history, jacobians=pf.jac_count[0],
     )
