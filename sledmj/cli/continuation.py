@@ -3,7 +3,7 @@
 ::
 
     python -m sledmj.continuation --solution F.json --param NAME --range A B [--max-points N]
-        [--direction up|down|both] [--pin t_stride|speed] [--ds DS] --out DIR [--plot F.png] [--json]
+        [--direction up|down|both] [--pin t_stride|speed] [--ds DS] [--switch] --out DIR [--plot F.png] [--json]
 
 ``NAME``: a model parameter (``mu``, ``theta_s``, ``M_L``, ``k_t``, ...), ``k_swing_<limb>``
 (a leg's steady swing stiffness), ``k_swing_hind_diff`` / ``k_swing_hind_sum`` (LH and RH) or
@@ -15,7 +15,12 @@ a rerun resumes an interrupted branch and returns a finished one as it is. ``--j
 ``neimark_sacker`` -- ``value``, ``multipliers``), ``reason`` (why the branch ended) and
 ``seconds_per_point``; ``--direction both`` runs both senses into ``DIR/up`` and ``DIR/down`` and
 prints ``branches`` (one such object each). ``--plot`` draws the spectral radius along the
-branch(es) with the special points. The mathematics: ``docs/continuation.md``.
+branch(es) with the special points. ``--switch``: at every period doubling the two-stride branch
+born there is continued too (same range and point budget), into ``DIR/doubled_<i>`` (``i`` the
+event's index), and each branch object gains ``doubled`` (one object per period doubling, with
+``strides: 2``, ``origin`` -- the refined period doubling -- and its ``points``, each with
+``strides: 2`` and ``amplitude``, the scaled distance between the two strides' apex states).
+The mathematics: ``docs/continuation.md``.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from collections.abc import Sequence
 from sledmj.cli import common
 
 _POINT_KEYS = ("value", "solution", "residual_norm", "spectral_radius", "stable", "gait")
+_DOUBLED_KEYS = _POINT_KEYS + ("strides", "amplitude", "stride_times")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,6 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pin", choices=("t_stride", "speed"), default="t_stride",
                    help="what picks one orbit of the family: the stride time (default) or the mean speed")
     p.add_argument("--ds", type=float, default=0.1, help="initial arclength step, scaled units (default 0.1)")
+    p.add_argument("--switch", action="store_true",
+                   help="at each period doubling, continue the period-doubled (two-stride) branch too, into DIR/doubled_<i>")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--plot", metavar="F.png", default=None, help="draw the spectral radius along the branch")
     common.add_json(p, "the branch")
@@ -59,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     a, b = args.range
     if not a < b:
         raise common.UsageError(f"--range A B needs A < B, got {a:g} {b:g}")
+    if args.switch and args.pin != "t_stride":
+        raise common.UsageError("--switch continues the two-stride branch with the period pinned: use it with --pin t_stride")
     settings = Settings(ds=args.ds, max_points=args.max_points)
     senses = {"up": 1.0, "down": -1.0} if args.direction == "both" else {args.direction: 1.0 if args.direction == "up" else -1.0}
     log = (lambda s: None) if args.json else (lambda s: print(s, file=sys.stderr))
@@ -71,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
                      "points": [{k: p[k] for k in _POINT_KEYS} for p in doc["points"]],
                      "events": doc["events"], "reason": doc["reason"], "seconds_per_point": doc["seconds_per_point"],
                      "out": str(where)})
+        if args.switch:
+            pairs = _switch(sol, args, (a, b), doc, where, settings, log)
+            outs[-1]["doubled"] = [o for o, _ in pairs]
+            docs += [d for _, d in pairs]
     if args.plot:
         _plot(docs, f"{sol.name}: {args.param}", args.plot)
     if args.json:
@@ -82,7 +96,30 @@ def run(args: argparse.Namespace) -> int:
                   f"ended: {o['reason']}; {len(o['events'])} special point(s) -> {o['out']}")
             for e in o["events"]:
                 print(f"  {e['kind']} at {args.param} = {e['value']:.6g}")
+            for d in o.get("doubled", []):
+                vals = [p["value"] for p in d["points"]] or [float("nan")]
+                amp = [p["amplitude"] for p in d["points"]] or [float("nan")]
+                print(f"  doubled branch from {args.param} = {d['origin']['value']:.9g}: {len(d['points'])} two-stride points, "
+                      f"{args.param} {min(vals):.6g} .. {max(vals):.6g}, amplitude up to {max(amp):.3g}, ended: {d['reason']} -> {d['out']}")
     return 0
+
+
+def _switch(sol, args, lam_range, doc, where: Path, settings, log) -> list[tuple[dict, dict]]:
+    """(summary for --json, branch document) of the two-stride branch of every period doubling of ``doc``."""
+    from dataclasses import replace
+
+    from sledmj.continuation.switch import run_doubled
+
+    out = []
+    for i, e in enumerate(doc["events"]):
+        if e["kind"] != "period_doubling":
+            continue
+        d = run_doubled(sol, args.param, lam_range, doc, i, where / f"doubled_{i}", settings=replace(settings), log=log)
+        out.append(({"solution": sol.name, "param": args.param, "strides": 2,
+                    "origin": {k: d["origin"][k] for k in ("value", "multiplier", "eigenvector_alignment")},
+                    "points": [{k: p[k] for k in _DOUBLED_KEYS} for p in d["points"]], "events": d["events"],
+                    "reason": d["reason"], "seconds_per_point": d["seconds_per_point"], "out": str(where / f"doubled_{i}")}, d))
+    return out
 
 
 def _plot(docs, title: str, path: str) -> None:

@@ -83,6 +83,38 @@ def fingerprint(solution: Solution, param: str, lam_range, settings: Settings) -
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
+def make_system(solution: Solution, param: str, pin: str = "t_stride", method: str = "exact", engine=None) -> GallopSystem:
+    """The one-stride periodic system of ``solution`` in ``param`` (the energy parameter ``mu``, or
+    ``theta_s`` when ``mu`` is continued), on the analytic engine at 1e-12 unless ``engine`` is given."""
+    if engine is None:
+        from sledmj.engines.analytic import AnalyticEngine
+
+        engine = AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
+    cp = continuation_parameter(param, solution.model)
+    return GallopSystem(solution, cp, engine, energy="theta_s" if "mu" in cp.coefficients else "mu", pin=pin,
+                        method=method)
+
+
+def load_checkpoint(path: Path, fp: str, inspector: Callable[[np.ndarray], Inspection],
+                    log: Callable[[str], None]) -> tuple[dict[str, Any] | None, Branch | None]:
+    """(the finished branch document at ``path``, or None; the interrupted branch to resume, or None)."""
+    if not path.is_file():
+        return None, None
+    old = json.loads(path.read_text(encoding="utf-8"))
+    if old.get("fingerprint") == fp and old.get("reason"):
+        log(f"{path}: this branch is already complete ({old['reason']}); not recomputed")
+        return old, None
+    if old.get("fingerprint") == fp and old.get("points"):
+        start = Branch()
+        for d in old["points"]:
+            u = np.array(d["u"])
+            start.points.append(Point(u, np.array(d["tangent"]), d["residual_norm"], d["ds"],
+                                      d["newton_iterations"], inspector(u)))
+        log(f"{path}: resuming from point {len(start.points) - 1} of an interrupted run")
+        return None, start
+    return None, None
+
+
 def _point_doc(k: int, p: Point, system: GallopSystem) -> dict[str, Any]:
     info = p.inspection.info
     return {
@@ -103,34 +135,19 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
                engine=None, settings: Settings = Settings(), direction: float = 1.0, method: str = "exact",
                pin: str = "t_stride", log: Callable[[str], None] = lambda s: None) -> dict[str, Any]:
     """Continue ``solution``'s gallop in ``param`` over ``lam_range``; returns the branch document."""
-    if engine is None:
-        from sledmj.engines.analytic import AnalyticEngine
-
-        engine = AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
     out = Path(out)
     cp = continuation_parameter(param, solution.model)
     if not (min(lam_range) <= cp.lam0 <= max(lam_range)):
         raise ValueError(f"{solution.name}: its {param} = {cp.lam0:.6g} lies outside the range "
                          f"[{min(lam_range):g}, {max(lam_range):g}]")
-    system = GallopSystem(solution, cp, engine, energy="theta_s" if "mu" in cp.coefficients else "mu",
-                          pin=pin, method=method)
+    system = make_system(solution, param, pin, method, engine)
     gait = gait_of(solution.schedule)
     inspector = Inspector(system, gait, method)
     fp = fingerprint(solution, f"{param}|{pin}|{direction}|{method}", lam_range, settings)
     path = out / "branch.json"
-    start: Branch | None = None
-    if path.is_file():
-        old = json.loads(path.read_text(encoding="utf-8"))
-        if old.get("fingerprint") == fp and old.get("reason"):
-            log(f"{path}: this branch is already complete ({old['reason']}); not recomputed")
-            return old
-        if old.get("fingerprint") == fp and old.get("points"):
-            start = Branch()
-            for d in old["points"]:
-                u = np.array(d["u"])
-                start.points.append(Point(u, np.array(d["tangent"]), d["residual_norm"], d["ds"],
-                                          d["newton_iterations"], inspector(u)))
-            log(f"{path}: resuming from point {len(start.points) - 1} of an interrupted run")
+    old, start = load_checkpoint(path, fp, inspector, log)
+    if old is not None:
+        return old
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
 

@@ -18,7 +18,9 @@ MARKERS = {"fold": ("D", "black"), "multiplier_plus_one": ("^", "C3"), "period_d
 
 def branch_plot(branches: Sequence[Mapping[str, Any]], *, ax: "Axes | None" = None, title: str = "") -> "Axes":
     """Draw ``branches`` (``branch.json`` documents, :func:`sledmj.continuation.branch.run_branch`)
-    as spectral radius against the parameter, in the gait's colour, the special points marked,
+    as spectral radius per stride against the parameter, in the gait's colour (dashed: an n-stride
+    branch, :func:`sledmj.continuation.switch.run_doubled`, drawn with its map's radius to the
+    power 1/n, so that it meets its one-stride branch at the period doubling), the special points marked,
     the unit radius as the stability line and each branch's end reason at its last point."""
     ax = ax if ax is not None else new_axes(7.0, 4.5)
     seen: set[str] = set()
@@ -26,9 +28,12 @@ def branch_plot(branches: Sequence[Mapping[str, Any]], *, ax: "Axes | None" = No
         pts = b["points"]
         lam = np.array([p["value"] for p in pts], dtype=float)
         rho = np.array([np.nan if p["spectral_radius"] is None else p["spectral_radius"] for p in pts], dtype=float)
-        ax.plot(lam, rho, "-", color=GAIT_COLORS.get(b["gait"], "0.3"), lw=1.5,
-                label=None if b["gait"] in seen else f"{b['gait']} branch")
-        seen.add(b["gait"])
+        n = int(b.get("strides", 1))
+        rho = rho ** (1.0 / n)  # per stride: an n-stride map's radius is the n-th power of a stride's growth
+        key = f"{b['gait']}x{n}"
+        ax.plot(lam, rho, "-" if n == 1 else "--", color=GAIT_COLORS.get(b["gait"], "0.3"), lw=1.5,
+                label=None if key in seen else f"{b['gait']} branch" + ("" if n == 1 else f" ({n} strides)"))
+        seen.add(key)
         for e in b["events"]:
             marker, colour = MARKERS.get(e["kind"], ("x", "0.3"))
             k = int(np.argmin(np.abs(lam - e["value"])))
@@ -40,7 +45,7 @@ def branch_plot(branches: Sequence[Mapping[str, Any]], *, ax: "Axes | None" = No
             ax.annotate(reason, (lam[-1], rho[-1]), fontsize="x-small", xytext=(4, 4), textcoords="offset points")
     ax.axhline(1.0, color="0.5", lw=0.8, ls="--", label="spectral radius 1")
     ax.set_xlabel(branches[0]["param"] if branches else "parameter")
-    ax.set_ylabel("spectral radius")
+    ax.set_ylabel("spectral radius per stride")
     ax.legend(fontsize="small", frameon=False)
     if title:
         ax.set_title(title)
