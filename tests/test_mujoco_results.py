@@ -141,8 +141,11 @@ def test_a_batch_of_perturbed_strides_equals_them_one_by_one():
     for v, x, b in zip(vals, states, batch):
         one = run.simulate(v, x, 1)
         assert b.success and one.success
-        np.testing.assert_allclose(b.events, one.events, atol=1e-9)
-        np.testing.assert_allclose(b.residuals, one.residuals, atol=1e-8)
+        # the same numbers (each run takes its own block lengths, the solver starts cold at each
+        # block): a finite-difference Jacobian from a batch is that of the runs one by one
+        np.testing.assert_array_equal(b.events, one.events)
+        np.testing.assert_array_equal(b.residuals, one.residuals)
+        np.testing.assert_array_equal(b.states, one.states)
     assert np.abs(batch[1].events - batch[0].events).max() > 1e-6  # the perturbation shows
 
 

@@ -212,8 +212,10 @@ class MujocoRunner:
 def simulate_batch(runs: "list[_Run]", states0: "list[State]", nthread: int = 2) -> list[Trajectory]:
     """Run several simulations in lockstep, each block of all of them in one ``mujoco.rollout``
     call over their models and ``nthread`` threads (the perturbed models of a finite-difference
-    Jacobian: near one another, so one block length serves all; each run cuts the block at its
-    own first event and restarts from it)."""
+    Jacobian). Each run takes the first of the block's steps that it would take alone (its own
+    block length) and cuts them at its own first event; every block and sub-step starts the
+    constraint solver cold (:attr:`_Run.warm0`), so each trajectory equals the run alone, number
+    for number."""
     for run, s0 in zip(runs, states0):
         run.begin(s0)
     if not runs:
@@ -226,20 +228,23 @@ def simulate_batch(runs: "list[_Run]", states0: "list[State]", nthread: int = 2)
             active = [r for r in runs if not r.finished]
             if not active:
                 break
-            n = max(r.next_length() for r in active)
+            lengths = [r.next_length() for r in active]  # each run takes its own block, as alone
+            n = max(lengths)
             init = np.stack([r.cur for r in active])
+            warm = np.zeros((len(active), m0.nv))
             out = np.empty((len(active), n, runs[0].nstate))
             sens = np.empty((len(active), n, m0.nsensordata))
             if active[0].authors_swing:
                 for r in active:
                     r.feed_forward(r.cur, n)
                 ctrl = np.stack([r.ctrl[0, :n] for r in active])
-                pool.rollout([r.m for r in active], datas, init, ctrl, control_spec=_XFRC, nstep=n, state=out,
-                             sensordata=sens, skip_checks=True)
+                pool.rollout([r.m for r in active], datas, init, ctrl, control_spec=_XFRC, nstep=n,
+                             initial_warmstart=warm, state=out, sensordata=sens, skip_checks=True)
             else:
-                pool.rollout([r.m for r in active], datas, init, nstep=n, state=out, sensordata=sens, skip_checks=True)
+                pool.rollout([r.m for r in active], datas, init, nstep=n, initial_warmstart=warm, state=out,
+                             sensordata=sens, skip_checks=True)
             for i, r in enumerate(active):
-                r.advance(out[i])
+                r.advance(out[i, :lengths[i]])
     finally:
         pool.close()
     return [r.trajectory() for r in runs]

@@ -54,6 +54,9 @@ class _Run:
         self.stop_k = settings.foot_mass / (settings.stop_steps * self.dt) ** 2
         self.stop_b = 2.0 * math.sqrt(self.stop_k * settings.foot_mass)
         self.nstate = mujoco.mj_stateSize(m, _SPEC)
+        #: the solver's warm start at each block's start and sub-step: zero, so that a run depends on
+        #: its states alone (not on steps thrown away, nor on a batch's thread): alone = in a batch
+        self.warm0 = np.zeros((1, m.nv))
         self.rows = np.empty((1, block_steps, self.nstate))
         self.sens = np.empty((1, block_steps, m.nsensordata))
         self.q0, self.v0 = 1, 1 + m.nq  # qpos and qvel offsets inside a state row
@@ -140,6 +143,7 @@ class _Run:
         m, d, i = self.m, self.d, self.idx
         mujoco.mj_setState(m, d, row, _SPEC)
         d.xfrc_applied[:] = 0.0
+        d.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(m, d)
         q0, v0 = self.q0, self.v0
         r0 = np.array([row[q0 + i.q_x] - row[q0 + i.q_load], row[q0 + i.q_z] - self.geom.H_L])
@@ -174,9 +178,10 @@ class _Run:
         if self.authors_swing:
             self.feed_forward(cur, n)
             _ROLLOUT.rollout([self.m], [self.d], cur[None], self.ctrl[:, :n], control_spec=_XFRC, nstep=n,
-                             state=rows, sensordata=sens, skip_checks=True)
+                             initial_warmstart=self.warm0, state=rows, sensordata=sens, skip_checks=True)
         else:
-            _ROLLOUT.rollout([self.m], [self.d], cur[None], nstep=n, state=rows, sensordata=sens, skip_checks=True)
+            _ROLLOUT.rollout([self.m], [self.d], cur[None], nstep=n, initial_warmstart=self.warm0, state=rows,
+                             sensordata=sens, skip_checks=True)
         return rows[0]
 
     def substep(self, base: np.ndarray, h: float) -> np.ndarray:
@@ -186,6 +191,7 @@ class _Run:
         m, d = self.m, self.d
         mujoco.mj_setState(m, d, base, _SPEC)
         d.xfrc_applied[:] = 0.0
+        d.qacc_warmstart[:] = 0.0
         if self.authors_swing:
             a = self.settings.foot_mass * self.pull(base)
             for b in self.idx.b_feet:
