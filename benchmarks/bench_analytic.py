@@ -106,9 +106,10 @@ def periodic_section(variants) -> None:
     print(BUILT_GUESS)
     print("(exact: the default, exact Jacobians Broyden-updated in between; fd: finite differences; trf: the fits'\n"
           " cold start; direct: exact Newton on R alone, no template pull; timing rms: distance of the orbit's\n"
-          " events to the template's, stride fractions; strides: simulated; jac: exact Jacobians; runs: attempts)")
+          " events to the template's, stride fractions; strides: simulated; jac: exact Jacobians; runs: attempts;\n"
+          " failed: CPU s of attempts that did not converge: a schedule retried, or a refinement given up)")
     print(f"  {'gallop':11s} {'variant':11s} {'CPU s':>6s} {'wall s':>6s} {'|R|':>8s} {'gait':5s} {'timing rms':>10s} "
-          f"{'strides':>7s} {'jac':>4s} {'runs':>4s}  message")
+          f"{'strides':>7s} {'jac':>4s} {'runs':>4s} {'failed':>6s}  message")
     for ind in (1, 2):
         tpi = load_templates(ROOT / "fitting" / "templates" / f"individual_{ind}.json")
         for gait, g in tpi.gaits.items():
@@ -117,14 +118,15 @@ def periodic_section(variants) -> None:
                 c0, w0 = time.process_time(), time.perf_counter()
                 if label == "direct":
                     rn, rms, got, nsim, njac, msg = direct_newton(g, fm)
-                    runs = 1
+                    runs, lost = 1, 0.0
                 else:
                     r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, **VARIANTS[label])
                     rn, rms, got, nsim, njac, runs, msg = (r.residual_norm, r.timing_rms, r.gait, r.evaluations,
                                                            r.jacobians, r.attempts, r.message)
+                    lost = sum(run["cpu_s"] for run in r.runs if not run["success"])
                 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
                 print(f"  ind{ind} {gait:6s} {label:11s} {cpu:6.2f} {wall:6.2f} {rn:8.1e} {got:5s} {rms:10.4f} "
-                      f"{nsim:7d} {njac:4d} {runs:4d}  {msg}", flush=True)
+                      f"{nsim:7d} {njac:4d} {runs:4d} {lost:6.2f}  {msg}", flush=True)
 
 
 def main() -> None:

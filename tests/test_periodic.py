@@ -108,5 +108,8 @@ def test_finite_difference_path_is_kept_and_finds_the_same_gallop():
     # the counters the benchmark prints: exact Jacobians only on the exact path, differences as strides
     assert b.jacobians > 0 and a.jacobians == 0
     assert a.evaluations > b.evaluations and a.attempts >= 2 and b.attempts >= 2  # steady level, then the refinement
+    for r in (a, b):  # one entry per run, adding up to the totals
+        assert len(r.runs) == r.attempts and sum(run["strides"] for run in r.runs) == r.evaluations
+        assert sum(run["jacobians"] for run in r.runs) == r.jacobians and r.runs[-1]["success"]
     with pytest.raises(ValueError, match="jacobian"):
         solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="broyden")

@@ -165,6 +165,9 @@ class PeriodicResult:
     #: differences are counted in ``evaluations``) and the :func:`solve_periodic_once` runs made
     jacobians: int = 0
     attempts: int = 1
+    #: each run of :func:`solve_periodic`: ``free`` (unknown parameters), ``weights`` (homotopy
+    #: schedule), ``success``, ``cpu_s`` (process CPU time, s), ``strides``, ``jacobians``
+    runs: list[dict] = field(default_factory=list)
 
 
 #: Homotopy schedules tried in turn until one converges (template weights of stage 2).
@@ -228,13 +231,17 @@ def solve_periodic(
     free = tuple(DEFAULT_FREE if free_params is None else free_params)
     evaluations = n_jac = attempts = 0
     best: PeriodicResult | None = None
+    runs: list[dict] = []
 
     def attempt(m: Model, names: Sequence[str], schedule_list, guess=None) -> PeriodicResult:
         nonlocal evaluations, n_jac, attempts, best
         last = None
         for weights in schedule_list:
+            c0 = time.process_time()
             res = solve_periodic_once(m, timing, duration, free_params=names, guess=guess,
                                       template_weights=tuple(weights), **options)
+            runs.append({"free": len(names), "weights": tuple(weights), "success": res.success,
+                         "cpu_s": time.process_time() - c0, "strides": res.evaluations, "jacobians": res.jacobians})
             evaluations += res.evaluations
             n_jac += res.jacobians
             attempts += 1
@@ -259,7 +266,8 @@ def solve_periodic(
         done = attempt(model, free, schedules, guess)
     out = done if done.success else best
     assert out is not None
-    return replace(out, evaluations=evaluations, jacobians=n_jac, attempts=attempts, seconds=time.perf_counter() - t0)
+    return replace(out, evaluations=evaluations, jacobians=n_jac, attempts=attempts, runs=runs,
+                   seconds=time.perf_counter() - t0)
 
 
 def periodic_functions(model: Model, timing: Sequence[float], duration: float, *,
