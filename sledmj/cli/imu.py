@@ -73,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--no-mirror", dest="mirror", action="store_false", default=None, help="no mirror augmentation")
     tr.add_argument("--raw-frame", dest="canonical", action="store_false", default=None,
                     help="train in each recording's own IMU frame and label clock (not the canonical ones)")
+    tr.add_argument("--gait-balance", dest="gait_balance", action="store_true", default=None,
+                    help="draw training windows balanced over the gaits of their strides")
     tr.add_argument("--mirror-tta", action="store_true", help="store mirror test-time averaging as the model's default")
     tr.add_argument("--quiet", action="store_true", help="no progress lines")
     common.add_json(tr, "the model's record (MODEL.json)")
@@ -83,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     pr.add_argument("recording", help="recording CSV file")
     pr.add_argument("--model", default=None, help="model file from `train` (default: $SLEDMJ_IMU_MODEL, else models/imu/stance_both.pt)")
     pr.add_argument("--out", required=True, metavar="LABELS.csv", help="labels file to write (+ LABELS.toml)")
+    _add_tta(pr)
     common.add_json(pr, "the files written")
     common.add_recording_arguments(pr)
     pr.set_defaults(runner=run_predict)
@@ -92,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--model", default=None, help="model file from `train` (default: $SLEDMJ_IMU_MODEL, else models/imu/stance_both.pt)")
     ev.add_argument("--block", default=None, metavar="START:STOP",
                     help="samples to score (default: the held-out block, or all of an unseen recording)")
+    _add_tta(ev)
     common.add_json(ev, "the metrics (several recordings: {\"recordings\": [...]})")
     common.add_recording_arguments(ev)
     ev.set_defaults(runner=run_evaluate)
@@ -105,6 +109,15 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_recording_arguments(de)
     de.set_defaults(runner=run_delay)
     return parser
+
+
+def _add_tta(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mirror-tta", choices=("on", "off"), default=None,
+                   help="mirror test-time averaging (default: the model's stored setting)")
+
+
+def _tta(args: argparse.Namespace) -> bool | None:
+    return None if args.mirror_tta is None else args.mirror_tta == "on"
 
 
 def _threshold(text: str) -> float | str:
@@ -161,7 +174,7 @@ def run_train(args: argparse.Namespace) -> int:
     recs = [_load(p, args) for p in args.recordings]
     config = TrainConfig(test_fraction=args.test_fraction, test_at=args.test_at, guard_s=args.guard_s,
                          **_options(args, ("steps", "window_s", "batch", "lr", "seed", "members", "threads", "threshold", "max_minutes",
-                                            "mirror", "canonical")))
+                                            "mirror", "canonical", "gait_balance")))
     model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind")))
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = train(recs, config, model_config, progress=progress)
@@ -192,7 +205,7 @@ def run_predict(args: argparse.Namespace) -> int:
 
     model, model_path = _model(args)
     rec, labelled = _load_any(args.recording, args)
-    pred = predict(model, rec)
+    pred = predict(model, rec, mirror_tta=_tta(args))
     written = write_labels(rec, pred.stance, args.out, alignment=pred.alignment)
     seen = model.training_record(rec.path.name, rec.n_samples)
     note = f"; note: samples {seen.train_block[0]}-{seen.train_block[1]} were training data" if seen else ""
@@ -211,18 +224,20 @@ def run_predict(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(model, rec, block) -> dict[str, Any]:
+def _evaluate(model, rec, block, mirror_tta: bool | None = None) -> dict[str, Any]:
     from dataclasses import replace
 
     from sledmj.imu.metrics import evaluate_stance
     from sledmj.imu.predict import evaluation_block, predict
 
     block, why = evaluation_block(model, rec, block)
-    pred = predict(model, rec, block=block)
+    pred = predict(model, rec, block=block, mirror_tta=mirror_tta)
     ev = evaluate_stance(rec.stance, pred.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
                          stop=block.stop, epoch_ms=rec.epoch_ms)
     out = ev.to_json()
-    out.update({"recording": rec.name, "file": rec.path.name, "block_kind": why, "predict_seconds": pred.seconds})
+    tta = bool(model.settings.get("mirror_tta", False)) if mirror_tta is None else mirror_tta
+    out.update({"recording": rec.name, "file": rec.path.name, "block_kind": why, "predict_seconds": pred.seconds,
+                "mirror_tta": tta})
     if pred.alignment is not None:
         al = pred.alignment.to_json()
         al.pop("how", None)
@@ -230,7 +245,7 @@ def _evaluate(model, rec, block) -> dict[str, Any]:
         if pred.alignment.label_shift(rec.measured_rate_hz) != 0:
             # the same prediction left on the canonical clock (what a recording without labels gets)
             plain = replace(pred.alignment, label_offset_ms=pred.alignment.reference_offset_ms)
-            p2 = predict(model, rec, block=block, alignment=plain)
+            p2 = predict(model, rec, block=block, alignment=plain, mirror_tta=mirror_tta)
             e2 = evaluate_stance(rec.stance, p2.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
                                  stop=block.stop, epoch_ms=rec.epoch_ms).to_json()
             out["canonical_clock_only"] = {"iou_mean": e2["iou_mean"], "order_accuracy": e2["order_accuracy"],
@@ -256,7 +271,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         if not labelled:
             raise SledmjError(f"{rec.path}: no stance columns; evaluate needs video labels (predict works without them)")
         block = Block.parse(args.block, rec.n_samples) if args.block else None
-        results.append(_evaluate(model, rec, block))
+        results.append(_evaluate(model, rec, block, _tta(args)))
     if args.json:
         common.print_json(common.one_or_many(results, "recordings"))
     else:

@@ -5,7 +5,7 @@ the last 70 % and scores the first 30 % (0.5 s guard gaps). Nothing of the recor
 (by default its last 45 %) is read, and no other recording is scored::
 
     python -m sledmj.imu.folds Individual_1_GX010290_120_Hz.csv --fold A B [--members 1] [--steps 1200] \\
-        [--no-mirror] [--no-canonical] [--out DIR] [--json]
+        [--no-mirror] [--no-canonical] [--gait-balance] [--out DIR] [--json]
 
 Each fold prints the mean stance IoU with and without mirror test-time averaging
 (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
@@ -56,7 +56,8 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
         out.mkdir(parents=True, exist_ok=True)
         result.model.save(out / f"{recording.metadata.key}_fold_{fold}.pt")
     return {"recording": recording.name, "fold": fold, "block": block.to_json(), "seconds": time.perf_counter() - t0,
-            "members": cfg.members, "steps": cfg.steps, "mirror": cfg.mirror, "canonical": cfg.canonical, **scores}
+            "members": cfg.members, "steps": cfg.steps, "mirror": cfg.mirror, "canonical": cfg.canonical,
+            "gait_balance": cfg.gait_balance, **scores}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -69,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-mirror", action="store_true")
     p.add_argument("--no-canonical", action="store_true")
+    p.add_argument("--gait-balance", action="store_true", help="gait-balanced window sampling (TrainConfig.gait_balance)")
     p.add_argument("--out", default=None, help="also save each fold's model here")
     common.add_json(p, "the fold scores")
     common.add_recording_arguments(p)
@@ -78,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
         from sledmj.imu.train import TrainConfig
 
         config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
-                             canonical=not args.no_canonical, **({"steps": args.steps} if args.steps else {}))
+                             canonical=not args.no_canonical,
+                             gait_balance=args.gait_balance, **({"steps": args.steps} if args.steps else {}))
         rows = []
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)

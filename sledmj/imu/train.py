@@ -66,6 +66,11 @@ class TrainConfig:
         noise_sd: SD of added Gaussian noise, in standardised units.
         stretch: random time stretch of each window by up to this fraction (0: none; see
             :func:`_stretched`).
+        gait_balance: draw window starts with probability ``1 / max(n_g, gait_floor)``, ``g`` the
+            gait of the labelled stride at the window's centre and ``n_g`` that gait's strides in
+            the source (a mirrored copy counts its own, mirrored gaits), so rare gaits are seen
+            as often as common ones (:func:`gait_start_weights`).
+        gait_floor: the smallest stride count a gait's weight uses (caps a rare gait's share).
         ema_decay: if > 0, the final weights are an exponential moving average of the
             iterates with this decay per step.
         seed: seed of every random choice (weights, windows, augmentation, dropout); ensemble
@@ -102,6 +107,8 @@ class TrainConfig:
     gain_sd: float = 0.1
     noise_sd: float = 0.05
     stretch: float = 0.0
+    gait_balance: bool = False
+    gait_floor: int = 20
     ema_decay: float = 0.0
     seed: int = 0
     members: int = 3
@@ -128,7 +135,9 @@ class TrainConfig:
         ok = self.threshold == "calibrated" if isinstance(self.threshold, str) else 0.0 < self.threshold < 1.0
         if not ok:
             raise ValueError(f"threshold must be a number in (0, 1) or 'calibrated', got {self.threshold!r}")
-        for name in ("batch", "steps", "threads", "members"):
+        if self.gait_balance and self.stretch:
+            raise ValueError("gait_balance and stretch cannot be combined")
+        for name in ("batch", "steps", "threads", "members", "gait_floor"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
 
@@ -160,6 +169,7 @@ class _Source:
     y: np.ndarray  # (n, 4) float32 stance
     block: Block
     record: TrainedRecording
+    start_p: np.ndarray | None = None  # probabilities of window starts block.start ... (gait_balance)
 
 
 def decision_threshold(rule: float | str, pos_weight: torch.Tensor) -> float | list[float]:
@@ -187,6 +197,29 @@ def canonical_features(recording: Recording, alignment: Alignment | None) -> np.
     return Standardiser.fit(raw, source=str(recording.path)).apply(raw)
 
 
+def gait_start_weights(y: np.ndarray, block: Block, length: int, rate_hz: float, floor: int) -> np.ndarray:
+    """Probabilities of the window starts ``block.start .. block.stop - length`` for gait-balanced sampling.
+
+    A start weighs ``1 / max(n_g, floor)``, ``g`` the gait of the stride of ``y[block]`` (segmented by
+    :func:`sledmj.data.strides.segment_stance`) that holds the window's centre sample, ``n_g`` the
+    strides of that gait; a centre outside every stride weighs as the most common gait.
+    """
+    from collections import Counter
+
+    from sledmj.data.strides import segment_stance
+
+    seg = segment_stance(y[block.slice], rate_hz=rate_hz, source="training block")
+    counts = Counter(s.gait for s in seg.strides)
+    if not counts:
+        raise ValueError("gait_balance: no labelled stride in the training block")
+    w = np.full(len(block), 1.0 / max(max(counts.values()), floor))
+    for s in seg.strides:
+        w[s.start : s.end] = 1.0 / max(counts[s.gait], floor)
+    n_starts = len(block) - length + 1
+    p = w[length // 2 : length // 2 + n_starts]
+    return p / p.sum()
+
+
 def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Callable[[Recording], int],
              alignments: Sequence[Alignment | None] | None = None) -> list[_Source]:
     out = []
@@ -210,10 +243,11 @@ def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Calla
                 raise ValueError(f"{rec.path}: the label clock shift of {shift} samples is larger than the guard gap "
                                  f"({guard} samples); raise --guard-s")
             y = to_canonical_clock(y, al, rec.measured_rate_hz)
-        out.append(_Source(x=x, y=y, block=train_block, record=record))
-        if config.mirror:
-            out.append(_Source(x=mirror_features(x), y=np.ascontiguousarray(mirror_stance(y)), block=train_block,
-                               record=record))
+        copies = [(x, y)] + ([(mirror_features(x), np.ascontiguousarray(mirror_stance(y)))] if config.mirror else [])
+        for cx, cy in copies:
+            p = (gait_start_weights(cy, train_block, window(rec), rec.rate_hz, config.gait_floor)
+                 if config.gait_balance else None)
+            out.append(_Source(x=cx, y=cy, block=train_block, record=record, start_p=p))
     return out
 
 
@@ -285,6 +319,9 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
             s = sources[i]
             if config.stretch:
                 xb[k], yb[k] = _stretched(s, length, config.stretch, rng)
+            elif s.start_p is not None:
+                a = s.block.start + int(rng.choice(len(s.start_p), p=s.start_p))
+                xb[k], yb[k] = s.x[a : a + length], s.y[a : a + length]
             else:
                 a = int(rng.integers(s.block.start, s.block.stop - length + 1))
                 xb[k], yb[k] = s.x[a : a + length], s.y[a : a + length]
