@@ -126,3 +126,16 @@ def test_margin_command_line(tmp_path, capsys):
         rc = main(["margin", "--solution", str(RESULTS_DIR / f"{CASE}.json"), "--quiet", *argv])
         err = capsys.readouterr().err
         assert rc == 2 and err.startswith("error:") and msg in err and "Traceback" not in err, argv
+
+
+def test_the_volume_bound_is_a_lower_bound_on_rho(setup):
+    from sledmj.stability.margin import volume
+
+    prod, bound = volume(np.array([2.0, 1.0, -0.5, 0.25j, 0.0]))
+    assert prod == pytest.approx(0.25) and bound == pytest.approx(0.25 ** (1 / 3))
+    _, sol, _, _ = setup
+    f = floquet(sol.model, sol.state0)
+    prod, bound = volume(f.multipliers)
+    # four zero multipliers (the massless legs' swing state is forgotten at touchdown): 10 non-zero
+    assert int(np.sum(np.abs(f.multipliers) > 1e-8)) == 10
+    assert 1.0 < bound <= f.spectral_radius

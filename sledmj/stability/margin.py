@@ -157,6 +157,12 @@ class MarginPoint:
         spectral_radius: largest non-neutral modulus at the projected orbit (exact monodromy,
             neutral tolerance 1e-4); stable: ``spectral_radius < 1``.
         largest: the four largest non-neutral moduli.
+        moduli: all 13 non-neutral moduli, largest first.
+        volume: the product of the moduli above ``1e-8`` (the neutral +1 included): ``|det|`` of
+            the return map on the subspace its non-zero multipliers span, the factor by which one
+            stride changes phase volume there (``docs/stability.md`` section 5);
+            volume_bound: ``volume ** (1 / (k - 1))`` over the ``k`` non-zero multipliers, a lower
+            bound on ``spectral_radius`` (the largest modulus is at least the geometric mean).
         scores: ``R2_T, R2_F, R2_D, R2_w, residual_norm`` of the fit's target at the point.
         floors_met: the case's Table II floors (and ``|R|``) met, by key; all_floors: all met.
         forward: :meth:`sledmj.stability.verify.ForwardCheck.to_json_dict` of the verdict.
@@ -171,6 +177,9 @@ class MarginPoint:
     spectral_radius: float
     stable: bool
     largest: list[float]
+    moduli: list[float]
+    volume: float
+    volume_bound: float
     scores: dict[str, float]
     floors_met: dict[str, bool]
     all_floors: bool
@@ -189,6 +198,18 @@ class MarginPoint:
         return d
 
 
+def volume(multipliers: np.ndarray, *, zero: float = 1e-8) -> tuple[float, float]:
+    """(product of the moduli above ``zero``, that product to the power 1 / (their number - 1)).
+
+    The second is a lower bound on the spectral radius without the neutral +1: the largest of
+    the other ``k - 1`` non-zero moduli is at least their geometric mean, and the neutral one is 1.
+    """
+    m = np.abs(np.asarray(multipliers))
+    nz = m[m > zero]
+    prod = float(np.prod(nz)) if nz.size else 0.0
+    return prod, (prod ** (1.0 / (nz.size - 1)) if nz.size > 1 else float("nan"))
+
+
 def assess(problem: FitProblem, x: np.ndarray, *, target: float, weight: float,
            floors: Callable[[dict], dict] | None = None, strides: int = 6) -> MarginPoint:
     """The :class:`MarginPoint` of a periodic ``x``: exact Floquet verdict, its forward check, scores."""
@@ -199,12 +220,15 @@ def assess(problem: FitProblem, x: np.ndarray, *, target: float, weight: float,
     met = floors(scores) if floors is not None else {}
     try:
         f = floquet(sol.model, sol.state0)
-        mods = [float(abs(z)) for k, z in enumerate(f.multipliers) if k != f.neutral][:4]
+        mods = [float(abs(z)) for k, z in enumerate(f.multipliers) if k != f.neutral]
+        vol, bound = volume(f.multipliers)
         fc = forward_check(sol.model, f, strides=strides).to_json_dict()
         rho, stable = float(f.spectral_radius), bool(f.stable)
     except (ReturnMapError, ValueError) as exc:
         rho, stable, mods, fc = float("nan"), False, [], {"agrees": False, "message": str(exc)}
-    return MarginPoint(target, weight, rho, stable, mods, scores, met, bool(met) and all(met.values()), fc,
+        vol = bound = float("nan")
+    return MarginPoint(target, weight, rho, stable, mods[:4], mods, vol, bound, scores, met,
+                       bool(met) and all(met.values()), fc,
                        bool(rho <= target + MARGIN_TOL), problem.evaluations, 0, 0.0, x=np.array(x, dtype=float))
 
 
