@@ -29,6 +29,12 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
     (:attr:`FitProblem.newton_rows`; success is judged on all of them) and a truncated
     pseudo-inverse: when a step fails, the cutoff on small singular values rises (1e-10 -> 1e-6)
     before the step is damped, since near-dependent rows (energy balance) carry only noise.
+
+    A stall where the linearised step itself cannot reduce ``|R|`` (``|R + J dx|`` above half of
+    ``|R|``) is named as the engine's floor: on MuJoCo in the forward mode the feet are on the
+    ground at their events by construction, and the event rows that remain are the contact's
+    penetration at each liftoff (~1-2e-4 a leg), which no parameter removes; the minimum-norm
+    steps towards it are long (|dx| 5-15 in scaled units) and leave the gait (docs/mujoco-model.md).
     """
     e0 = problem.evaluations
     x = np.array(x, dtype=float)
@@ -45,8 +51,11 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
         it += 1
         _, J = problem.jacobian(x, r, consistency_only=True, step=1e-7)
         accepted = False
+        predicted = None
         for rcond in (1e-10, 1e-8, 1e-6):
             dx = held_min_norm_step(J[rows], -r[rows], x, problem.lower, problem.upper, rcond)
+            if predicted is None:
+                predicted = float(np.linalg.norm(r[rows] + J[rows] @ dx))
             lam = 1.0
             while lam > 1e-3:
                 xn = np.clip(x + lam * dx, problem.lower, problem.upper)
@@ -60,6 +69,8 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
                 break
         if not accepted:
             msg = f"stalled at |R| = {norm:.2e}"
+            if predicted is not None and predicted > 0.5 * float(np.linalg.norm(r[rows])):
+                msg += f" (the linearised step reaches only {predicted:.2e}: the engine's floor)"
             break
         x, r, norm = xn, rn, nn
     return ProjectionResult(x, n0, norm, it, problem.evaluations - e0, norm <= tol, msg)
