@@ -65,7 +65,11 @@ def test_template_cost_matches_the_scores():
     w = problem.weights
     expected = (w.timing * (1 - ev.scores.R2_T) + w.force * (1 - ev.scores.R2_F) + w.duration * (1 - ev.scores.R2_D)
                 + w.residual * ev.consistency_norm**2)
-    assert ev.cost == pytest.approx(expected, rel=1e-10)
+    # the guess's legs lean beyond the feet's friction: the friction term (on by default) adds its share
+    assert ev.terms["friction"] > 0
+    assert ev.cost == pytest.approx(expected + ev.terms["friction"], rel=1e-10)
+    r = problem.residuals(problem.x0())
+    assert ev.terms["friction"] == pytest.approx(float(r[problem.layout.friction] @ r[problem.layout.friction]), rel=1e-12)
 
 
 def test_a_failed_simulation_costs_a_fixed_penalty():
@@ -75,7 +79,9 @@ def test_a_failed_simulation_costs_a_fixed_penalty():
     short = FitProblem(problem.space, problem.model, problem.target, problem.weights, kind="gait", mode="forward",
                        engine=AnalyticEngine(max_stride_time=0.1))  # no stride ends that soon
     r = short.residuals(short.x0())
-    assert np.all(r == FAILED_ENTRY) and r.size == problem.residuals(problem.x0()).size
+    # the forward mode has no sampled (admissibility, friction) terms: the prescribed vector less them
+    assert np.all(r == FAILED_ENTRY) and r.size == short.layout.size
+    assert short.n_friction == 0 and r.size == problem.residuals(problem.x0()).size - problem.n_friction
     ev = short.evaluate(short.x0())
     assert not ev.success and math.isnan(ev.scores.R2_T) and "stride" in ev.message
 

@@ -2,18 +2,23 @@
 
 A solution of the prescribed events can have ``R = 0`` and still not be what the forward mode
 (and a physics engine) would do. :func:`admissibility_violations` measures how far it is from
-admissible; the fitting cost can weight it (:class:`sledmj.fit.terms.CostWeights`).
+admissible, :func:`friction_violations` how far its stance legs lean beyond the feet's friction
+cone; the fitting cost weights them (:class:`sledmj.fit.terms.CostWeights`: ``admissibility``,
+``friction``). :func:`sampled_jacobian` differentiates both exactly, from the state and its
+sensitivity at the sample times (:mod:`sledmj.fit.sample_sens`; docs/derivatives.md, "the fit's
+sampled terms").
 """
 
 from __future__ import annotations
 
+import math
 from typing import Mapping
 
 import numpy as np
 
 from sledmj.model import Model, Trajectory
 from sledmj.model.kinematics import Geometry, foot_height, leg_angle_to_vertical, stance_length
-from sledmj.model.layout import DZ, LO, T_STRIDE
+from sledmj.model.layout import ALPHA, DZ, EVENT_LEG, LO, N_EVENTS, N_STATE, PITCH, T_STRIDE
 from sledmj.model.system import L_B_CLAMP
 
 #: Samples per stride of the admissibility check.
@@ -21,6 +26,22 @@ ADMISSIBILITY_SAMPLES = 100
 #: Violation columns per sample: one per leg, then the apex (column :data:`APEX`).
 N_VIOLATIONS = 5
 APEX = 4
+
+#: Foot-ground friction coefficient of the feet: the MuJoCo model's (``models/quad_load.xml``,
+#: ``friction="2 0 0"``; :class:`sledmj.engines.mujoco.PhysicsSettings` ``friction``). The
+#: analytic foot is pinned; a MuJoCo foot slips once its leg leans beyond it (the leg force is
+#: along the leg, so a stance foot needs ``|F_t| / F_n = |tan psi|``).
+FOOT_FRICTION = 2.0
+#: The friction term penalises ``|tan psi|`` above ``FOOT_FRICTION - FRICTION_MARGIN``: the
+#: quadratic penalty lets a fit lean ~1/weight beyond its threshold, and the samples between
+#: events can miss the largest lean by a little; the margin keeps the result inside the cone.
+FRICTION_MARGIN = 0.05
+#: Friction entries per stride: each leg at every admissibility sample (0 in swing), then each
+#: leg's lean at its own touchdown and liftoff (the stance's ends, where it leans most).
+N_FRICTION = 4 * ADMISSIBILITY_SAMPLES + N_EVENTS
+
+# kinds of a sampled entry (what :func:`sampled_jacobian` differentiates)
+NONE, LENGTH, FOOT, SINK, LEAN = 0, 1, 2, 3, 4
 
 
 def _geometry(geometry: Model | Mapping[str, float] | np.ndarray) -> Geometry:
@@ -52,16 +73,33 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
     apex), raveled, 0 where admissible: the depth of the foot below ground, the stretch of the
     stance leg, the downward speed.
     """
+    return _admissibility(traj, geometry, n_strides, samples)[0]
+
+
+def sample_fractions(samples: int = ADMISSIBILITY_SAMPLES) -> np.ndarray:
+    """The stride fractions ``u`` of the samples (midpoints of ``samples`` equal parts)."""
+    return (np.arange(samples) + 0.5) / samples
+
+
+def sample_times(traj: Trajectory, n_strides: int, samples: int = ADMISSIBILITY_SAMPLES) -> np.ndarray:
+    """Absolute times of the samples of each stride, ``start_k + u T_k`` (strides * samples)."""
+    u = sample_fractions(samples)
+    return np.concatenate([traj.stride_start[k] + u * traj.events[k, T_STRIDE] for k in range(n_strides)])
+
+
+def _admissibility(traj, geometry, n_strides, samples):
+    """(violations raveled, kinds of the same shape: :data:`LENGTH`, :data:`FOOT`, :data:`SINK` or :data:`NONE`)."""
     if traj.dense is None:
         raise ValueError("admissibility_violations needs a trajectory with dense output")
     n = n_strides
-    u = (np.arange(samples) + 0.5) / samples
-    times = np.concatenate([traj.stride_start[k] + u * traj.events[k, T_STRIDE] for k in range(n)])
+    u = sample_fractions(samples)
+    times = sample_times(traj, n, samples)
     y = traj.dense(times)
     st = traj.dense.stance(times)
     geom = _geometry(geometry)
     l = geom.l
     out = np.zeros((times.size, N_VIOLATIONS))
+    kinds = np.zeros((times.size, N_VIOLATIONS), dtype=np.int64)
     idx = np.arange(times.size)
     for i in range(4):
         psi = leg_angle_to_vertical(y, i)
@@ -70,6 +108,7 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
         with np.errstate(divide="ignore", invalid="ignore"):
             length = stance_length(y, geom, i)
         out[:, i] = np.where(stance, np.maximum(length - l, 0.0), 0.0)
+        kinds[:, i] = np.where(stance & (length > l), LENGTH, NONE)
         swing = ~stance
         start = swing & np.concatenate([[True], stance[:-1]])  # first sample of each swing run
         run_start = np.maximum.accumulate(np.where(start, idx, 0))
@@ -77,6 +116,7 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
         last = swing & np.concatenate([stance[1:], [False]])  # the sample just before a touchdown
         armed = swing & (armed_at >= run_start) & ~last
         out[:, i] += np.where(armed, np.maximum(-h, 0.0), 0.0)
+        kinds[:, i] = np.where(armed & (h < 0), FOOT, kinds[:, i])
     for k in range(n):
         sl = slice(k * samples, (k + 1) * samples)
         T = traj.events[k, T_STRIDE]
@@ -84,5 +124,106 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
         tk = u * T
         after = (tk > lo) & (np.arange(samples) < samples - 1)
         out[sl, APEX] = np.where(after, np.maximum(-y[sl, DZ], 0.0), 0.0)
-    out[~np.isfinite(out)] = 1.0
-    return out.ravel()
+        kinds[sl, APEX] = np.where(after & (y[sl, DZ] < 0), SINK, NONE)
+    bad = ~np.isfinite(out)
+    out[bad] = 1.0
+    kinds[bad] = NONE  # not differentiable: a constant 1
+    return out.ravel(), kinds.ravel()
+
+
+def friction_violations(traj: Trajectory, n_strides: int, samples: int = ADMISSIBILITY_SAMPLES, *,
+                        mu: float = FOOT_FRICTION - FRICTION_MARGIN) -> np.ndarray:
+    """How far each stance leg leans beyond the friction cone ``|tan psi| <= mu``, per entry.
+
+    Per stride, :data:`N_FRICTION` entries: ``max(0, |tan psi_i| - mu)`` of each leg ``i`` in
+    stance at each admissibility sample (``samples x 4``, 0 in swing), then of each event's leg
+    at that event (its touchdown or liftoff, the ends of its stance; ``layout`` event order).
+    ``traj`` needs a dense output.
+    """
+    return _friction(traj, n_strides, samples, mu)[0]
+
+
+def event_times(traj: Trajectory, n_strides: int) -> np.ndarray:
+    """(strides x 8) absolute times of each stride's events, ``start_k + mod(tau_e, T_k)``."""
+    ev = traj.events[:n_strides]
+    return traj.stride_start[:n_strides, None] + np.mod(ev[:, :N_EVENTS], ev[:, T_STRIDE:T_STRIDE + 1])
+
+
+def _friction(traj, n_strides, samples, mu):
+    """(violations, kinds (:data:`LEAN` or :data:`NONE`), legs) of :func:`friction_violations`."""
+    if traj.dense is None:
+        raise ValueError("friction_violations needs a trajectory with dense output")
+    n = n_strides
+    times = sample_times(traj, n, samples)
+    y = traj.dense(times)
+    st = traj.dense.stance(times).astype(bool)
+    lean = np.abs(np.tan(np.column_stack([leg_angle_to_vertical(y, i) for i in range(4)])))
+    sampled = np.where(st, np.maximum(lean - mu, 0.0), 0.0).reshape(n, samples * 4)
+    te = event_times(traj, n)
+    ye = traj.dense(te.ravel())
+    at = np.abs(np.tan([leg_angle_to_vertical(ye[j], EVENT_LEG[j % N_EVENTS]) for j in range(ye.shape[0])]))
+    at = np.maximum(np.asarray(at, dtype=float) - mu, 0.0).reshape(n, N_EVENTS)
+    out = np.hstack([sampled, at]).ravel()
+    legs = np.tile(np.concatenate([np.tile(np.arange(4), samples), list(EVENT_LEG)]), n)
+    bad = ~np.isfinite(out)
+    kinds = np.where((out > 0) & ~bad, LEAN, NONE)
+    out[bad] = 1.0  # not differentiable: a constant 1
+    return out, kinds, legs
+
+
+def entry_gradient(kind: int, leg: int, y: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(d/dy, d/dc)`` (16, N_CONST) of one sampled entry of ``kind`` at the state ``y`` (the
+    engine's constants ``c``); the ``max(0, .)`` is active (the entry is positive)."""
+    from sledmj.engines.analytic import jacobians as jac
+
+    gy = np.zeros(N_STATE)
+    gc = np.zeros(jac.NZ - N_STATE)
+    if kind == SINK:  # -dz
+        gy[DZ] = -1.0
+        return gy, gc
+    psi = y[ALPHA[leg]] + y[PITCH]
+    dpsi = np.zeros(N_STATE)
+    dpsi[ALPHA[leg]] = dpsi[PITCH] = 1.0
+    if kind == LEAN:  # |tan psi| - mu
+        t = math.tan(psi)
+        return math.copysign(1.0 + t * t, t) * dpsi, gc
+    g = np.empty(jac.NZ)
+    jac.foot_height_grad(np.ascontiguousarray(y, dtype=float), c, leg, g)  # h_att - l cos psi
+    if kind == FOOT:  # -(h_att - l cos psi)
+        return -g[:N_STATE], -g[N_STATE:]
+    # LENGTH: h_att / cos psi - l, with grad h_att = grad foot height + grad (l cos psi)
+    l = c[jac.I_L - N_STATE]
+    cp, sp = math.cos(psi), math.sin(psi)
+    gh = g.copy()
+    gh[:N_STATE] -= l * sp * dpsi
+    gh[jac.I_L] += cp
+    h_att = _attachment(y, c, leg)
+    full = gh / cp
+    full[:N_STATE] += h_att * sp / cp**2 * dpsi
+    full[jac.I_L] -= 1.0
+    return full[:N_STATE], full[N_STATE:]
+
+
+def _attachment(y: np.ndarray, c: np.ndarray, leg: int) -> float:
+    """Height of leg ``leg``'s hip attachment (the engine's ``attachment_height``)."""
+    from sledmj.engines.analytic.dynamics import attachment_height
+
+    return float(attachment_height(np.ascontiguousarray(y, dtype=float), c, leg))
+
+
+def sampled_jacobian(states, kinds: np.ndarray, legs: np.ndarray, dlocal: np.ndarray) -> np.ndarray:
+    """(m x G) exact derivatives of ``m`` active sampled entries with respect to ``[y0 | p | tau]``.
+
+    ``states`` is a :class:`sledmj.fit.sample_sens.SampleStates` at the entries' times;
+    ``kinds``, ``legs`` say what each entry is; ``dlocal`` (m x G) is the derivative of each
+    entry's time within its stride (``u dT_k`` for a sample at fraction ``u``, ``d mod(tau_e, T_k)``
+    for an event row). Each row is ``grad_y v . (S(t) + f(y(t)) dlocal) + grad_c v . dc/dp``.
+    """
+    m, G = dlocal.shape
+    P = states.dc_dp.shape[1]
+    out = np.zeros((m, G))
+    for j in range(m):
+        gy, gc = entry_gradient(int(kinds[j]), int(legs[j]), states.y[j], states.c)
+        out[j] = gy @ states.dy[j] + (gy @ states.rate[j]) * dlocal[j]
+        out[j, N_STATE:N_STATE + P] += gc @ states.dc_dp
+    return out

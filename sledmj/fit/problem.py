@@ -22,7 +22,8 @@ import numpy as np
 
 from sledmj.data.gaits import gait_of_timing
 from sledmj.engines import Engine, require
-from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES, N_VIOLATIONS, admissibility_violations
+from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES, N_FRICTION, N_VIOLATIONS, _admissibility, _friction
+from sledmj.fit.admissibility import FOOT_FRICTION, FRICTION_MARGIN
 from sledmj.fit.scores import Scores, Target, weighted
 from sledmj.fit.terms import FAILED_ENTRY, CostLayout, CostWeights, Evaluation, TemplateTerms
 from sledmj.io.solution import Solution
@@ -60,6 +61,10 @@ class _Sim:
     tension: np.ndarray | None  # concatenated over the target's grids
     consistency: np.ndarray | None
     admissibility: np.ndarray | None = None
+    adm_kinds: np.ndarray | None = None
+    friction: np.ndarray | None = None
+    fric_kinds: np.ndarray | None = None
+    fric_legs: np.ndarray | None = None
 
 
 class FitProblem:
@@ -94,7 +99,7 @@ class FitProblem:
             from sledmj.engines.analytic import AnalyticEngine
 
             engine = AnalyticEngine(dense=True)
-        require(engine, mode=mode, dense_output=weights.admissibility > 0 and mode == "prescribed")
+        require(engine, mode=mode, dense_output=(weights.admissibility > 0 or weights.friction > 0) and mode == "prescribed")
         self.space = space
         self.model = model
         self.target = target
@@ -119,8 +124,11 @@ class FitProblem:
         self.n_order = self.terms.n_order
         #: Named slices of :meth:`residuals`.
         self.layout = CostLayout.build(self.n_strides, self.terms.force_exp.size, self.n_order,
-                                       self.n_strides * self._cons_idx.size, self.n_admissibility)
+                                       self.n_strides * self._cons_idx.size, self.n_admissibility, self.n_friction)
         self._chain: DecisionChain | None = None
+        #: The largest ``|tan psi|`` of a stance leg the friction term leaves free: the feet's
+        #: friction coefficient less a margin (:data:`sledmj.fit.admissibility.FRICTION_MARGIN`).
+        self.friction_limit = FOOT_FRICTION - FRICTION_MARGIN
         #: Exact Jacobians computed (each one simulation with sensitivities).
         self.jacobian_evaluations = 0
 
@@ -140,9 +148,11 @@ class FitProblem:
                    derivatives=derivatives)
 
     def with_engine(self, engine: Engine) -> "FitProblem":
-        """The same problem (space, target, weights) simulated by another engine."""
-        return FitProblem(self.space, self.model, self.target, self.weights, kind=self.kind, mode=self.mode,
-                          engine=engine, ties=self.ties, derivatives=self.derivatives)
+        """The same problem (space, target, weights, friction limit) simulated by another engine."""
+        out = FitProblem(self.space, self.model, self.target, self.weights, kind=self.kind, mode=self.mode,
+                         engine=engine, ties=self.ties, derivatives=self.derivatives)
+        out.friction_limit = self.friction_limit
+        return out
 
     @property
     def has_exact_jacobian(self) -> bool:
@@ -206,10 +216,12 @@ class FitProblem:
         cons = traj.residuals[:n][:, self._cons_idx].ravel()
         if not (np.all(np.isfinite(tension)) and np.all(np.isfinite(cons))):
             return _Sim(traj, None, None, None)
-        adm = None
+        sim = _Sim(traj, events, tension, cons)
         if self.n_admissibility:
-            adm = admissibility_violations(traj, values, n)
-        return _Sim(traj, events, tension, cons, adm)
+            sim.admissibility, sim.adm_kinds = _admissibility(traj, values, n, ADMISSIBILITY_SAMPLES)
+        if self.n_friction:
+            sim.friction, sim.fric_kinds, sim.fric_legs = _friction(traj, n, ADMISSIBILITY_SAMPLES, self.friction_limit)
+        return sim
 
     def simulate(self, x: np.ndarray) -> Trajectory | None:
         """The trajectory of ``x`` (None if the engine could not start)."""
@@ -227,12 +239,20 @@ class FitProblem:
         on = self.weights.admissibility > 0 and self.mode == "prescribed"
         return self.n_strides * ADMISSIBILITY_SAMPLES * N_VIOLATIONS if on else 0
 
+    @property
+    def n_friction(self) -> int:
+        """Entries of the friction term (:func:`sledmj.fit.admissibility.friction_violations`), 0 if off."""
+        on = self.weights.friction > 0 and self.mode == "prescribed"
+        return self.n_strides * N_FRICTION if on else 0
+
     def _residuals_of(self, sim: _Sim, wr: float) -> np.ndarray:
         if sim.events is None:
             return np.full(self.layout.size, FAILED_ENTRY)
         parts = [self.terms.residuals(sim.events, sim.tension), math.sqrt(wr) * sim.consistency]
         if self.n_admissibility:
             parts.append(math.sqrt(self.weights.admissibility) * sim.admissibility)
+        if self.n_friction:
+            parts.append(math.sqrt(self.weights.friction) * sim.friction)
         return np.concatenate(parts)
 
     def consistency(self, x: np.ndarray) -> np.ndarray:
@@ -268,6 +288,8 @@ class FitProblem:
         if self.n_admissibility:
             terms["admissibility"] = float(self.weights.admissibility * sim.admissibility @ sim.admissibility)
             extras["admissibility_max"] = float(np.max(sim.admissibility))
+        if self.n_friction:
+            terms["friction"] = float(self.weights.friction * sim.friction @ sim.friction)
         timing = self.terms.timing_of(sim.events)
         return Evaluation(float(r @ r), terms, sc, cons_norm, True, "completed", tuple(gait_of_timing(t) for t in timing))
 
@@ -342,9 +364,11 @@ class FitProblem:
         * duration: ``dT``; consistency: the engine's residual derivatives;
         * order (non-smooth, ``max(0, m - gap)``): the one-sided derivative, ``-d gap`` where the
           term is positive and 0 where it is 0;
-        * admissibility (sampled maxima with ``max(0, .)`` per sample): forward-difference columns
-          while any sample violates, and 0 (the one-sided derivative of an inactive constraint)
-          when none does;
+        * admissibility and friction (``max(0, .)`` of functions of the state at sample and event
+          times): the state's exact sensitivity at the active entries' times
+          (:meth:`_sampled_jacobian`; ``u dT_k`` or the event's ``dtau`` times the state's rate
+          for the moving sample time), and 0 (the one-sided derivative of an inactive
+          constraint) elsewhere;
 
         every column times 0 where the entry lies outside its bounds (held there by clipping).
         """
@@ -399,8 +423,8 @@ class FitProblem:
                     Jo.append(-(dtd[k, b] - dtd[k, a]) if active else np.zeros(dtd.shape[2]))
             parts.append(math.sqrt(w.order) * np.array(Jo))
         parts.append(math.sqrt(wr) * Jc)
-        if self.n_admissibility:
-            parts.append(self._admissibility_jacobian(x, sim))
+        if self.n_admissibility or self.n_friction:
+            parts.append(self._sampled_jacobian(x, sim, values, y0, table, chain))
         return r, np.vstack(parts) * inside
 
     @staticmethod
@@ -414,23 +438,12 @@ class FitProblem:
             rate = values["k_t"] * (rx * (y[:, 1] - y[:, 15]) + rz * y[:, 3]) / d
         return np.where(taut, rate, 0.0)
 
-    def _admissibility_jacobian(self, x: np.ndarray, sim: _Sim) -> np.ndarray:
-        """Forward-difference columns of the admissibility term while a sample violates; 0 otherwise."""
-        scale = math.sqrt(self.weights.admissibility)
-        a0 = sim.admissibility
-        out = np.zeros((a0.size, x.size))
-        if not np.any(a0 > 0):
-            return out
-        for j in range(x.size):
-            h = 1e-6 * max(1.0, abs(x[j]))
-            if x[j] + h > self.upper[j]:
-                h = -h
-            xp = x.copy()
-            xp[j] += h
-            sp = self._simulate(xp)
-            if sp.admissibility is not None:
-                out[:, j] = scale * (sp.admissibility - a0) / h
-        return out
+    def _sampled_jacobian(self, x: np.ndarray, sim: _Sim, values: dict[str, float], y0: np.ndarray,
+                          table: np.ndarray, chain: DecisionChain) -> np.ndarray:
+        """Exact derivatives of the admissibility and friction entries (:func:`sledmj.fit.sampled.sampled_rows_jacobian`)."""
+        from sledmj.fit.sampled import sampled_rows_jacobian
+
+        return sampled_rows_jacobian(self, x, sim, values, y0, table, chain)
 
 
 def _within(p, value: float) -> float:

@@ -9,7 +9,7 @@ the template part of the residual vector; :class:`CostLayout` names the slices o
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,9 +28,21 @@ _ANAT = list(ANAT_FROM_MODEL)
 _TIMING_TD = list(TIMING_TD)  # touchdown columns of an anatomical timing vector
 
 
+#: Default weight of the friction term, on the squared lean beyond the cone: with 1e4 an entry
+#: 0.001 past :data:`sledmj.fit.admissibility.FOOT_FRICTION` ``- FRICTION_MARGIN`` costs 0.01 (a
+#: hundredth of an R2), so a fit pays its way back to within ~1e-4 of the threshold, well inside
+#: the margin (0.05) below the feet's friction.
+FRICTION_WEIGHT = 1e4
+
+
 @dataclass(frozen=True)
 class CostWeights:
-    """Weights of the cost terms (template terms are ``1 - R2``; ``residual`` multiplies ``|R|^2``)."""
+    """Weights of the cost terms (template terms are ``1 - R2``; ``residual`` multiplies ``|R|^2``).
+
+    ``admissibility`` and ``order`` are 0 unless a case sets them; ``friction`` (on by default,
+    :data:`FRICTION_WEIGHT`) weights the squared lean of the stance legs beyond the feet's
+    friction cone (:func:`sledmj.fit.admissibility.friction_violations`; 0 turns it off).
+    """
 
     timing: float = 1.0
     force: float = 1.0
@@ -38,9 +50,10 @@ class CostWeights:
     residual: float = 1e3
     admissibility: float = 0.0
     order: float = 0.0
+    friction: float = FRICTION_WEIGHT
 
     def __post_init__(self) -> None:
-        for name in ("timing", "force", "duration", "residual", "admissibility", "order"):
+        for name in ("timing", "force", "duration", "residual", "admissibility", "order", "friction"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"cost weight {name!r} must be finite and >= 0, got {v}")
@@ -68,7 +81,8 @@ class CostLayout:
 
     ``timing`` (8 per stride), ``force`` (the template's force samples), ``duration`` (1 per
     stride) -- together ``template`` --, then ``order`` (3 per stride, if weighted),
-    ``consistency`` (the constrained residuals of each stride) and ``admissibility`` (if weighted).
+    ``consistency`` (the constrained residuals of each stride), ``admissibility`` and ``friction``
+    (if weighted).
     """
 
     timing: slice
@@ -77,10 +91,13 @@ class CostLayout:
     order: slice
     consistency: slice
     admissibility: slice
+    friction: slice = field(default_factory=lambda: slice(0, 0))
 
     @classmethod
-    def build(cls, n_strides: int, n_force: int, n_order: int, n_consistency: int, n_admissibility: int) -> "CostLayout":
-        edges = np.cumsum([0, N_EVENTS * n_strides, n_force, n_strides, n_order, n_consistency, n_admissibility])
+    def build(cls, n_strides: int, n_force: int, n_order: int, n_consistency: int, n_admissibility: int,
+              n_friction: int = 0) -> "CostLayout":
+        edges = np.cumsum([0, N_EVENTS * n_strides, n_force, n_strides, n_order, n_consistency, n_admissibility,
+                           n_friction])
         return cls(*(slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:])))
 
     @property
@@ -89,7 +106,7 @@ class CostLayout:
 
     @property
     def size(self) -> int:
-        return self.admissibility.stop
+        return max(self.admissibility.stop, self.friction.stop)
 
 
 class TemplateTerms:

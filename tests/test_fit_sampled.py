@@ -1,0 +1,144 @@
+"""The fit's sampled terms: admissibility and friction, their exact Jacobian, and friction in fits.
+
+The exact Jacobian of the admissibility and friction entries (state sensitivities at the sample
+and event times, :mod:`sledmj.fit.sample_sens`) against central differences of the problem's own
+residual vector, with a step study; the state at the samples against the engine's dense output;
+a fit whose start leans beyond a (lowered) friction limit ends within it; the committed results
+are within the feet's friction, so the default term leaves their cost and Jacobian as they were.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sledmj.engines.analytic import AnalyticEngine
+from sledmj.fit.admissibility import FOOT_FRICTION, FRICTION_MARGIN, N_FRICTION
+from sledmj.fit.cases import RESULTS_DIR, case_ties, load_case
+from sledmj.fit.fitter import Fitter, OptimizerSettings
+from sledmj.fit.pipeline import build_target
+from sledmj.fit.problem import FitProblem
+from sledmj.fit.sample_sens import sample_states
+from sledmj.io.solution import load_solution
+
+from fit_problems import quick_problem
+
+ANALYTIC_RESULTS = ("ind1-rotl", "ind1-rotr", "ind1-tranl", "ind1-tranr", "ind2-rotl", "ind2-tranr",
+                    "ind1-rotl-tranr", "ind1-rotl-tranl", "ind1-tranr-rotl")
+
+
+def _problem(name: str, **weights) -> FitProblem:
+    case = load_case(name)
+    sol = load_solution(RESULTS_DIR / f"{name}.json")
+    return FitProblem.from_solution(sol, build_target(case), replace(case.weights, **weights), kind=case.kind,
+                                    engine=AnalyticEngine(dense=True, rtol=1e-12, atol=1e-12),
+                                    free_state=case.free_state, ties=dict(case_ties(case)))
+
+
+def _central(problem: FitProblem, x: np.ndarray, sl: slice, h: float) -> np.ndarray:
+    """Central differences of ``residuals[sl]`` (one-sided, inwards, at a bound: clipping holds x there)."""
+    cols = []
+    for j in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h if x[j] + h <= problem.upper[j] else 0.0
+        xm[j] -= h if x[j] - h >= problem.lower[j] else 0.0
+        cols.append((problem.residuals(xp)[sl] - problem.residuals(xm)[sl]) / (xp[j] - xm[j]))
+    return np.array(cols).T
+
+
+def test_sample_states_are_the_engines_states_and_give_its_tension_derivative():
+    p = _problem("ind1-tranr-rotl")
+    values, y0, table = p._arrays(p.x0())
+    n = p.n_strides
+    T = table[:n, 8]
+    starts = np.concatenate([[0.0], np.cumsum(T)[:-1]])
+    times = np.concatenate([starts[k] + np.linspace(0.01, 0.99, 11) * T[k] for k in range(n)])
+    ss = sample_states(p.model, values, y0, n, table, times, rtol=1e-12, atol=1e-12)
+    assert ss.status == 0
+    traj = p.runner.simulate(values, y0, n, table)
+    np.testing.assert_allclose(ss.y, traj.dense(times), rtol=0, atol=1e-12)
+    from sledmj.engines.analytic import jacobians as jac
+
+    jj = p.runner.jacobians(values, y0, n, table, grid=times)
+    g = np.empty(jac.NZ)
+    P = len(ss.param_names)
+    for i in range(times.size):  # the tension's derivative from the state's equals the engine's
+        jac.tension_grad(np.ascontiguousarray(ss.y[i]), ss.c, g)
+        d = g[:16] @ ss.dy[i]
+        d[16:16 + P] += g[16:] @ ss.dc_dp
+        ref = np.concatenate([jj.dtension_dy0[i], jj.dtension_dp[i], jj.dtension_dtau[i]])
+        np.testing.assert_allclose(d, ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()))
+
+
+@pytest.mark.parametrize("name,limit", [("ind1-rotl", 0.3)])
+def test_sampled_jacobian_matches_central_differences_with_a_step_study(name, limit):
+    """Perturbed off the committed point so that feet dip and legs lean past a lowered limit."""
+    p = _problem(name, residual=1e4, admissibility=1e4)
+    p.friction_limit = limit
+    x = np.clip(p.x0() + 0.02 * np.random.default_rng(1).normal(size=p.n), p.lower, p.upper)
+    sim = p._simulate(x)
+    assert np.count_nonzero(sim.adm_kinds) > 0 and np.count_nonzero(sim.fric_kinds) > 0
+    e0 = p.evaluations
+    _, J = p.jacobian(x)
+    assert p.evaluations - e0 == 1  # no difference columns: one simulation (and the sensitivities)
+    for term in ("admissibility", "friction"):
+        sl = getattr(p.layout, term)
+        errs = {}
+        for h in (1e-4, 1e-5, 1e-6):
+            Jf = _central(p, x, sl, h)
+            errs[h] = np.abs(J[sl] - Jf).max() / np.abs(Jf).max()
+        # the step study: truncation falls with h until rounding; the best step agrees to 1e-8
+        assert min(errs.values()) < 1e-8, f"{term}: {errs}"
+        assert errs[1e-4] > errs[1e-5], f"{term}: no truncation trend {errs}"
+
+
+def test_friction_constant_is_the_mujoco_feet():
+    xml = (Path(__file__).parents[1] / "models" / "quad_load.xml").read_text()
+    assert re.search(r'friction="2 0 0"', xml) and FOOT_FRICTION == 2.0
+    spec = pytest.importorskip("sledmj.engines.mujoco.spec")
+    assert spec.PhysicsSettings.friction == FOOT_FRICTION
+
+
+def test_a_fit_cannot_land_beyond_friction():
+    """Where the fit without the term leans to ``lean``, the fit with a limit ``lean - 0.1`` ends within it."""
+    st = OptimizerSettings(penalties=(1e2,), restarts=1, max_evaluations=800, max_run_evaluations=350,
+                           min_improvement=0.0, project=False, seed=1)
+    q = quick_problem()
+    free = FitProblem(q.space, q.model, q.target, replace(q.weights, friction=0.0), kind="gait")
+    assert free.n_friction == 0
+    x0 = free.x0()
+    res0 = Fitter(free, st, progress=False).run(x0)
+    problem = quick_problem()
+    assert problem.n_friction == N_FRICTION
+    lean = _max_lean(problem, res0.x)
+    problem.friction_limit = lean - 0.1
+    assert _max_lean(problem, x0) > problem.friction_limit  # the start leans beyond it too
+    res = Fitter(problem, st, progress=False).run(x0)
+    assert res.evaluation.success
+    assert _max_lean(problem, res.x) <= problem.friction_limit + 2e-3
+
+
+def _max_lean(problem: FitProblem, x: np.ndarray) -> float:
+    from sledmj.fit.admissibility import _friction
+
+    sim = problem._simulate(x)
+    return float(_friction(sim.traj, problem.n_strides, 100, 0.0)[0].max())
+
+
+@pytest.mark.parametrize("name", ANALYTIC_RESULTS)
+def test_committed_results_are_within_friction_so_the_default_term_leaves_them_unchanged(name):
+    case = load_case(name)
+    sol = load_solution(RESULTS_DIR / f"{name}.json")
+    on = FitProblem.from_solution(sol, build_target(case), case.weights, kind=case.kind,
+                                  free_state=case.free_state, ties=dict(case_ties(case)))
+    assert on.weights.friction > 0 and on.friction_limit == FOOT_FRICTION - FRICTION_MARGIN
+    x = on.x0()
+    r = on.residuals(x)
+    assert np.all(r[on.layout.friction] == 0.0)
+    off = FitProblem.from_solution(sol, build_target(case), replace(case.weights, friction=0.0), kind=case.kind,
+                                   free_state=case.free_state, ties=dict(case_ties(case)))
+    np.testing.assert_array_equal(r[: off.layout.size], off.residuals(x))
