@@ -2,6 +2,8 @@
 
     python benchmarks/bench_mujoco.py [--repeat 7] [--case NAME ...] [--baseline-rev REV] [--quick]
     python benchmarks/bench_mujoco.py --convergence [--case NAME ...]   (the README's table)
+    python benchmarks/bench_mujoco.py --profile [--repeat 7]   (where a stride's CPU time goes)
+    python benchmarks/bench_mujoco.py --fd-jacobian [--repeat 3]   (a fit's differences, batched or not)
 
 Each configuration simulates each case (a pinned gallop over two strides, or a committed result
 ``fitting/results/<name>.json`` over its own strides) through ``engine.simulate`` (model build,
@@ -130,6 +132,88 @@ def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, **k
     return "\n".join(lines)
 
 
+def profile(cases, repeat: int) -> str:
+    """CPU time per stride of the defaults split into the native rollout calls (by the number of
+    foot contacts active at each block's end) and everything else (Python: scan, event location,
+    switches, samples, model build)."""
+    from sledmj.engines.mujoco import run as R
+
+    eng, strides = MujocoEngine(), sum(k for *_, k in cases)
+    acc = {"native": 0.0}
+    per = {}
+
+    class Timed:
+        def __init__(self, inner):
+            self.inner = inner
+
+        def rollout(self, ms, ds, *a, **kw):
+            c0 = time.process_time()
+            out = self.inner.rollout(ms, ds, *a, **kw)
+            c = time.process_time() - c0
+            acc["native"] += c
+            key = int(ds[0].ncon)
+            t, n = per.get(key, (0.0, 0))
+            per[key] = (t + c, n + int(kw["nstep"]))
+            return out
+
+    for _, m, s0, k in cases:
+        eng.simulate(m, s0, k)
+    plain = R._ROLLOUT
+    c0 = time.process_time()
+    for _ in range(repeat):
+        for _, m, s0, k in cases:
+            eng.simulate(m, s0, k)
+    total_plain = (time.process_time() - c0) / repeat / strides
+    R._ROLLOUT = Timed(plain)
+    try:
+        c0 = time.process_time()
+        for _ in range(repeat):
+            for _, m, s0, k in cases:
+                eng.simulate(m, s0, k)
+        total = (time.process_time() - c0) / repeat / strides
+    finally:
+        R._ROLLOUT = plain
+    native = acc["native"] / repeat / strides
+    lines = [f"CPU ms per stride: {1e3 * total_plain:.1f} (timed: {1e3 * total:.1f}); native rollout calls {1e3 * native:.1f} "
+             f"({100 * native / total:.0f} %), the rest (Python) {1e3 * (total - native):.1f}"]
+    for key in sorted(per):
+        t, n = per[key]
+        lines.append(f"  blocks ending with {key} foot contact(s): {n / repeat / strides:6.0f} steps a stride, "
+                     f"{1e6 * t / n:5.2f} us a step")
+    return "\n".join(lines)
+
+
+def fd_jacobian_timing(name: str, repeat: int) -> str:
+    """Forward differences of a MuJoCo fit's residuals (the committed ``<name>.json``, forward
+    mode): one by one against one ``simulate_batch`` call (:mod:`sledmj.fit.batched`), medians."""
+    from dataclasses import replace
+
+    from sledmj.fit.batched import batched_fd_jacobian
+    from sledmj.fit.cases import load_case as load_fit_case
+    from sledmj.fit.pipeline import build_target
+    from sledmj.fit.problem import FitProblem
+    from sledmj.io.solution import load_solution
+    from sledmj.solvers.steps import fd_jacobian
+
+    case = load_fit_case(name.removesuffix("-mujoco"))
+    p = FitProblem.from_solution(load_solution(ROOT / "fitting" / "results" / f"{name}.json"), build_target(case),
+                                 replace(case.weights, residual=1e2), kind=case.kind, mode="forward",
+                                 engine=MujocoEngine(), free_state=case.free_state)
+    x = p.x0()
+    r0 = p.residuals(x)
+    t = {"one by one": [], "batch": []}
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        J1 = fd_jacobian(p.residuals, x, r0, p.lower, p.upper, 1e-6)
+        t["one by one"].append((time.perf_counter() - w0, time.process_time() - c0))
+        w0, c0 = time.perf_counter(), time.process_time()
+        J2 = batched_fd_jacobian(p, p.residuals, x, r0, 1e-6)[1]
+        t["batch"].append((time.perf_counter() - w0, time.process_time() - c0))
+    same = "equal" if np.array_equal(J1, J2) else f"differ by {np.abs(J1 - J2).max():.1e}"
+    cells = [f"{k}: wall {np.median([a for a, _ in v]):.2f} s, CPU {np.median([b for _, b in v]):.2f} s" for k, v in t.items()]
+    return f"{name}: {x.size} columns x {p.n_strides} strides; " + "; ".join(cells) + f"; Jacobians {same}"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeat", type=int, default=7)
@@ -137,7 +221,21 @@ def main(argv=None) -> int:
     p.add_argument("--baseline-rev", default=None, help="also time the engine module of this git revision")
     p.add_argument("--quick", action="store_true", help="only the defaults and the earlier settings")
     p.add_argument("--convergence", action="store_true", help="print the convergence-with-dt table instead")
+    p.add_argument("--profile", action="store_true", help="print where the defaults' CPU time goes instead")
+    p.add_argument("--fd-jacobian", action="store_true", help="time a MuJoCo fit's differences, batched or not")
     args = p.parse_args(argv)
+    if args.fd_jacobian:
+        print(f"mujoco {mujoco.__version__}, load average {os.getloadavg()[0]:.2f}; batch on 2 threads")
+        for name in args.case or ["ind1-tranr-rotl-mujoco"]:
+            print(fd_jacobian_timing(name, args.repeat))
+        print(f"load average at the end {os.getloadavg()[0]:.2f}")
+        return 0
+    if args.profile:
+        names = args.case or list(DEFAULT_CASES)
+        print(f"mujoco {mujoco.__version__}, load average {os.getloadavg()[0]:.2f}; {', '.join(names)}")
+        print(profile([(n, *load_case(n)) for n in names], args.repeat))
+        print(f"load average at the end {os.getloadavg()[0]:.2f}")
+        return 0
     if args.convergence:
         names = args.case or list(CONVERGENCE_CASES)
         print(f"event error (max over strides, % of a stride) / tugline R2 against the analytic engine; mujoco {mujoco.__version__}")
