@@ -313,8 +313,16 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
     def resid_stage(x: np.ndarray) -> np.ndarray:
         return resid(x, coarse_runner)
 
+    last: dict = {}  # the solvers ask for the template terms, and their Jacobian, where they just simulated
+
+    def events_table(x: np.ndarray) -> np.ndarray:
+        key = np.asarray(x, dtype=float).tobytes()
+        if last.get("x") != key:
+            last["x"], last["table"] = key, dmap.arrays(x)[2]
+        return last["table"]
+
     def template_terms(x: np.ndarray, w: float) -> np.ndarray:
-        table = dmap.arrays(x)[2]
+        table = events_table(x)
         T = table[0, T_STRIDE]
         tv = (np.mod(table[0, :N_EVENTS], T) / T)[list(ANAT_FROM_MODEL)]
         dt = (tv - target + 0.5) % 1.0 - 0.5
@@ -341,13 +349,18 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
             return residual_jacobian(jj, chain, SOLVER_RESIDUALS) * inside
 
         def template_jac(x: np.ndarray, w: float) -> np.ndarray:
-            table = dmap.arrays(x)[2]
+            key = (np.asarray(x, dtype=float).tobytes(), w)
+            if last.get("jx") == key:  # a rejected step: same iterate
+                return last["jac"]
+            table = events_table(x)
             T = table[0, T_STRIDE]
             ev = table[0, :N_EVENTS]
             inside = DecisionChain.mask(np.asarray(x) * dmap.scale, lo_u, hi_u)
             d_ev = ev_rows[:N_EVENTS] / T - np.outer(ev / T**2, ev_rows[T_STRIDE])  # d(mod(ev, T) / T)
-            out = np.vstack([w * d_ev[list(ANAT_FROM_MODEL)], w * ev_rows[T_STRIDE] / duration])
-            return out * inside
+            out = np.vstack([w * d_ev[list(ANAT_FROM_MODEL)], w * ev_rows[T_STRIDE] / duration]) * inside
+            out.setflags(write=False)
+            last["jx"], last["jac"] = key, out
+            return out
 
     return SimpleNamespace(engine=fast, model=model, x0=x0, lo=lo, hi=hi, count=count, jac_count=jac_count,
                            split=split, resid=resid,

@@ -123,6 +123,8 @@ def _bounded_step(M: np.ndarray, g: np.ndarray, x: np.ndarray, lo: np.ndarray, h
     """Minimiser of ``0.5 s^T M s + g^T s`` over ``lo <= x + s <= hi``; variables at a bound that
     the gradient pushes outwards are held from the start."""
     def solve(free: np.ndarray, step: np.ndarray) -> np.ndarray:
+        if free.all():  # nothing held (the usual case): the same numbers without the submatrix copies
+            return np.linalg.solve(M, -g)
         return np.linalg.solve(M[np.ix_(free, free)], -g[free] - M[np.ix_(free, ~free)] @ step[~free])
 
     return _active_set(solve, x, lo, hi, ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0)))
