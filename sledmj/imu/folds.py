@@ -57,7 +57,7 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
         result.model.save(out / f"{recording.metadata.key}_fold_{fold}.pt")
     return {"recording": recording.name, "fold": fold, "block": block.to_json(), "seconds": time.perf_counter() - t0,
             "members": cfg.members, "steps": cfg.steps, "mirror": cfg.mirror, "canonical": cfg.canonical,
-            "gait_balance": cfg.gait_balance, **scores}
+            "gait_balance": cfg.gait_balance, "steps_done": result.steps_done, "message": result.message, **scores}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-mirror", action="store_true")
     p.add_argument("--no-canonical", action="store_true")
+    p.add_argument("--max-minutes", type=float, default=45.0,
+                   help="guard against a runaway run (default 45; a loaded machine must not cut a fold short)")
     p.add_argument("--gait-balance", action="store_true", help="gait-balanced window sampling (TrainConfig.gait_balance)")
     p.add_argument("--out", default=None, help="also save each fold's model here")
     common.add_json(p, "the fold scores")
@@ -81,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
 
         config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
                              canonical=not args.no_canonical,
-                             gait_balance=args.gait_balance, **({"steps": args.steps} if args.steps else {}))
+                             gait_balance=args.gait_balance, max_minutes=args.max_minutes, **({"steps": args.steps} if args.steps else {}))
         rows = []
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)
