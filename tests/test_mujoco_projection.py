@@ -3,16 +3,27 @@ contact's penetration at each liftoff, a floor of the engine that no parameter r
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+from dataclasses import replace
 
 import numpy as np
+import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_mujoco_fd_jacobian import _problem  # noqa: E402
+from sledmj.engines.mujoco import MujocoEngine
+from sledmj.fit.cases import RESULTS_DIR, load_case
+from sledmj.fit.pipeline import build_target
+from sledmj.fit.problem import FitProblem
+from sledmj.fit.projection import project
+from sledmj.io.solution import load_solution
+from sledmj.model.layout import RESIDUAL_NAMES
 
-from sledmj.fit.projection import project  # noqa: E402
-from sledmj.model.layout import RESIDUAL_NAMES  # noqa: E402
+
+def _problem(name: str, kind: str) -> FitProblem:
+    path = RESULTS_DIR / f"{name}.json"
+    if not path.is_file():
+        pytest.skip(f"no committed result {path.name}")
+    case = load_case(name.removesuffix("-mujoco"))
+    return FitProblem.from_solution(load_solution(path), build_target(case), replace(case.weights, residual=1e2),
+                                    kind=kind, mode="forward", engine=MujocoEngine(), free_state=case.free_state)
 
 
 def test_the_mujoco_event_rows_are_the_liftoff_penetration_and_the_projection_names_the_floor():
