@@ -120,6 +120,11 @@ def test_margin_command_line(tmp_path, capsys):
     assert doc["case"] == CASE and doc["start"]["forward"]["agrees"]
     (row,) = doc["targets"]
     assert row["target"] == 1.3 and row["result"]["reached"] and row["result"]["all_floors"]
+    from sledmj.reports.stability import margin_lines
+
+    text = "\n".join(margin_lines([doc]))
+    assert f"| {CASE} | committed | 1.269 |" in text and f"| {CASE} | 1.3 (10) |" in text
+    assert "2 of 2 agree" in text  # the start and the one run
     # an existing --out is not replaced without --overwrite; bad input is one line, exit 2
     for argv, msg in ((["--out", str(out)], "exists"), (["--targets", "0"], "--targets"),
                       (["--case", "ind1-rotl-tranl"], "single-stride")):

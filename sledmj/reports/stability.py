@@ -4,6 +4,11 @@
 Floquet multipliers (exact forward-mode sensitivities, ``docs/stability.md``) of every committed
 single-stride gait result, prints the table the fit report carries, and draws the multipliers of
 each dog's gallops against the unit circle.
+
+``python -m sledmj.reports.stability --margin fitting/stability`` prints instead the tables of
+the stability-margin experiment (``python -m sledmj.stability margin ... --out``, one JSON file a
+gallop): the trade-off of the Table II scores against the spectral radius and the spread of the
+radius over near-equal optima (``docs/stability.md`` section 5).
 """
 
 from __future__ import annotations
@@ -68,11 +73,58 @@ def multipliers_figure(by_dog: dict[str, dict[str, Any]], *, fig=None):
     return fig
 
 
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and v == v and abs(v) != float("inf")
+
+
+def margin_lines(docs: Sequence[dict]) -> list[str]:
+    """Markdown tables of stability-margin records (the JSON of ``python -m sledmj.stability margin``)."""
+
+    def row(case: str, label: str, p: dict) -> str:
+        sc = p["scores"]
+        fw = p.get("forward", {})
+        return (f"| {case} | {label} | {p['spectral_radius']:.3f} | {p.get('volume', float('nan')):.3f} | "
+                f"{sc['R2_T']:.4f} | {sc['R2_F']:.4f} | {sc['R2_D']:.4f} | {sc['R2_w']:.4f} | {sc['residual_norm']:.0e} | "
+                f"{'yes' if p['all_floors'] else 'no'} | {fw.get('verdict', '?')} ({fw.get('rate', float('nan')):.3f}) |")
+
+    lines = ["| case | target (w_s) | rho | volume | R2_T | R2_F | R2_D | R2_w | abs R | floors met | forward runs (rate) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for d in docs:
+        lines.append(row(d["case"], "committed", d["start"]))
+        for t in d["targets"]:
+            r = t["result"]
+            lines.append(row(d["case"], f"{t['target']:g} ({r['weight']:g})", r))
+    lines += ["", "| case | committed rho | lowest rho, floors met | its R2_w | lowest rho, any | its R2_w | "
+              "near-equal optima (n) | their rho | best R2_w |", "|---|---|---|---|---|---|---|---|---|"]
+    for d in docs:
+        pts = [d["start"], *[r for t in d["targets"] for r in t["runs"]]]
+        pts = [p for p in pts if _finite(p["spectral_radius"]) and _finite(p["scores"].get("residual_norm"))
+               and p["scores"]["residual_norm"] <= 1e-6]
+        met = [p for p in pts if p["all_floors"]]
+        lo_met = min(met, key=lambda p: p["spectral_radius"]) if met else None
+        lo = min(pts, key=lambda p: p["spectral_radius"])
+        sp = d.get("spread", {})
+        near = (f"{sp['near_equal']} | {sp['rho_min']:.3f}-{sp['rho_max']:.3f} | {sp['best_R2_w']:.4f}"
+                if sp.get("near_equal") else "0 | | ")
+        lines.append(f"| {d['case']} | {d['start']['spectral_radius']:.3f} | "
+                     + (f"{lo_met['spectral_radius']:.3f} | {lo_met['scores']['R2_w']:.4f}" if lo_met else "none | ")
+                     + f" | {lo['spectral_radius']:.3f} | {lo['scores']['R2_w']:.4f} | {near} |")
+    checks = [p.get("forward", {}).get("agrees") for d in docs
+              for p in [d["start"], *[r for t in d["targets"] for r in t["runs"]], *d.get("samples", [])]
+              if _finite(p["spectral_radius"])]
+    failed = sum(1 for d in docs for p in d.get("samples", []) if not _finite(p["spectral_radius"]))
+    lines += ["", f"Verdicts checked against perturbed forward runs: {sum(bool(c) for c in checks)} of {len(checks)} agree"
+              f" ({failed} samples whose refit left the model's domain have no verdict).", ""]
+    return lines
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = common.parser("python -m sledmj.reports.stability", "Stability of the committed single-stride gallops.")
     p.add_argument("--results-dir", default=None, help="the committed results (default: fitting/results)")
     p.add_argument("--cases-dir", default=None, help="the fit cases (default: fitting/cases)")
     p.add_argument("--plot", default=None, metavar="F.png")
+    p.add_argument("--margin", default=None, metavar="DIR",
+                   help="print the tables of the stability-margin records in DIR (e.g. fitting/stability) instead")
     common.add_json(p)
     p.set_defaults(runner=run)
     return p
@@ -82,6 +134,18 @@ def run(args: argparse.Namespace) -> int:
     from sledmj import config
     from sledmj.fit.cases import list_cases, load_case
 
+    if args.margin is not None:
+        import json
+
+        folder = Path(args.margin)
+        if not folder.is_dir():
+            raise common.UsageError(f"--margin {folder}: no such folder")
+        docs = [json.loads(f.read_text()) for f in sorted(folder.glob("*.json"))]
+        if args.json:
+            common.print_json({"margin": docs})
+        else:
+            print("\n".join(margin_lines(docs)))
+        return 0
     results, cases = config.results_dir(args.results_dir), config.cases_dir(args.cases_dir)
     rows, by_dog = [], {}
     for name in list_cases(cases):
