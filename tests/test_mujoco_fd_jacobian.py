@@ -83,3 +83,12 @@ def test_steps_and_prefetched_runner():
     assert pre.simulate({"k": 1.0}, np.zeros(2), 1) == "batched"
     assert pre.simulate({"k": 1.0}, np.zeros(2), 1) == "fresh"  # each answer is used once
     assert (pre.hits, pre.misses, Runner.calls) == (1, 1, 1)
+
+
+def test_the_fit_problem_differences_through_the_batch_on_mujoco():
+    """``FitProblem.fd_jacobian`` (what the fitter calls on MuJoCo) takes the batch, same numbers."""
+    p = _problem("ind1-rotl-mujoco", "gait")
+    x = p.x0()
+    r, J = p.fd_jacobian(x)
+    assert getattr(p, "batched_simulations", 0) == x.size + 1
+    np.testing.assert_array_equal(J, fd_jacobian(p.residuals, x, r, p.lower, p.upper, 1e-6))
