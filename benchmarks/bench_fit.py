@@ -1,14 +1,15 @@
 """Speed of the fitting layer: cost evaluations, Jacobians, and whole fits from a cold start.
 
 Run: ``python benchmarks/bench_fit.py [--fit ind1-rotl] [--transition ind1-tranr-rotl] [--mujoco]
-[--max-time 0.5] [--repeat 200] [--json]``
+[--max-time 0.5] [--repeat 200] [--compare] [--json]``
 
 Prints the median time of one cost evaluation (prescribed analytic stride with dense tension on
 the template grid), of one residual vector Jacobian (exact, from the engine's sensitivities, and
 by finite differences over the decision vector, in the same run), of NLopt's own overhead per evaluation (``LN_BOBYQA`` on the whitened problem, timed
 against the same evaluations alone), optionally of a MuJoCo forward-mode evaluation, and the
-wall time of the named fits from a cold start (written to a temporary results folder, never to
-``fitting/results``; without the cross-engine check), each with the default (exact Jacobians,
+CPU and wall time of the named fits from a cold start, the cold start included (written to a
+temporary results folder, never to ``fitting/results``; without the cross-engine check; the
+scores' ``seconds`` is the fit's own wall time), each with the default (exact Jacobians,
 Levenberg-Marquardt) and, with ``--compare``, the derivative-free path of before
 (``derivatives="fd"``: the case's NLopt algorithm on finite-difference Jacobians) in the same run,
 and how long a fit with a wall-time limit (``max_time``) takes to stop.
@@ -82,15 +83,20 @@ def main() -> int:
         mp = FitProblem.from_solution(start, target, case.weights, kind=case.kind, mode="forward",
                                       engine=get_engine("mujoco"))
         out["mujoco_evaluation_ms"] = 1e3 * median_time(lambda: mp.residuals(mp.x0()), 10)
+    if args.transition:
+        out["transition_jacobian"] = _sampled_jacobian_times(args.transition, max(3, args.repeat // 40))
     fits = {}
     names = list(args.fit) + ([args.transition] if args.transition else [])
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             c = load_case(name)
             for label, st in (("exact", c.optimizer), ("fd", replace(c.optimizer, derivatives="fd")))[: 2 if args.compare else 1]:
+                c0, w0 = time.process_time(), time.perf_counter()
                 r = fit_case(c, results_dir=tmp, progress=False, settings=st, cross_check=False, write=False)
+                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
                 fits[f"{name} {label}"] = {**{k: r.row[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm",
-                                                                    "evaluations", "seconds")}, "method": r.fit.method}
+                                                                    "evaluations", "seconds") if k in r.row},
+                                           "cpu_s": round(cpu, 2), "wall_s": round(wall, 2), "method": r.fit.method}
     out["fits"] = fits
     if args.json:
         print(json.dumps(out, indent=1))
@@ -98,6 +104,42 @@ def main() -> int:
         for k, v in out.items():
             print(f"{k}: {v}")
     return 0
+
+
+def _cpu_median(fn, repeat: int) -> float:
+    """Median CPU time (``time.process_time``) of ``fn()`` over ``repeat`` calls after a warm-up, s."""
+    fn()
+    ts = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        ts.append(time.process_time() - t0)
+    return float(np.median(ts))
+
+
+def _sampled_jacobian_times(name: str, repeat: int) -> dict[str, object]:
+    """CPU ms of a transition's full Jacobian (exact) and of its admissibility and friction rows,
+    exact against forward-difference columns, at the committed result perturbed (by 0.02 in the
+    scaled decision vector, seed 1) so that samples violate."""
+    from sledmj.fit.cases import RESULTS_DIR, case_ties
+    from sledmj.fit.sampled import sampled_differences
+    from sledmj.io.solution import load_solution
+
+    c = load_case(name)
+    sol = load_solution(RESULTS_DIR / f"{name}.json")
+    p = FitProblem.from_solution(sol, build_target(c), c.weights, kind=c.kind, free_state=c.free_state,
+                                 ties=dict(case_ties(c)))
+    x = np.clip(p.x0() + 0.02 * np.random.default_rng(1).normal(size=p.n), p.lower, p.upper)
+    sim = p._simulate(x)
+    values, y0, table = p._arrays(x)
+    _, J = p.jacobian(x)
+    chain = p._chain
+    return {"case": name, "decision_vector": p.n, "active_entries": int(np.count_nonzero(sim.adm_kinds))
+            + int(np.count_nonzero(sim.fric_kinds)),
+            "jacobian_exact_cpu_ms": 1e3 * _cpu_median(lambda: p.jacobian(x), repeat),
+            "sampled_rows_exact_cpu_ms": 1e3 * _cpu_median(lambda: p._sampled_jacobian(x, sim, values, y0, table, chain),
+                                                           repeat),
+            "sampled_rows_fd_cpu_ms": 1e3 * _cpu_median(lambda: sampled_differences(p, x, sim), repeat)}
 
 
 if __name__ == "__main__":

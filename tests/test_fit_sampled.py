@@ -84,7 +84,7 @@ def test_sampled_jacobian_matches_central_differences_with_a_step_study(name, li
     assert np.count_nonzero(sim.adm_kinds) > 0 and np.count_nonzero(sim.fric_kinds) > 0
     e0 = p.evaluations
     _, J = p.jacobian(x)
-    assert p.evaluations - e0 == 1  # no difference columns: one simulation (and the sensitivities)
+    assert p.evaluations == e0  # no difference columns (and x's simulation is the one just made)
     for term in ("admissibility", "friction"):
         sl = getattr(p.layout, term)
         errs = {}
@@ -126,7 +126,7 @@ def _max_lean(problem: FitProblem, x: np.ndarray) -> float:
     from sledmj.fit.admissibility import _friction
 
     sim = problem._simulate(x)
-    return float(_friction(sim.traj, problem.n_strides, 100, 0.0)[0].max())
+    return float(_friction(sim.traj, problem.n_strides, 100, 0.0)[0].max())  # finer than the term's samples
 
 
 @pytest.mark.parametrize("name", ANALYTIC_RESULTS)

@@ -18,7 +18,7 @@ QUICK = OptimizerSettings(penalties=(1e2,), restarts=1, max_evaluations=800, max
 def test_a_short_fit_improves_its_cost_and_is_deterministic():
     problem = quick_problem()
     x0 = problem.x0()
-    c0 = problem.cost(x0, residual_weight=1e2)
+    c0 = quick_problem().cost(x0, residual_weight=1e2)  # (on another problem: each keeps its last simulation)
     a = Fitter(problem, QUICK, progress=False).run(x0)
     assert a.stop == "completed"
     assert a.evaluation.cost < 0.2 * c0
@@ -47,8 +47,8 @@ def test_time_and_budget_limits_stop_cleanly():
     res = Fitter(problem, st, progress=False).run(problem.x0())
     assert res.stop == "max_time"  # how long past max_time it stops: python benchmarks/bench_fit.py
     assert res.evaluation.cost <= problem.cost(problem.x0(), residual_weight=1e2)
-    res = Fitter(quick_problem(), replace(QUICK, max_evaluations=120), progress=False).run(problem.x0())
-    assert res.stop == "max_evaluations" and res.evaluations <= 125
+    res = Fitter(quick_problem(), replace(QUICK, max_evaluations=40), progress=False).run(problem.x0())
+    assert res.stop == "max_evaluations" and res.evaluations <= 45
 
 
 def test_settings_are_validated():

@@ -36,9 +36,12 @@ FOOT_FRICTION = 2.0
 #: quadratic penalty lets a fit lean ~1/weight beyond its threshold, and the samples between
 #: events can miss the largest lean by a little; the margin keeps the result inside the cone.
 FRICTION_MARGIN = 0.05
-#: Friction entries per stride: each leg at every admissibility sample (0 in swing), then each
-#: leg's lean at its own touchdown and liftoff (the stance's ends, where it leans most).
-N_FRICTION = 4 * ADMISSIBILITY_SAMPLES + N_EVENTS
+#: Samples per stride of the friction term, between the events. A stance leg leans most at its
+#: ends (touchdown, liftoff), which the term takes exactly; the samples only watch the middle.
+FRICTION_SAMPLES = 25
+#: Friction entries per stride: each leg at every friction sample (0 in swing), then each leg's
+#: lean at its own touchdown and liftoff (the ends of its stance).
+N_FRICTION = 4 * FRICTION_SAMPLES + N_EVENTS
 
 # kinds of a sampled entry (what :func:`sampled_jacobian` differentiates)
 NONE, LENGTH, FOOT, SINK, LEAN = 0, 1, 2, 3, 4
@@ -131,12 +134,12 @@ def _admissibility(traj, geometry, n_strides, samples):
     return out.ravel(), kinds.ravel()
 
 
-def friction_violations(traj: Trajectory, n_strides: int, samples: int = ADMISSIBILITY_SAMPLES, *,
+def friction_violations(traj: Trajectory, n_strides: int, samples: int = FRICTION_SAMPLES, *,
                         mu: float = FOOT_FRICTION - FRICTION_MARGIN) -> np.ndarray:
     """How far each stance leg leans beyond the friction cone ``|tan psi| <= mu``, per entry.
 
-    Per stride, :data:`N_FRICTION` entries: ``max(0, |tan psi_i| - mu)`` of each leg ``i`` in
-    stance at each admissibility sample (``samples x 4``, 0 in swing), then of each event's leg
+    Per stride, ``4 samples + 8`` entries (:data:`N_FRICTION` by default): ``max(0, |tan psi_i| - mu)``
+    of each leg ``i`` in stance at each sample (``samples x 4``, 0 in swing), then of each event's leg
     at that event (its touchdown or liftoff, the ends of its stance; ``layout`` event order).
     ``traj`` needs a dense output.
     """

@@ -274,10 +274,8 @@ class Fitter:
         try:
             if perturb is not None and st.restart_sigma > 0:
                 _, J0 = p.jacobian(x0, residual_weight=wr, step=st.gradient_step)
-                _, sv, vt = np.linalg.svd(J0, full_matrices=False)
-                floor = max(st.precondition_floor * (sv[0] if sv.size else 1.0), 1e-8)
-                S = vt.T / np.sqrt(sv**2 + floor**2)
-                x0 = np.clip(x0 + S @ (perturb.normal(size=sv.size) * st.restart_sigma), p.lower, p.upper)
+                S = _whitening(J0, st.precondition_floor)
+                x0 = np.clip(x0 + S @ (perturb.normal(size=S.shape[1]) * st.restart_sigma), p.lower, p.upper)
             ok = levenberg_marquardt(fun, x0, p.lower, p.upper, jac=jac, max_iter=st.lm_iterations,
                                      ftol=st.lm_ftol, xtol=st.lm_ftol, lam0=damping).success
             res = 1 if ok else 5
@@ -308,9 +306,7 @@ class Fitter:
             # whiten with the Gauss-Newton metric at the start: x = start + S z, so that the cost's
             # Hessian is ~identity in z (box bounds become a penalty on the clipped excess)
             _, J0 = p.jacobian(start, residual_weight=wr, step=st.gradient_step)
-            _, sv, vt = np.linalg.svd(J0, full_matrices=False)
-            floor = max(st.precondition_floor * (sv[0] if sv.size else 1.0), 1e-8)
-            S = vt.T / np.sqrt(sv**2 + floor**2)
+            S = _whitening(J0, st.precondition_floor)
         else:
             S = None
 
@@ -387,6 +383,24 @@ def _stage_finished(runs_done: list[dict[str, Any]], stage: int, min_improvement
         return False
     r = last[-1]
     return r["cost"] > (1.0 - min_improvement) * r["cost_before"]
+
+
+def _whitening(J: np.ndarray, floor_ratio: float) -> np.ndarray:
+    """``V / sqrt(s^2 + floor^2)``: the coordinates whitened by the Gauss-Newton metric ``J^T J``
+    (``s``, ``V`` its singular values and right vectors; ``floor`` = ``floor_ratio`` times the largest).
+
+    From the eigen-decomposition of the n x n ``J^T J`` rather than the SVD of the tall ``J``
+    (thousands of rows with the sampled terms: the SVD cost ~0.15 s a call, the Gram matrix ~0.03 s);
+    the Gram matrix loses the singular values below ``sqrt(eps)`` (1.5e-8) of the largest, below
+    the floor (the default ``precondition_floor`` 1e-3), where they are replaced by it anyway. Each
+    vector's largest entry is made positive, so that the result does not hang on LAPACK's signs.
+    """
+    w, v = np.linalg.eigh(J.T @ J)
+    order = np.argsort(w)[::-1]
+    s2, v = np.maximum(w[order], 0.0), v[:, order]
+    v = v * np.where(v[np.abs(v).argmax(axis=0), np.arange(v.shape[1])] < 0, -1.0, 1.0)
+    floor = max(floor_ratio * math.sqrt(s2[0]) if s2.size else 1.0, 1e-8)
+    return v / np.sqrt(s2 + floor**2)
 
 
 def _uncounted(problem: FitProblem, x: np.ndarray, wr: float) -> Evaluation:

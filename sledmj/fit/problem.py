@@ -23,7 +23,7 @@ import numpy as np
 from sledmj.data.gaits import gait_of_timing
 from sledmj.engines import Engine, require
 from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES, N_FRICTION, N_VIOLATIONS, _admissibility, _friction
-from sledmj.fit.admissibility import FOOT_FRICTION, FRICTION_MARGIN
+from sledmj.fit.admissibility import FOOT_FRICTION, FRICTION_MARGIN, FRICTION_SAMPLES
 from sledmj.fit.scores import Scores, Target, weighted
 from sledmj.fit.terms import FAILED_ENTRY, CostLayout, CostWeights, Evaluation, TemplateTerms
 from sledmj.io.solution import Solution
@@ -126,9 +126,8 @@ class FitProblem:
         self.layout = CostLayout.build(self.n_strides, self.terms.force_exp.size, self.n_order,
                                        self.n_strides * self._cons_idx.size, self.n_admissibility, self.n_friction)
         self._chain: DecisionChain | None = None
-        #: The largest ``|tan psi|`` of a stance leg the friction term leaves free: the feet's
-        #: friction coefficient less a margin (:data:`sledmj.fit.admissibility.FRICTION_MARGIN`).
-        self.friction_limit = FOOT_FRICTION - FRICTION_MARGIN
+        self._friction_limit = FOOT_FRICTION - FRICTION_MARGIN
+        self._last: tuple[bytes, _Sim] | None = None
         #: Exact Jacobians computed (each one simulation with sensitivities).
         self.jacobian_evaluations = 0
 
@@ -201,6 +200,16 @@ class FitProblem:
         return values, y0, None
 
     def _simulate(self, x: np.ndarray) -> _Sim:
+        """The simulation of ``x``; the last one is kept, so that the Jacobian at the point whose
+        residuals were just taken (each Levenberg-Marquardt step) does not simulate it again."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        sim = self._simulate_new(x)
+        self._last = (key, sim)
+        return sim
+
+    def _simulate_new(self, x: np.ndarray) -> _Sim:
         self.evaluations += 1
         values, y0, table = self._arrays(x)
         n = self.n_strides
@@ -220,7 +229,7 @@ class FitProblem:
         if self.n_admissibility:
             sim.admissibility, sim.adm_kinds = _admissibility(traj, values, n, ADMISSIBILITY_SAMPLES)
         if self.n_friction:
-            sim.friction, sim.fric_kinds, sim.fric_legs = _friction(traj, n, ADMISSIBILITY_SAMPLES, self.friction_limit)
+            sim.friction, sim.fric_kinds, sim.fric_legs = _friction(traj, n, FRICTION_SAMPLES, self.friction_limit)
         return sim
 
     def simulate(self, x: np.ndarray) -> Trajectory | None:
@@ -238,6 +247,17 @@ class FitProblem:
     def n_admissibility(self) -> int:
         on = self.weights.admissibility > 0 and self.mode == "prescribed"
         return self.n_strides * ADMISSIBILITY_SAMPLES * N_VIOLATIONS if on else 0
+
+    @property
+    def friction_limit(self) -> float:
+        """The largest ``|tan psi|`` of a stance leg the friction term leaves free: the feet's
+        friction coefficient less a margin (:data:`sledmj.fit.admissibility.FRICTION_MARGIN`)."""
+        return self._friction_limit
+
+    @friction_limit.setter
+    def friction_limit(self, value: float) -> None:
+        self._friction_limit = float(value)
+        self._last = None
 
     @property
     def n_friction(self) -> int:

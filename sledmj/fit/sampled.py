@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES, N_FRICTION, N_VIOLATIONS, sample_fractions, sampled_jacobian
+from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES, FRICTION_SAMPLES, N_FRICTION, N_VIOLATIONS, sample_fractions, sampled_jacobian
 from sledmj.model.layout import N_EVENT_COLUMNS, N_EVENTS, N_STATE, T_STRIDE
 from sledmj.solvers.chain import FAILED_STATUS as _FAILED_STATUS, DecisionChain
 
@@ -32,11 +32,13 @@ def sampled_rows(problem, sim) -> tuple[np.ndarray, ...]:
         cols.append((np.full(m, math.sqrt(problem.weights.admissibility)), sim.adm_kinds, np.arange(m) % N_VIOLATIONS,
                      s_idx // ns, u[s_idx % ns], np.full(m, -1)))
     if problem.n_friction:
+        nf = FRICTION_SAMPLES
+        uf = sample_fractions(nf)
         j = np.arange(n * N_FRICTION) % N_FRICTION
-        sampled = j < 4 * ns
+        sampled = j < 4 * nf
         cols.append((np.full(j.size, math.sqrt(problem.weights.friction)), sim.fric_kinds, sim.fric_legs,
-                     np.arange(j.size) // N_FRICTION, np.where(sampled, u[np.minimum(j // 4, ns - 1)], -1.0),
-                     np.where(sampled, -1, j - 4 * ns)))
+                     np.arange(j.size) // N_FRICTION, np.where(sampled, uf[np.minimum(j // 4, nf - 1)], -1.0),
+                     np.where(sampled, -1, j - 4 * nf)))
     return tuple(np.concatenate(c) for c in zip(*cols))
 
 
