@@ -3,8 +3,8 @@
 ::
 
     python -m sledmj.survey RECORDING [--data DIR] [--window 2] [--select A:B]
-        [--boundaries all|changes] [--controls N] [--start gait|matching]
-        [--scheduler ADDRESS] [--workers N] [--max-time S] [--seed N] [--profile]
+        [--boundaries all|changes] [--controls N] [--start gait|matching|grow] [--grow-from DIR]
+        [--scheduler ADDRESS] [--workers N] [--max-time S] [--max-evaluations N] [--seed N] [--profile]
         --out DIR [--json] [--report DIR]
 
 Every window of ``--window`` consecutive recorded strides (``--select A:B``: first strides
@@ -36,24 +36,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", help="a recording CSV (or a published file name, looked up with --data)")
     common.add_recording_arguments(p)
     p.add_argument("--window", type=common.positive_int, default=2, help="strides per window (>= 2; default 2)")
-    p.add_argument("--select", metavar="A:B", default=None, help="only windows whose first stride i has A <= i < B")
+    p.add_argument("--select", metavar="A:B", default=None,
+                   help="only windows whose first stride i has A <= i < B (or a list: I,J,K)")
     p.add_argument("--boundaries", choices=("all", "changes"), default="all",
                    help="all windows (default) or only those whose tested boundary is a gait change")
     p.add_argument("--controls", type=common.non_negative_int, default=None, metavar="N",
                    help="with --boundaries changes: add a seeded sample of N same-gait windows of the gaits involved")
-    p.add_argument("--start", choices=("gait", "matching"), default="gait",
+    p.add_argument("--start", choices=("gait", "matching", "grow"), default="gait",
                    help="where fits start: the boundary's first gait fit for every window (default: changes and "
-                        "controls alike) or, for a two-stride window, the matching committed transition fit")
+                        "controls alike), for a two-stride window the matching committed transition fit, or "
+                        "(grow, long windows) the shorter-window fit at the same first stride in --grow-from, grown "
+                        "a stride at a time")
+    p.add_argument("--grow-from", metavar="DIR", default=None,
+                   help="with --start grow: a folder of shorter-window results of the recording")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None, help="an existing Dask scheduler (tcp://host:port)")
     p.add_argument("--workers", type=common.positive_int, default=None,
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--max-time", type=common.positive_float, default=120.0, help="seconds per window (default 120)")
+    p.add_argument("--max-evaluations", type=common.positive_int, default=4000,
+                   help="simulations per fit of a window (default 4000; a grown window has one fit per added stride)")
     p.add_argument("--seed", type=common.non_negative_int, default=0, help="base seed of the windows' fits")
     p.add_argument("--results-dir", default=None, help="the committed fits the windows start from (default fitting/results)")
     p.add_argument("--out", required=True, help="folder of the per-window result files")
     p.add_argument("--report", metavar="DIR", default=None, help="write the summary (Markdown) and figures there")
     p.add_argument("--profile", action="store_true",
                    help="also profile the swapped pair's Delta k_swing contrast of every usable gait-change window")
+    p.add_argument("--profile-controls", type=common.non_negative_int, default=0, metavar="N",
+                   help="with --profile: also profile both pairs of a seeded sample of N usable same-gait windows")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     common.add_json(p, "the windows, the summary and the scheduler")
     p.set_defaults(runner=run)
@@ -69,7 +78,7 @@ def _keep(args: argparse.Namespace, recording):
     from sledmj.survey.windows import windows
 
     sel = None
-    if args.select:
+    if args.select and "," not in args.select:
         from sledmj.survey.windows import parse_select
 
         sel = parse_select(args.select)
@@ -101,21 +110,41 @@ def _refuse_out(out: str, results_dir: str | None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from sledmj.survey.survey import survey
     from sledmj.survey.task import SurveySettings
     from sledmj.survey.windows import parse_select
 
     if args.window < 2:
         raise common.UsageError("--window must be at least 2 (a window tests the boundary between two strides)")
-    select = parse_select(args.select) if args.select else None
+    firsts = None
+    if args.select and "," in args.select:
+        try:
+            firsts = {int(t) for t in args.select.split(",") if t.strip()}
+        except ValueError:
+            raise common.UsageError(
+                f"--select: expected A:B or a list I,J,K of first strides, got {args.select!r}") from None
+        if any(i < 0 for i in firsts):
+            raise common.UsageError(f"--select: first strides must be >= 0, got {args.select!r}")
+    select = parse_select(args.select) if args.select and firsts is None else None
     recording = common.load_recording_arg(args.recording, args)
     common.refuse_overwrite(args.out, [("recording", recording.path)])
     _refuse_out(args.out, args.results_dir)
+    if (args.start == "grow") != (args.grow_from is not None):
+        raise common.UsageError("--start grow and --grow-from DIR go together")
+    if args.grow_from is not None and not Path(args.grow_from).is_dir():
+        raise common.UsageError(f"--grow-from {args.grow_from}: no such folder")
+    if args.profile_controls and not args.profile:
+        raise common.UsageError("--profile-controls goes with --profile")
     keep = _keep(args, recording)
+    if firsts is not None:
+        keep = (lambda w, k=keep: w.first_stride in firsts and (k is None or k(w)))
     out = survey(recording, args.out, length=args.window, select=select, keep=keep, scheduler=args.scheduler,
-                 workers=args.workers, settings=SurveySettings(max_time=args.max_time),
+                 workers=args.workers,
+                 settings=SurveySettings(max_time=args.max_time, max_evaluations=args.max_evaluations),
                  results_dir=args.results_dir, policy=args.start, seed=args.seed, progress=not args.no_progress,
-                 profiles=args.profile)
+                 profiles=args.profile, profile_controls=args.profile_controls, grow_from=args.grow_from)
     doc = out.to_json()
     if args.report:
         from sledmj.survey.report import write_report

@@ -2,11 +2,14 @@
 
 * :mod:`sledmj.survey.windows` -- runs of consecutive recorded strides and their targets;
 * :mod:`sledmj.survey.start` -- each window's start from the committed fits;
+* :mod:`sledmj.survey.chain` -- a long window's start grown from a shorter window's fit (``--start grow``);
 * :mod:`sledmj.survey.task` -- one window's fit, a pure function (:func:`fit_window`);
 * :mod:`sledmj.survey.uncertainty` -- Gauss-Newton/Laplace intervals and the identifiability rule;
 * :mod:`sledmj.survey.run` -- the tasks on ``dask.distributed``, one atomic result file each;
 * :mod:`sledmj.survey.stats` -- the pre-stated test of the study's mechanism (``docs/survey.md``);
-* :mod:`sledmj.survey.survey` -- all of it for one recording (what ``python -m sledmj.survey`` runs).
+* :mod:`sledmj.survey.profile` -- profile likelihoods of the pair contrasts;
+* :mod:`sledmj.survey.survey` -- all of it for one recording (what ``python -m sledmj.survey`` runs);
+* :mod:`sledmj.survey.report` -- the summary and figures (with :mod:`sledmj.reports.survey_figures`).
 """
 
 from sledmj.survey.run import SurveyRun, run_survey, window_seed

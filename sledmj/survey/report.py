@@ -1,4 +1,6 @@
-"""The survey's report: the summary as Markdown and two figures (pure plotting, files written atomically)."""
+"""The survey's report: the summary as Markdown and its figures (files written atomically): the pair
+contrasts along the recording (``delta_k_along.png``, here), the per-type distributions with their
+intervals and the fitted parameters along the recording (:mod:`sledmj.reports.survey_figures`)."""
 
 from __future__ import annotations
 
@@ -35,7 +37,7 @@ def markdown(doc: dict[str, Any]) -> str:
 
 
 def write_report(doc: dict[str, Any], folder: str | Path) -> list[Path]:
-    """``survey.md`` and ``delta_k_along.png`` in ``folder``."""
+    """``survey.md``, ``delta_k_along.png``, ``delta_k_by_type.png`` and ``parameters_along.png`` in ``folder``."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     out = [atomic_write_text(folder / "survey.md", markdown(doc))]
@@ -67,7 +69,28 @@ def write_report(doc: dict[str, Any], folder: str | Path) -> list[Path]:
         fig.tight_layout()
         out.append(atomic_write(folder / "delta_k_along.png", lambda p: fig.savefig(p, dpi=120, format="png")))
         plt.close(fig)
+        out += _more_figures(doc, folder)
     return out
+
+
+def _more_figures(doc: dict[str, Any], folder: Path) -> list[Path]:
+    """The per-type and parameters-along figures from the windows' result files."""
+    import json
+
+    from sledmj.reports.survey_figures import load_profiles, write
+
+    results, dirs = [], []
+    for w in doc["windows"]:
+        try:
+            results.append(json.loads(Path(w["result"]).read_text()))
+        except (OSError, ValueError, KeyError):
+            continue
+        dirs.append(Path(w["result"]).parent)
+    if not results:
+        return []
+    src = dirs[0]
+    results.sort(key=lambda r: r["first_stride"])
+    return write(results, folder, profiles=load_profiles(src), title=f"{results[0]['recording']}, {src.name}")
 
 
 def doc_estimates(w: dict[str, Any]) -> dict[str, float] | None:

@@ -52,9 +52,13 @@ def entry(res: dict[str, Any], out: Path) -> dict[str, Any]:
 def survey(recording: Recording, out: str | Path, *, length: int = 2, select: tuple[int | None, int | None] | None = None,
            keep: Callable[[Window], bool] | None = None, scheduler: str | None = None, workers: int | None = None,
            settings: SurveySettings | None = None, results_dir: str | Path | None = None, policy: str = "gait",
-           seed: int = 0, progress: bool = True, task=None, profiles: bool = False) -> SurveyOutput:
+           seed: int = 0, progress: bool = True, task=None, profiles: bool = False, profile_controls: int = 0,
+           grow_from: str | Path | None = None) -> SurveyOutput:
     """Fit every window of ``recording`` (``length`` strides; ``select``: first strides ``A:B``;
-    ``keep``: a further filter), write each result under ``out`` and summarise them all."""
+    ``keep``: a further filter), write each result under ``out`` and summarise them all.
+
+    ``policy``: ``"gait"``/``"matching"`` (:func:`sledmj.survey.start.start_for`) or ``"grow"``
+    (:func:`sledmj.survey.chain.grow_start`, from the shorter-window results in ``grow_from``)."""
     from sledmj import config
 
     t0 = time.perf_counter()
@@ -64,23 +68,50 @@ def survey(recording: Recording, out: str | Path, *, length: int = 2, select: tu
     cat = catalog(recording.path.name, results_dir or config.folder("results", check=False))
     st = settings or SurveySettings()
     jobs = []
+    if policy == "grow" and grow_from is None:
+        raise ValueError("start policy 'grow' needs the folder of the shorter-window results (grow_from)")
     for w in chosen:
-        sol, how, path = start_for(w.gaits, cat, w.boundary, policy=policy)
-        jobs.append((w.key, w.to_json(), {"solution": sol.to_json_dict(), "how": how, "path": path}))
+        if policy == "grow":
+            from sledmj.survey.chain import extension_candidates, grow_start
+
+            sol, how, path = grow_start(w, grow_from)
+            extra = {"extend": extension_candidates(w, grow_from, cat, have=sol.n_strides)}
+        else:
+            sol, how, path = start_for(w.gaits, cat, w.boundary, policy=policy)
+            extra = {}
+        jobs.append((w.key, w.to_json(), {"solution": sol.to_json_dict(), "how": how, "path": path, **extra}))
     run = run_survey(jobs, st.as_dict(), out, scheduler=scheduler, workers=workers, seed=seed, progress=progress,
                      task=task)
     results = [run.results[w.key] for w in chosen if w.key in run.results]
     summary = summarise(results, seed=seed)
     if profiles:
         summary["profiles"] = profile_changes(results, {w.key: w for w in chosen}, out, scheduler=scheduler,
-                                              workers=workers, seed=seed, progress=progress)
+                                              workers=workers, seed=seed, progress=progress,
+                                              controls=profile_controls)
     return SurveyOutput([entry(r, out) for r in results], summary, run, ws.skipped, time.perf_counter() - t0)
 
 
+def control_sample(results: list[dict[str, Any]], n: int, seed: int = 0) -> list[dict[str, Any]]:
+    """A seeded sample of ``n`` usable same-gait windows, drawn in proportion from the control gaits
+    of the three hypotheses (``RotL->RotL``, ``TranR->TranR``, ``TranL->TranL``) present."""
+    import numpy as np
+
+    from sledmj.survey.stats import usable
+
+    pool = sorted((r for r in results if not r.get("change") and usable(r)[0]
+                   and r["transition"] in ("RotL->RotL", "TranR->TranR", "TranL->TranL")), key=lambda r: r["key"])
+    if n <= 0 or not pool:
+        return []
+    pick = np.random.default_rng(seed).choice(len(pool), size=min(n, len(pool)), replace=False)
+    return [pool[i] for i in sorted(pick)]
+
+
 def profile_changes(results: list[dict[str, Any]], by_key: dict[str, Window], out: Path, *, scheduler=None,
-                    workers=None, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+                    workers=None, seed: int = 0, progress: bool = True, controls: int = 0) -> dict[str, Any]:
     """Profiles (:mod:`sledmj.survey.profile`) of the pairs whose touchdown order swaps, for every
-    usable gait-change window, written to ``<out>/profiles/<key>-<pair>.json`` (reruns skip them)."""
+    usable gait-change window, and of both pairs for a seeded sample of ``controls`` usable
+    same-gait windows (:func:`control_sample`), written to ``<out>/profiles/<key>-<pair>.json``
+    (reruns skip them)."""
     from sledmj.survey.profile import profile_task, swapped_pairs
     from sledmj.survey.stats import usable
 
@@ -89,6 +120,10 @@ def profile_changes(results: list[dict[str, Any]], by_key: dict[str, Window], ou
         if not r.get("change") or not usable(r)[0]:
             continue
         for pair in swapped_pairs(r["transition"]):
+            k = f"{r['key']}-{pair}"
+            jobs.append((k, by_key[r["key"]].to_json(), {"key": k, "pair": pair, "result": r}))
+    for r in control_sample(results, controls, seed):
+        for pair in ("hind", "fore"):
             k = f"{r['key']}-{pair}"
             jobs.append((k, by_key[r["key"]].to_json(), {"key": k, "pair": pair, "result": r}))
     run = run_survey(jobs, {}, out / "profiles", scheduler=scheduler, workers=workers, seed=seed,

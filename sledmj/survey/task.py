@@ -85,19 +85,31 @@ def fit_window(window: dict[str, Any], start: dict[str, Any], settings: dict[str
     from sledmj.survey.windows import Window
 
     t0 = time.perf_counter()
+    c0 = time.process_time()
     w = Window.from_json(window)
     st = SurveySettings.from_dict(settings)
     sol = _solution_from_json(start["solution"])
-    target = w.target()
     weights = CostWeights(timing=st.timing, force=st.force, duration=st.duration, residual=st.penalties[-1],
                           admissibility=st.admissibility, order=st.order)
     engine = AnalyticEngine(dense=True)
-    problem = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
     opt = OptimizerSettings(penalties=tuple(st.penalties), restarts=st.lm_restarts, lm_restarts=st.lm_restarts,
                             lm_iterations=st.lm_iterations, lm_ftol=st.lm_ftol, max_evaluations=st.max_evaluations,
                             max_run_evaluations=st.max_evaluations, max_time=st.max_time, tol=st.tol,
                             project=st.project, seed=int(seed), method="lm")
-    fit = Fitter(problem, opt, progress=False, label=w.key).run(problem.x0(), resume=False)
+    # a start shorter than the window (--start grow): fit its strides, then add one stride at a
+    # time (the last one repeated, sledmj.survey.start.extend) and refit from there
+    stages, added = [], None
+    while True:
+        k = min(sol.n_strides, w.n_strides)
+        target = w.head(k).target() if k < w.n_strides else w.target()
+        problem = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
+        fit = Fitter(problem, opt, progress=False, label=w.key).run(problem.x0(), resume=False)
+        stages.append({"strides": k, "R2_w": fit.evaluation.scores.R2_w, "stop": fit.stop,
+                       "evaluations": fit.evaluations, "cpu_seconds": time.process_time() - c0, "added": added})
+        if k >= w.n_strides:
+            break
+        sol, added = _added_stride(problem.to_solution(fit.x, name=w.key), w, weights, engine,
+                                   start.get("extend", {}).get(str(k), []))
     ev = fit.evaluation
     values = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(fit.x)}
     unc = laplace(problem, fit.x, level=st.level)
@@ -131,10 +143,35 @@ def fit_window(window: dict[str, Any], start: dict[str, Any], settings: dict[str
             "success": fit.projection.success, "message": fit.projection.message},
         "forward": forward, "start": {"how": start.get("how", ""), "path": start.get("path", "")},
         "settings": st.as_dict(), "seed": int(seed), "algorithm": fit.method,
-        "seconds": time.perf_counter() - t0,
+        "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
+        "stages": stages if len(stages) > 1 else None,
         "solution": fitted.to_json_dict(),
     }
     return json_safe(result)
+
+
+def _added_stride(fitted, w, weights, engine, candidates: list[dict[str, Any]]):
+    """``fitted`` (``k`` strides) with stride ``k`` added: of the repeat of its last stride and the
+    ``candidates`` (:func:`sledmj.survey.chain.extension_candidates`), the one whose start costs least
+    on the ``k + 1``-stride window (a start whose simulation fails costs the failure penalty)."""
+    from sledmj.fit.problem import FitProblem
+    from sledmj.survey.chain import apply_candidate
+    from sledmj.survey.start import extend
+
+    k = fitted.n_strides
+    base = extend(fitted, k + 1)
+    options = [(base, "repeat of the last stride")] + [(apply_candidate(base, k, c), c["how"]) for c in candidates]
+    target = w.head(k + 1).target() if k + 1 < w.n_strides else w.target()
+    best = None
+    tried = []
+    for sol, how in options:
+        p = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
+        ev = p.evaluate(p.x0())
+        cost = float(ev.cost) if np.isfinite(ev.cost) else float("inf")
+        tried.append({"how": how, "cost": cost, "R2_w": ev.scores.R2_w})
+        if best is None or cost < best[0]:
+            best = (cost, sol, how)
+    return best[1], {"chosen": best[2], "tried": tried}
 
 
 def _solution_from_json(d: dict[str, Any]):

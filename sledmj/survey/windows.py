@@ -103,6 +103,14 @@ class Window:
                       tuple(grid for _ in self.strides), tuple(np.asarray(f, dtype=float) for f in self.force),
                       tuple(int(p) for p in self.points), name=self.key)
 
+    def head(self, k: int) -> "Window":
+        """The window of this one's first ``k`` strides."""
+        if not 1 <= k <= self.n_strides:
+            raise ValueError(f"window at stride {self.first_stride}: head of {k} strides out of 1..{self.n_strides}")
+        return Window(self.recording, self.file, self.first_stride, self.strides[:k], self.gaits[:k],
+                      np.asarray(self.timing)[:k], np.asarray(self.durations)[:k], np.asarray(self.durations_s)[:k],
+                      self.points[:k], self.grid, np.asarray(self.force)[:k], self.start_s)
+
     def to_json(self) -> dict[str, Any]:
         return {"recording": self.recording, "file": self.file, "first_stride": self.first_stride,
                 "strides": list(self.strides), "gaits": list(self.gaits), "timing": np.asarray(self.timing).tolist(),
