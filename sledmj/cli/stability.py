@@ -133,6 +133,7 @@ def run_margin(args: argparse.Namespace) -> int:
     curve = tradeoff(problem, x0, args.targets, weights=tuple(args.weights or DEFAULT_WEIGHTS), floors=case.check,
                      max_iter=args.max_iter, note=note)
     doc = {"case": case.name, "solution": str(args.solution), "targets_floors": dict(case.targets),
+           "decision_names": list(problem.names),
            "weights": list(args.weights or DEFAULT_WEIGHTS), "max_iter": args.max_iter, **curve}
     if args.samples or args.cold_starts:
         samples = sample_optima(problem, case, x0, samples=args.samples, seed=args.seed, note=note) if args.samples else []

@@ -193,8 +193,9 @@ class MarginPoint:
     x: np.ndarray = field(repr=False, default=None)  # type: ignore[assignment]
 
     def to_json_dict(self) -> dict:
+        """Everything, with ``x`` (the scaled decision vector of the fit problem) as a list."""
         d = asdict(self)
-        d.pop("x")
+        d["x"] = None if self.x is None else [float(v) for v in self.x]
         return d
 
 
@@ -211,7 +212,7 @@ def volume(multipliers: np.ndarray, *, zero: float = 1e-8) -> tuple[float, float
 
 
 def assess(problem: FitProblem, x: np.ndarray, *, target: float, weight: float,
-           floors: Callable[[dict], dict] | None = None, strides: int = 6) -> MarginPoint:
+           floors: Callable[[dict], dict] | None = None, strides: int | None = None) -> MarginPoint:
     """The :class:`MarginPoint` of a periodic ``x``: exact Floquet verdict, its forward check, scores."""
     sol = problem.to_solution(x)
     ev = problem.evaluate(x)

@@ -133,3 +133,19 @@ def sample_cold_starts(case: FitCase, seeds: Sequence[int], *, note: Callable[[s
             note(f"cold start (seed {seed}): rho {pt.spectral_radius:.4f}, R2_w {pt.scores['R2_w']:.4f}, "
                  f"|R| {pt.scores['residual_norm']:.1e} ({rec['cpu_seconds']:.1f} s CPU)")
     return out
+
+
+def record_solution(doc: dict, record: dict) -> tuple[FitCase, Solution, FitProblem]:
+    """The case, the solution and the fit problem of one point of a margin record (``doc``: the
+    JSON of ``python -m sledmj.stability margin``; ``record``: its ``start``, a target's run or a
+    perturbed sample, which carry the scaled decision vector ``x``). Cold-start samples carry
+    their own problem's vector and are refused."""
+    if not isinstance(record.get("x"), list) or str(record.get("sample", "")).startswith("cold start"):
+        raise ValueError("this record carries no decision vector of the committed fit's problem")
+    path = Path(doc["solution"])
+    if not path.is_absolute() and not path.is_file():
+        path = Path(__file__).resolve().parents[2] / path
+    case, _, problem = load_case_and_problem(path, doc["case"])
+    if list(problem.names) != list(doc.get("decision_names", problem.names)):
+        raise ValueError(f"{path}: the fit problem's decision vector is not the record's")
+    return case, problem.to_solution(np.asarray(record["x"], dtype=float), name=doc["case"]), problem

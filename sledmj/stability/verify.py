@@ -6,11 +6,14 @@
 ``eps M^k v``. The verdict of the forward runs is "grows" when the separation after ``n`` strides
 exceeds the initial one and "decays" otherwise; it *agrees* with the Floquet verdict when the
 two say the same and the linear prediction holds to ``linear_tol`` (``docs/stability.md``
-section 3).
+section 3). A large ``linear_error`` means the forward runs do not follow the linearisation
+(a perturbed stride that changes its footfall order, a grazing event): the verdict is then not
+confirmed, and said so, whatever the growth.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -64,20 +67,30 @@ def dominant_direction(f: Floquet) -> np.ndarray:
     raise ValueError("no non-neutral multiplier")
 
 
-def forward_check(model: Model, f: Floquet, *, strides: int = 6, eps: float | None = None, engine=None,
+def strides_for(rho: float, *, factor: float = 8.0, low: int = 4, high: int = 80) -> int:
+    """Strides over which ``rho^n`` grows (or decays) by ``factor``, clipped into ``[low, high]``:
+    near ``rho = 1`` a few strides cannot tell growth from the rotation of a complex pair."""
+    a = abs(math.log(max(rho, 1e-12)))
+    return int(min(max(math.ceil(math.log(factor) / a) if a > 0 else high, low), high))
+
+
+def forward_check(model: Model, f: Floquet, *, strides: int | None = None, eps: float | None = None, engine=None,
                   linear_tol: float = 0.05) -> ForwardCheck:
     """Run the perturbed and unperturbed apex states ``strides`` strides forward (see the module).
 
-    ``eps`` default: ``1e-5 / rho^strides`` clipped into ``[1e-9, 1e-6]``, so that the perturbation
-    stays in the linear range however fast it grows.
+    ``strides`` default: :func:`strides_for` the spectral radius (4 to 80). ``eps`` default:
+    ``1e-5 / rho^strides`` clipped into ``[1e-10, 1e-6]``, so that the perturbation stays in the
+    linear range however fast it grows.
     """
     if engine is None:
         from sledmj.engines.analytic import AnalyticEngine
 
         engine = AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
     rho = max(f.spectral_radius, 1e-3)
+    if strides is None:
+        strides = strides_for(rho)
     if eps is None:
-        eps = float(np.clip(1e-5 / rho**strides, 1e-9, 1e-6))
+        eps = float(np.clip(1e-5 / rho**strides, 1e-10, 1e-6))
     v = dominant_direction(f)
     pmap = ReturnMap(model, engine)
     a = np.array(f.section_point, dtype=float)
