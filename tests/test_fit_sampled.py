@@ -74,9 +74,14 @@ def test_sample_states_are_the_engines_states_and_give_its_tension_derivative():
         np.testing.assert_allclose(d, ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()))
 
 
-@pytest.mark.parametrize("name,limit", [("ind1-rotl", 0.3)])
-def test_sampled_jacobian_matches_central_differences_with_a_step_study(name, limit):
-    """Perturbed off the committed point so that feet dip and legs lean past a lowered limit."""
+@pytest.mark.parametrize("name,limit,best", [
+    ("ind1-rotl", 0.3, 1e-8),
+    # two strides: the differences themselves are limited by the tugline's slack/taut switches
+    pytest.param("ind1-tranr-rotl", 0.3, 2e-5, marks=pytest.mark.slow),
+])
+def test_sampled_jacobian_matches_central_differences_with_a_step_study(name, limit, best):
+    """Perturbed off the committed point so that feet dip and legs lean past a lowered limit
+    (``pytest -s`` prints the study: docs/derivatives.md section 7 quotes it)."""
     p = _problem(name, residual=1e4, admissibility=1e4)
     p.friction_limit = limit
     x = np.clip(p.x0() + 0.02 * np.random.default_rng(1).normal(size=p.n), p.lower, p.upper)
@@ -91,8 +96,10 @@ def test_sampled_jacobian_matches_central_differences_with_a_step_study(name, li
         for h in (1e-4, 1e-5, 1e-6):
             Jf = _central(p, x, sl, h)
             errs[h] = np.abs(J[sl] - Jf).max() / np.abs(Jf).max()
-        # the step study: truncation falls with h until rounding; the best step agrees to 1e-8
-        assert min(errs.values()) < 1e-8, f"{term}: {errs}"
+        print(f"{name} {term}: {np.count_nonzero(np.abs(J[sl]).max(axis=1))} active rows, relative error by step "
+              + ", ".join(f"{h:.0e}: {e:.1e}" for h, e in errs.items()))
+        # the step study: truncation falls with h until rounding; the best step agrees to `best`
+        assert min(errs.values()) < best, f"{term}: {errs}"
         assert errs[1e-4] > errs[1e-5], f"{term}: no truncation trend {errs}"
 
 
