@@ -147,3 +147,12 @@ def test_extension_candidates_and_their_application(ind1):
     for leg in LEGS:
         assert got.model.params[k_swing_name(leg, 3)].value == pytest.approx(c["k_swing"][leg])
         assert got.model.params[k_swing_name(leg, 2)].value == base.model.params[k_swing_name(leg, 2)].value
+
+
+def test_a_window_grown_only_part_way_is_not_usable():
+    from sledmj.survey.stats import usable
+
+    w = {"R2_w": 0.97, "residual_norm": 1e-9, "strides": list(range(8)), "strides_fitted": 4}
+    ok, why = usable(w)
+    assert not ok and "grown to 4 of its 8 strides" in why
+    assert usable(dict(w, strides_fitted=8))[0] and usable({"R2_w": 0.97, "residual_norm": 1e-9})[0]

@@ -4,8 +4,8 @@
 
     python -m sledmj.survey RECORDING [--data DIR] [--window 2] [--select A:B]
         [--boundaries all|changes] [--controls N] [--start gait|matching|grow] [--grow-from DIR]
-        [--scheduler ADDRESS] [--workers N] [--max-time S] [--max-evaluations N] [--seed N] [--profile]
-        --out DIR [--json] [--report DIR]
+        [--scheduler ADDRESS] [--workers N] [--max-time S] [--max-evaluations N] [--lm-iterations N]
+        [--seed N] [--profile [--profile-controls N]] --out DIR [--json] [--report DIR]
 
 Every window of ``--window`` consecutive recorded strides (``--select A:B``: first strides
 ``A <= i < B``) is fitted as one Dask task (a ``LocalCluster`` of ``--workers`` processes, default
@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=common.positive_int, default=None,
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--max-time", type=common.positive_float, default=120.0, help="seconds per window (default 120)")
+    p.add_argument("--lm-iterations", type=common.positive_int, default=30,
+                   help="Levenberg-Marquardt iterations per penalty stage (default 30)")
     p.add_argument("--max-evaluations", type=common.positive_int, default=4000,
                    help="simulations per fit of a window (default 4000; a grown window has one fit per added stride)")
     p.add_argument("--seed", type=common.non_negative_int, default=0, help="base seed of the windows' fits")
@@ -142,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
         keep = (lambda w, k=keep: w.first_stride in firsts and (k is None or k(w)))
     out = survey(recording, args.out, length=args.window, select=select, keep=keep, scheduler=args.scheduler,
                  workers=args.workers,
-                 settings=SurveySettings(max_time=args.max_time, max_evaluations=args.max_evaluations),
+                 settings=SurveySettings(max_time=args.max_time, max_evaluations=args.max_evaluations,
+                                         lm_iterations=args.lm_iterations),
                  results_dir=args.results_dir, policy=args.start, seed=args.seed, progress=not args.no_progress,
                  profiles=args.profile, profile_controls=args.profile_controls, grow_from=args.grow_from)
     doc = out.to_json()

@@ -38,6 +38,9 @@ HYPOTHESES = (("H1", "RotL->TranR", "hind", "greater"), ("H2", "TranR->RotL", "h
 def usable(w: dict[str, Any]) -> tuple[bool, str]:
     """Whether a window enters the test, and why not."""
     r2w, res = w.get("R2_w"), w.get("residual_norm")
+    fitted, n = w.get("strides_fitted"), len(w.get("strides") or ())
+    if fitted is not None and n and fitted < n:
+        return False, f"grown to {fitted} of its {n} strides only (no start of stride {fitted} could be fitted)"
     if r2w is None or res is None:
         return False, "fit failed (no scores)"
     if r2w < R2W_FLOOR:

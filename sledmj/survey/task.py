@@ -25,6 +25,9 @@ FORMAT = "sledmj-survey-window/1"
 
 LIMBS = ("LH", "LF", "RF", "RH")
 
+#: Starts tried for an added stride of a grown window (``--start grow``) before giving up.
+MAX_TRIES = 5
+
 
 @dataclass(frozen=True)
 class SurveySettings:
@@ -97,19 +100,33 @@ def fit_window(window: dict[str, Any], start: dict[str, Any], settings: dict[str
                             max_run_evaluations=st.max_evaluations, max_time=st.max_time, tol=st.tol,
                             project=st.project, seed=int(seed), method="lm")
     # a start shorter than the window (--start grow): fit its strides, then add one stride at a
-    # time (the last one repeated, sledmj.survey.start.extend) and refit from there
-    stages, added = [], None
+    # time (from the cheapest of several starts of that stride, sledmj.survey.chain) and refit
+    stages, options, last_ok = [], [(sol, None)], None
     while True:
-        k = min(sol.n_strides, w.n_strides)
+        k = min(options[0][0].n_strides, w.n_strides)
         target = w.head(k).target() if k < w.n_strides else w.target()
-        problem = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
-        fit = Fitter(problem, opt, progress=False, label=w.key).run(problem.x0(), resume=False)
-        stages.append({"strides": k, "R2_w": fit.evaluation.scores.R2_w, "stop": fit.stop,
-                       "evaluations": fit.evaluations, "cpu_seconds": time.process_time() - c0, "added": added})
-        if k >= w.n_strides:
+        # an added stride's fit that ends where the strides cannot be simulated (no scores) is
+        # redone from the next-cheapest start of that stride (at most MAX_TRIES starts)
+        tries = []
+        for sol, how in options[:MAX_TRIES]:
+            problem = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
+            fit = Fitter(problem, opt, progress=False, label=w.key).run(problem.x0(), resume=False)
+            tries.append({"start": how, "R2_w": fit.evaluation.scores.R2_w, "stop": fit.stop,
+                          "evaluations": fit.evaluations})
+            if _scored(fit):
+                break
+        stages.append({"strides": k, "R2_w": fit.evaluation.scores.R2_w, "tries": tries,
+                       "cpu_seconds": time.process_time() - c0})
+        if not _scored(fit) and last_ok is not None:
+            # no start of the added stride could be fitted: the window's result is the last
+            # stage that was (``strides_fitted`` < the window's strides: not usable, stats.usable)
+            problem, fit, target = last_ok
             break
-        sol, added = _added_stride(problem.to_solution(fit.x, name=w.key), w, weights, engine,
-                                   start.get("extend", {}).get(str(k), []))
+        if k >= w.n_strides or not _scored(fit):
+            break
+        last_ok = (problem, fit, target)
+        options = _added_stride(problem.to_solution(fit.x, name=w.key), w, weights, engine,
+                                start.get("extend", {}).get(str(k), []))
     ev = fit.evaluation
     values = {**{n: p.value for n, p in problem.space.items()}, **problem.decision_values(fit.x)}
     unc = laplace(problem, fit.x, level=st.level)
@@ -145,15 +162,23 @@ def fit_window(window: dict[str, Any], start: dict[str, Any], settings: dict[str
         "settings": st.as_dict(), "seed": int(seed), "algorithm": fit.method,
         "seconds": time.perf_counter() - t0, "cpu_seconds": time.process_time() - c0,
         "stages": stages if len(stages) > 1 else None,
+        "strides_fitted": problem.n_strides,
         "solution": fitted.to_json_dict(),
     }
     return json_safe(result)
 
 
-def _added_stride(fitted, w, weights, engine, candidates: list[dict[str, Any]]):
-    """``fitted`` (``k`` strides) with stride ``k`` added: of the repeat of its last stride and the
-    ``candidates`` (:func:`sledmj.survey.chain.extension_candidates`), the one whose start costs least
-    on the ``k + 1``-stride window (a start whose simulation fails costs the failure penalty)."""
+def _scored(fit) -> bool:
+    """Whether a fit ended where its strides simulate (a failed simulation scores R2_w NaN or None)."""
+    v = fit.evaluation.scores.R2_w
+    return v is not None and bool(np.isfinite(v))
+
+
+def _added_stride(fitted, w, weights, engine, candidates: list[dict[str, Any]]) -> list[tuple[Any, dict]]:
+    """``fitted`` (``k`` strides) with stride ``k`` added, one solution per start of that stride:
+    the repeat of the last stride and the ``candidates`` (:func:`sledmj.survey.chain.extension_candidates`),
+    cheapest first by the cost of the ``k + 1``-stride window at the start (a start whose
+    simulation fails costs the failure penalty); each with ``{"start": how, "cost": ...}``."""
     from sledmj.fit.problem import FitProblem
     from sledmj.survey.chain import apply_candidate
     from sledmj.survey.start import extend
@@ -162,16 +187,14 @@ def _added_stride(fitted, w, weights, engine, candidates: list[dict[str, Any]]):
     base = extend(fitted, k + 1)
     options = [(base, "repeat of the last stride")] + [(apply_candidate(base, k, c), c["how"]) for c in candidates]
     target = w.head(k + 1).target() if k + 1 < w.n_strides else w.target()
-    best = None
-    tried = []
+    out = []
     for sol, how in options:
         p = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
         ev = p.evaluate(p.x0())
         cost = float(ev.cost) if np.isfinite(ev.cost) else float("inf")
-        tried.append({"how": how, "cost": cost, "R2_w": ev.scores.R2_w})
-        if best is None or cost < best[0]:
-            best = (cost, sol, how)
-    return best[1], {"chosen": best[2], "tried": tried}
+        out.append((cost, sol, how))
+    out.sort(key=lambda t: t[0])
+    return [(sol, f"{how} (start cost {cost:.4g})") for cost, sol, how in out]
 
 
 def _solution_from_json(d: dict[str, Any]):
