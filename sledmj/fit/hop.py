@@ -63,7 +63,9 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     the same footing. With ``screen.paper_evaluations`` the study's reported pattern (``[paper]
     delta_k_swing``, its other limbs free) is one more start, with that budget: the generic grid
     can miss a narrow basin, and a fit that ignored a better optimum the paper points to would
-    misreport the data. The best imposed optimum, if it beats the free one, is released and
+    misreport the data. A start that does not simulate is skipped where the local runs are
+    Levenberg-Marquardt (it cannot leave it; NLopt's derivative-free runs still try). The best
+    imposed optimum, if it beats the free one, is released and
     fitted again with every Delta free (at most :data:`RELEASE_EVALUATIONS` simulations); the
     choice is by cost alone. Returns the winning problem and fit, and a record of every hop.
     Deterministic like the rest.
@@ -86,7 +88,18 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
         starts.append(("paper", {k: float(v) for k, v in case.paper["delta_k_swing"].items()}, paper_sub))
     for k, (source, imposed, settings) in enumerate(starts):
         prob = imposed_problem(free_sol, target, case, imposed, residual_weight=wr, engine=engine)
-        res = Fitter(prob, settings, progress=False, label=f"{case.name} hop {k}").run(prob.x0(), resume=False)
+        fitter = Fitter(prob, settings, progress=False, label=f"{case.name} hop {k}")
+        if fitter.local_method() == "lm":
+            ev0 = prob.evaluate(prob.x0())
+            if not ev0.success:
+                # Levenberg-Marquardt cannot leave a start that does not simulate (every residual is
+                # the failure constant, the Jacobian 0): it spent its whole budget there for nothing
+                rows.append({"source": source, "imposed": imposed, "cost": ev0.cost, "scores": ev0.scores.as_dict(),
+                             "delta_k_swing": delta_k_swing({**{n: q.value for n, q in prob.space.items()},
+                                                             **prob.decision_values(prob.x0())}),
+                             "evaluations": prob.evaluations, "skipped": f"the imposed start does not simulate ({ev0.message})"})
+                continue
+        res = fitter.run(prob.x0(), resume=False)
         full = {**{n: q.value for n, q in prob.space.items()}, **prob.decision_values(res.x)}
         rows.append({"source": source, "imposed": imposed, "cost": res.evaluation.cost,
                      "scores": res.evaluation.scores.as_dict(), "delta_k_swing": delta_k_swing(full),
