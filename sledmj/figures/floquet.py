@@ -49,3 +49,33 @@ def multipliers_plot(multipliers: Mapping[str, Sequence[complex]], *, neutral: M
     if title:
         ax.set_title(title)
     return ax
+
+
+def tradeoff_plot(curves: Mapping[str, Mapping[str, Sequence[tuple[float, float]]]], *, ax: "Axes | None" = None,
+                  score: str = "R2_w", title: str = "") -> "Axes":
+    """The score of periodic fits against their spectral radius, one colour per gallop; returns ``ax``.
+
+    ``curves[gallop][kind]`` is a list of ``(rho, score)``: kind ``"committed"`` (a star),
+    ``"margin"`` (the stability-margin runs, filled dots joined in order) and ``"optima"`` (refits
+    without the margin, hollow). The unit radius, where a gallop would become stable, is a dashed line.
+    """
+    ax = ax if ax is not None else new_axes(7.0, 5.0)
+    for k, (name, kinds) in enumerate(curves.items()):
+        colour = f"C{k}"
+        for kind, pts in kinds.items():
+            if not pts:
+                continue
+            r, s = np.asarray(pts, dtype=float).T
+            if kind == "committed":
+                ax.scatter(r, s, marker="*", s=160, color=colour, zorder=4, label=f"{name} (committed)")
+            elif kind == "margin":
+                ax.plot(r, s, "o-", ms=4, lw=0.8, color=colour, zorder=3, label=f"{name}: with the margin")
+            else:
+                ax.scatter(r, s, s=30, facecolors="none", edgecolors=colour, zorder=2, label=None)
+    ax.axvline(1.0, color="0.3", ls="--", lw=1.0, label="rho = 1 (stable to the left)")
+    ax.set_xlabel("spectral radius of the apex return map")
+    ax.set_ylabel(score)
+    ax.legend(loc="lower right", fontsize="x-small", frameon=False)
+    if title:
+        ax.set_title(title)
+    return ax

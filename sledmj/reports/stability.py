@@ -118,6 +118,26 @@ def margin_lines(docs: Sequence[dict]) -> list[str]:
     return lines
 
 
+def margin_figure(docs: Sequence[dict], *, score: str = "R2_w", low: float = 0.9):
+    """R2_w against rho of every periodic point of the margin records (points with ``score`` below
+    ``low`` left out, to keep the near-equal region readable); returns the figure."""
+    from sledmj.figures.floquet import tradeoff_plot
+    from sledmj.figures.style import new_figure
+
+    def pts(rows):
+        return [(p["spectral_radius"], p["scores"][score]) for p in rows
+                if _finite(p["spectral_radius"]) and _finite(p["scores"].get(score)) and p["scores"][score] >= low
+                and p["scores"]["residual_norm"] <= 1e-6]
+
+    curves = {d["case"]: {"committed": pts([d["start"]]),
+                          "margin": pts(sorted((r for t in d["targets"] for r in t["runs"]),
+                                               key=lambda p: -p["spectral_radius"])),
+                          "optima": pts(d.get("samples", []))} for d in docs}
+    fig, ax = new_figure(8.0, 5.5)
+    tradeoff_plot(curves, ax=ax, score=score, title=f"{score} against the spectral radius (periodic fits, {score} >= {low})")
+    return fig
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = common.parser("python -m sledmj.reports.stability", "Stability of the committed single-stride gallops.")
     p.add_argument("--results-dir", default=None, help="the committed results (default: fitting/results)")
@@ -141,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
         if not folder.is_dir():
             raise common.UsageError(f"--margin {folder}: no such folder")
         docs = [json.loads(f.read_text()) for f in sorted(folder.glob("*.json"))]
+        if args.plot:
+            common.save_figure(margin_figure(docs), args.plot, dpi=150)
         if args.json:
             common.print_json({"margin": docs})
         else:

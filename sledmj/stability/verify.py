@@ -67,7 +67,7 @@ def dominant_direction(f: Floquet) -> np.ndarray:
     raise ValueError("no non-neutral multiplier")
 
 
-def strides_for(rho: float, *, factor: float = 8.0, low: int = 4, high: int = 80) -> int:
+def strides_for(rho: float, *, factor: float = 8.0, low: int = 8, high: int = 80) -> int:
     """Strides over which ``rho^n`` grows (or decays) by ``factor``, clipped into ``[low, high]``:
     near ``rho = 1`` a few strides cannot tell growth from the rotation of a complex pair."""
     a = abs(math.log(max(rho, 1e-12)))
@@ -78,7 +78,8 @@ def forward_check(model: Model, f: Floquet, *, strides: int | None = None, eps: 
                   linear_tol: float = 0.05) -> ForwardCheck:
     """Run the perturbed and unperturbed apex states ``strides`` strides forward (see the module).
 
-    ``strides`` default: :func:`strides_for` the spectral radius (4 to 80). ``eps`` default:
+    ``strides`` default: :func:`strides_for` the spectral radius (8 to 80: over fewer strides the
+    rotation of a complex pair can hide a growth of rho^4 ~ 8). ``eps`` default:
     ``1e-5 / rho^strides`` clipped into ``[1e-10, 1e-6]``, so that the perturbation stays in the
     linear range however fast it grows.
     """
