@@ -9,6 +9,7 @@ from sledmj.engines import get_engine
 from sledmj.engines.mujoco import MujocoEngine
 from sledmj.engines.mujoco.events import ARMED, GATED, STANCE, GaitTracker, Signals, crossing
 from sledmj.engines.mujoco.measures import foot_heights, tug_tension
+from sledmj.engines.mujoco.spec import ModelIndex
 from sledmj.model import RESIDUAL_NAMES, STATE_INDEX, Model, ModelOptions, Schedule, State
 from sledmj.model.layout import FOOT_RESIDUALS, LO, N_EVENT_COLUMNS, R_APEX_DZ, T_STRIDE, TD
 from sledmj.model.legs import IS_HIND
@@ -280,3 +281,23 @@ def test_against_the_authors_octave_run(reference_dir):
     err = (tr.events[0] - ref) / ref[T_STRIDE]
     assert np.abs(err[hind]).max() < 1e-3
     assert np.all(err[fore] > 0.0) and err[fore].max() < 5e-3
+
+
+def test_a_reused_model_whose_last_run_ended_with_a_foot_off_gives_the_fresh_trajectory():
+    """A prepared runner reuses its compiled model; a run that ends with the BL foot's contact
+    switched off used to leave the next run's 'contact on' at that contype (0): no foot ever
+    touched the ground again on that model (the torso fell), so every later run with the same
+    geometry failed -- the failed trial after a MuJoCo projection, and garbage difference columns
+    of the runtime parameters."""
+    from sledmj.validation import pinned_gallop
+
+    g = pinned_gallop("individual_2_RotL")
+    model, s0 = g.model_for(2), g.state0
+    fresh = MujocoEngine().simulate(model, s0, 2)
+    runner = MujocoEngine().prepare(model)
+    runner.simulate(None, s0.vector, 2)
+    idx = ModelIndex(runner._compiled)
+    runner._compiled.geom_contype[idx.g_foot] = 0  # as a run ends with every foot in the air
+    again = runner.simulate(None, s0.vector, 2)
+    assert again.success, again.message
+    np.testing.assert_array_equal(again.events, fresh.events)

@@ -1,5 +1,6 @@
 """Why the final projection stalls on MuJoCo (forward mode): the event rows it would zero are the
-contact's penetration at each liftoff, a floor of the engine that no parameter removes."""
+contact's penetration at each liftoff, a floor of the engine: the projection lowers it only by
+giving up the fit."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ def _problem(name: str, kind: str) -> FitProblem:
                                     kind=kind, mode="forward", engine=MujocoEngine(), free_state=case.free_state)
 
 
-def test_the_mujoco_event_rows_are_the_liftoff_penetration_and_the_projection_names_the_floor():
+def test_the_mujoco_event_rows_are_the_liftoff_penetration_and_the_projection_trades_the_fit_for_them():
     p = _problem("ind1-tranr-rotl-mujoco", "transition")
     x = p.x0()
     r = p.consistency(x).reshape(p.n_strides, -1)
@@ -37,6 +38,10 @@ def test_the_mujoco_event_rows_are_the_liftoff_penetration_and_the_projection_na
     assert np.all(r[:, lo] < -5e-5) and np.all(r[:, lo] > -5e-4)
     assert np.abs(r[:, td]).max() < 2e-5
     assert np.linalg.norm(r[:, lo]) > 0.95 * np.linalg.norm(r)  # the liftoff rows are the whole |R|
-    res = project(p, x, max_iter=2)
-    assert not res.success and res.norm_after <= res.norm_before
-    assert "the engine's floor" in res.message, res.message
+    # the projection lowers |R| only by moving far from the fit: three steps take 9 % off |R| and
+    # put R2_w from 0.985 below 0 (its runs succeed: a reused model no longer loses its contacts)
+    before = p.evaluate(x)
+    res = project(p, x, max_iter=3)
+    after = p.evaluate(res.x)
+    assert res.norm_after < res.norm_before and after.success
+    assert after.scores.R2_w < before.scores.R2_w - 0.5

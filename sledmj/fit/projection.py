@@ -33,8 +33,9 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
     A stall where the linearised step itself cannot reduce ``|R|`` (``|R + J dx|`` above half of
     ``|R|``) is named as the engine's floor: on MuJoCo in the forward mode the feet are on the
     ground at their events by construction, and the event rows that remain are the contact's
-    penetration at each liftoff (~1-2e-4 a leg), which no parameter removes; the minimum-norm
-    steps towards it are long (|dx| 5-15 in scaled units) and leave the gait (docs/mujoco-model.md).
+    penetration at each liftoff (~1-2e-4 a leg); the steps that lower it move far from the fit
+    (R2_w of the MuJoCo transition fits from 0.985-0.994 to below 0 on the way to |R| ~ 2e-4,
+    docs/mujoco-model.md), so their cases do not project on MuJoCo.
     """
     e0 = problem.evaluations
     x = np.array(x, dtype=float)

@@ -252,7 +252,9 @@ class ModelIndex:
         self.b_torso = m.body("torso").id
         self.b_feet = np.array([m.body(f"{leg}_foot").id for leg in LEGS])
         self.tendon = m.tendon("tugline").id
-        self.foot_contype = int(m.geom_contype[self.g_foot[0]])
+        # a foot's contype when its contact is on: the ground's conaffinity (the ground never
+        # changes; a foot's own contype is what the last run on a reused model left, 0 if off)
+        self.foot_contype = int(m.geom_conaffinity[self.g_ground])
 
     @cached_property
     def _columns(self) -> tuple[np.ndarray, np.ndarray]:
