@@ -27,7 +27,7 @@ def _problem(name: str, kind: str) -> FitProblem:
                                     kind=kind, mode="forward", engine=MujocoEngine(), free_state=case.free_state)
 
 
-def test_the_mujoco_event_rows_are_the_liftoff_penetration_and_the_projection_trades_the_fit_for_them():
+def test_the_mujoco_event_rows_are_the_liftoff_penetration():
     p = _problem("ind1-tranr-rotl-mujoco", "transition")
     x = p.x0()
     r = p.consistency(x).reshape(p.n_strides, -1)
@@ -38,6 +38,12 @@ def test_the_mujoco_event_rows_are_the_liftoff_penetration_and_the_projection_tr
     assert np.all(r[:, lo] < -5e-5) and np.all(r[:, lo] > -5e-4)
     assert np.abs(r[:, td]).max() < 2e-5
     assert np.linalg.norm(r[:, lo]) > 0.95 * np.linalg.norm(r)  # the liftoff rows are the whole |R|
+
+
+@pytest.mark.slow
+def test_the_projection_on_mujoco_trades_the_fit_for_the_floor():
+    p = _problem("ind1-tranr-rotl-mujoco", "transition")
+    x = p.x0()
     # the projection lowers |R| only by moving far from the fit: three steps take 9 % off |R| and
     # put R2_w from 0.985 below 0 (its runs succeed: a reused model no longer loses its contacts)
     before = p.evaluate(x)
