@@ -8,7 +8,8 @@ median wall time per stride and the RHS evaluations per stride; the same stride 
 Python-loop baseline); forward (event-driven) mode; and the periodic-orbit solve of each
 gallop of both dogs' committed templates from the built guess (:data:`BUILT_GUESS` says what that
 means), with exact Jacobians (the default) beside finite differences (``jacobian="fd"``, the path
-of before), ``method="trf"`` and the direct exact Newton solve, in the same run, CPU and wall time
+of before), ``method="trf"``, the direct exact Newton solve and ``method="sqp"`` (the orbit nearest the template
+by constrained Gauss-Newton), in the same run, CPU and wall time
 (``--periodic exact,fd`` picks variants; ``--periodic-only`` skips the anchors).
 """
 
@@ -72,6 +73,7 @@ VARIANTS: dict[str, dict] = {
     "trf": {"method": "trf"},  # scipy's trust-region homotopy, exact Jacobians (the fits' cold start)
     "trf-fd": {"method": "trf", "jacobian": "fd"},
     "direct": {},
+    "sqp": {"method": "sqp"},  # the default's homotopy, then the orbit nearest the template (sledmj.solvers.nearest)
 }
 
 BUILT_GUESS = ("'from the built guess': Table-I default parameters (Model.default()), the apex state and event\n"
@@ -85,6 +87,8 @@ def direct_newton(g, fm: float):
     no homotopy, DEFAULT_FREE): what the direct solve gives. Returns (|R|, timing rms, gait,
     strides simulated, exact Jacobians, message)."""
     from sledmj.solvers.periodic import DEFAULT_FREE, gait_of_timing, periodic_functions, periodic_residuals
+    from sledmj.model import LIMBS
+    from sledmj.model.layout import TIMING_LO, TIMING_TD
     from sledmj.solvers.steps import newton_min_norm
 
     pf = periodic_functions(Model.default(), g.timing_mean, g.duration_mean, free_params=DEFAULT_FREE, force_mean=fm)
@@ -93,7 +97,11 @@ def direct_newton(g, fm: float):
     tv = sch.normalised_timing()[0]
     rms = float(np.sqrt(np.mean(((tv - g.timing_mean + 0.5) % 1.0 - 0.5) ** 2)))
     rn = float(np.linalg.norm(periodic_residuals(m, s, sch, pf.engine)))
-    return rn, rms, gait_of_timing(tv), pf.count[0], pf.jac_count[0], nw.message
+    duty = np.mod(tv[list(TIMING_LO)] - tv[list(TIMING_TD)], 1.0)  # solve_periodic_once's degenerate-stance test
+    duty_t = np.mod(g.timing_mean[list(TIMING_LO)] - g.timing_mean[list(TIMING_TD)], 1.0)
+    short = [LIMBS[j] for j in range(4) if duty[j] < 0.5 * duty_t[j]]
+    msg = nw.message + (f", degenerate stance of {', '.join(short)} (duty {duty.min():.3f})" if short else "")
+    return rn, rms, gait_of_timing(tv), pf.count[0], pf.jac_count[0], msg
 
 
 def periodic_section(variants) -> None:
@@ -105,7 +113,9 @@ def periodic_section(variants) -> None:
     print("\nperiodic-orbit solve of every gallop from the built guess, variants in the same run:")
     print(BUILT_GUESS)
     print("(exact: the default, exact Jacobians Broyden-updated in between; fd: finite differences; trf: the fits'\n"
-          " cold start; direct: exact Newton on R alone, no template pull; timing rms: distance of the orbit's\n"
+          " cold start; direct: exact Newton on R alone, no template pull; sqp: the default, then from its orbit the\n"
+          " constrained least squares min |timing - template|^2 + 0.01^2 |x - guess|^2 s.t. R = 0 (the SQP's CPU\n"
+          " in the last run); timing rms: distance of the orbit's\n"
           " events to the template's, stride fractions; strides: simulated; jac: exact Jacobians; runs: attempts;\n"
           " failed: CPU s of attempts that did not converge: a schedule retried, or a refinement given up)")
     print(f"  {'gallop':11s} {'variant':11s} {'CPU s':>6s} {'wall s':>6s} {'|R|':>8s} {'gait':5s} {'timing rms':>10s} "
@@ -124,6 +134,8 @@ def periodic_section(variants) -> None:
                     rn, rms, got, nsim, njac, runs, msg = (r.residual_norm, r.timing_rms, r.gait, r.evaluations,
                                                            r.jacobians, r.attempts, r.message)
                     lost = sum(run["cpu_s"] for run in r.runs if not run["success"])
+                    if label == "sqp" and r.runs and r.runs[-1]["weights"] == ():
+                        msg += f" (SQP {r.runs[-1]['cpu_s']:.2f} s)"
                 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
                 print(f"  ind{ind} {gait:6s} {label:11s} {cpu:6.2f} {wall:6.2f} {rn:8.1e} {got:5s} {rms:10.4f} "
                       f"{nsim:7d} {njac:4d} {runs:4d} {lost:6.2f}  {msg}", flush=True)
@@ -135,7 +147,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=50)
     ap.add_argument("--jitter", type=int, default=6, metavar="N",
                     help="periodic solves from N starts: the built guess with its state scaled by 1 + 1e-6 N(0, 1)")
-    ap.add_argument("--periodic", default="exact,fd,trf,direct", metavar="V,V",
+    ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp", metavar="V,V",
                     help=f"periodic-solve variants, in the same run (of {', '.join(VARIANTS)}; empty: none)")
     ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
     args = ap.parse_args()

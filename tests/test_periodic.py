@@ -113,3 +113,55 @@ def test_finite_difference_path_is_kept_and_finds_the_same_gallop():
         assert sum(run["jacobians"] for run in r.runs) == r.jacobians and r.runs[-1]["success"]
     with pytest.raises(ValueError, match="jacobian"):
         solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="broyden")
+
+
+
+def test_sqp_orbit_meets_the_kkt_conditions_of_the_nearest_orbit_problem():
+    """method="sqp" (the homotopy, then min |t|^2 + 0.01^2 |x - guess|^2 s.t. R = 0 by SQP,
+    sledmj.solvers.nearest) on Individual 1 TranL, where the SQP ends stationary. Checked
+    independently of the solver: R = 0 by re-simulation; stationarity with multipliers fitted
+    here by least squares (|A^T t + J^T nu|_inf <= 1e-7, against |A^T t|_inf > 1e-4: the
+    constraint is active); and by brute force, no point of R = 0 near it along 13 tangent
+    directions (steps +-0.05 scaled, brought back onto R = 0 by Newton) has a smaller objective."""
+    import scipy.linalg
+
+    from sledmj.model.decision import DEFAULT_FREE_STATE, pack
+    from sledmj.solvers.periodic import DEFAULT_FREE, periodic_functions, solve_periodic_once
+    from sledmj.solvers.steps import newton_min_norm
+
+    g = TEMPLATES.gaits["TranL"]
+    fm = float(np.mean(g.force_mean))
+    res = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, method="sqp")
+    assert res.success and "SQP: converged (feasible, stationary)" in res.message, res.message
+    assert res.residual_norm <= 1e-9 and res.gait == "TranL" and res.timing_rms < 0.0093  # the default's: 0.0093
+    sol = res.solution
+    traj = AnalyticEngine(rtol=1e-12, atol=1e-12).simulate(sol.model, sol.state0, 1, sol.schedule)
+    assert np.linalg.norm(traj.residuals) <= 1e-9
+    pf = periodic_functions(Model.default(), g.timing_mean, g.duration_mean, free_params=DEFAULT_FREE, force_mean=fm)
+    space = pack(sol.model.with_params(sol.model.params.with_vary(sol.model.params, False).with_vary(DEFAULT_FREE, True)),
+                 sol.state0, sol.schedule, free_state=DEFAULT_FREE_STATE)
+    x = space.as_vector(scaled=False) / np.array([space[n].scale for n in space.varying()])
+    assert np.all((x > pf.lo) & (x < pf.hi))  # no bound active: stationarity over every variable
+
+    def objective(z):
+        t = np.concatenate([pf.template_terms(z, 1.0), 1e-2 * (z - pf.x0)])
+        return 0.5 * float(t @ t)
+
+    t = np.concatenate([pf.template_terms(x, 1.0), 1e-2 * (x - pf.x0)])
+    A = np.vstack([pf.template_jac(x, 1.0), 1e-2 * np.eye(x.size)])
+    J = pf.jac(x)
+    grad = A.T @ t
+    nu = np.linalg.lstsq(J.T, -grad, rcond=None)[0]
+    assert np.max(np.abs(grad)) > 1e-4
+    assert np.max(np.abs(grad + J.T @ nu)) <= 1e-7
+    f0 = objective(x)
+    Z = scipy.linalg.null_space(J)
+    assert Z.shape[1] == x.size - J.shape[0]
+    for k in range(Z.shape[1]):
+        for h in (0.05, -0.05):
+            back = newton_min_norm(pf.resid, x + h * Z[:, k], pf.lo, pf.hi, tol=1e-10, max_iter=10, jac=pf.jac)
+            assert back.success
+            assert objective(back.x) >= f0 - 1e-9, (k, h)
+    with pytest.raises(ValueError, match="exact Jacobians"):
+        solve_periodic_once(Model.default(), g.timing_mean, g.duration_mean, method="sqp", jacobian="fd",
+                            free_params=("mu",), stage_iterations=2, max_newton=1)

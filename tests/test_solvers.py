@@ -128,3 +128,63 @@ def test_exact_jacobians_replace_the_finite_differences(refresh):
     nw = newton_min_norm(lin, np.zeros(2), -INF, INF, tol=1e-12,
                          jac=lambda x: np.array([[1.0 + 0.2 * x[0], 2.0]]), refresh=refresh)
     assert nw.success and abs(lin(nw.x)[0]) <= 1e-12 and nw.nfev < 10
+
+
+def test_sqp_finds_the_nearest_point_of_the_sphere_and_its_kkt_conditions():
+    """min |x - p|^2 s.t. |x|^2 = 1: x = p / |p|, multiplier nu = (|p| - 1) / 2 (stationarity
+    (x - p) + 2 nu x = 0), from an infeasible start; the returned multipliers satisfy it.
+    Gauss-Newton leaves out the constraint's curvature 2 nu I against A^T A = I, so it converges
+    linearly at a rate ~2 nu: |p| = 1.2 here (nu = 0.1)."""
+    from sledmj.solvers.sqp import nearest_on_manifold
+
+    p = 1.2 * np.array([2.0, 1.0, -0.5]) / np.linalg.norm([2.0, 1.0, -0.5])
+    res = nearest_on_manifold(lambda x: np.array([x @ x - 1.0]), lambda x: 2.0 * x[None, :],
+                              lambda x: x - p, lambda x: np.eye(3), np.array([0.2, 0.9, 0.4]),
+                              -np.full(3, np.inf), np.full(3, np.inf), tol=1e-12, gtol=1e-10)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, p / np.linalg.norm(p), atol=1e-6)
+    assert abs(res.fun[0]) <= 1e-12
+    assert np.max(np.abs((res.x - p) + 2.0 * res.nu[0] * res.x)) <= 1e-6
+    np.testing.assert_allclose(res.nu[0], (np.linalg.norm(p) - 1.0) / 2.0, rtol=1e-5)
+    assert res.njev < 40
+
+
+def test_sqp_holds_a_variable_on_its_bound():
+    """The nearest point of the unit circle to (2, 1) with x0 <= 0.6: on the bound, x1 = 0.8."""
+    from sledmj.solvers.sqp import nearest_on_manifold
+
+    p = np.array([2.0, 1.0])
+    res = nearest_on_manifold(lambda x: np.array([x @ x - 1.0]), lambda x: 2.0 * x[None, :],
+                              lambda x: x - p, lambda x: np.eye(2), np.array([0.0, 1.0]),
+                              -INF, np.array([0.6, np.inf]), tol=1e-12, gtol=1e-10)
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, [0.6, 0.8], atol=1e-9)
+
+
+def test_kkt_step_solves_the_equality_constrained_quadratic():
+    from sledmj.solvers.sqp import kkt_step
+
+    rng = np.random.default_rng(1)
+    B = rng.normal(size=(6, 5))
+    H, g = B.T @ B + 0.1 * np.eye(5), rng.normal(size=5)
+    J, r = rng.normal(size=(2, 5)), rng.normal(size=2)
+    s, nu, free, extra, held = kkt_step(H, g, J, r, np.zeros(5), -np.full(5, np.inf), np.full(5, np.inf))
+    assert free.all() and not held.size and not extra.any()
+    np.testing.assert_allclose(J @ s, -r, atol=1e-12)
+    np.testing.assert_allclose(H @ s + g + J.T @ nu, 0.0, atol=1e-12)
+
+
+def test_sqp_keeps_a_general_inequality():
+    """The nearest point of the unit circle to (2, 1) with x1 >= 0.6 (an inequality, not a
+    bound): (0.8, 0.6), from the feasible (0, 1); without it (2, 1) / sqrt(5)."""
+    from sledmj.solvers.sqp import nearest_on_manifold
+
+    p = np.array([2.0, 1.0])
+    args = (lambda x: np.array([x @ x - 1.0]), lambda x: 2.0 * x[None, :], lambda x: x - p, lambda x: np.eye(2),
+            np.array([0.0, 1.0]), -INF, INF)
+    res = nearest_on_manifold(*args, tol=1e-12, gtol=1e-10, ineq=lambda x: (np.array([x[1] - 0.6]), np.array([[0.0, 1.0]])))
+    assert res.success, res.message
+    np.testing.assert_allclose(res.x, [0.8, 0.6], atol=1e-6)
+    free = nearest_on_manifold(*args, tol=1e-12, gtol=1e-10)
+    assert free.success, free.message
+    np.testing.assert_allclose(free.x, p / np.sqrt(5.0), atol=1e-6)

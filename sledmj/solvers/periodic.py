@@ -26,7 +26,6 @@ homotopy schedules (:data:`RETRY_SCHEDULES`); each attempt is deterministic.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field, replace
 from types import SimpleNamespace
@@ -41,10 +40,12 @@ from sledmj.engines.analytic import AnalyticEngine
 from sledmj.io.solution import Solution
 from sledmj.model import LEGS, LIMBS, Model, Schedule, State
 from sledmj.model.decision import DEFAULT_FREE_STATE, DecisionMap, pack, unpack
-from sledmj.model.layout import ACTIVE_RESIDUALS, LO, N_EVENTS, SOLVER_RESIDUALS, T_STRIDE, TD, TIMING_LO, TIMING_TD
-from sledmj.model.legs import ANAT_FROM_MODEL, IS_HIND
+from sledmj.model.layout import ACTIVE_RESIDUALS, N_EVENTS, SOLVER_RESIDUALS, T_STRIDE, TIMING_LO, TIMING_TD
+from sledmj.model.legs import ANAT_FROM_MODEL
 from sledmj.engines.base import jacobians
 from sledmj.solvers.chain import FAILED_STATUS as _FAILED_STATUS, DecisionChain, residual_jacobian
+from sledmj.solvers.nearest import sqp_periodic
+from sledmj.solvers.guess import initial_guess
 from sledmj.solvers.steps import fd_jacobian, levenberg_marquardt, newton_min_norm
 
 
@@ -63,70 +64,6 @@ __all__ = ["ACTIVE_RESIDUALS", "DEFAULT_FREE", "PeriodicResult", "SOLVER_RESIDUA
 DEFAULT_FREE: tuple[str, ...] = (
     "mu", "k", "k_r", "J", "l", *(f"k_pre_{leg}" for leg in LEGS), *(f"k_swing_{leg}_0" for leg in LEGS),
 )
-
-def initial_guess(model: Model, timing: Sequence[float], duration: float, *, force_mean: float | None = None) -> tuple[State, Schedule]:
-    """An apex state and schedule for ``timing`` (anatomical stride fractions) and ``duration``.
-
-    Built from physics with the model's parameters (no fitted values):
-
-    * events: the template's timing times its duration;
-    * leg sweep: a leg at rest length ``l`` touches down at ``psi0`` ahead and leaves at ``psi0``
-      behind; the stance legs must carry the weight over the stride, ``sum_i k_i l (1 - cos psi0)
-      (2/pi) t_stance,i = T cos(theta_s)`` (half-sine force of a spring compressed by the chord),
-      which gives ``psi0``; the hip covers ``2 l sin(psi0)`` in a mean stance: ``dx``;
-    * apex height: touchdown height ``l cos(psi0)`` plus the ballistic rise over half of the
-      longest aerial phase;
-    * swing legs: half a cosine from ``-psi0`` at the previous liftoff to ``+psi0`` at touchdown
-      (a swing that reverses smoothly at both ends) gives each leg's angle and rate at the apex;
-    * load: behind the torso on a line stretched to carry the mean tension (``force_mean``, or
-      the load friction if not given), moving at the torso's speed.
-    """
-    p = model.params
-    T = float(duration)
-    schedule = Schedule.from_normalised_timing(np.asarray(timing, dtype=float), np.array([T]))
-    ev = np.mod(schedule.events[0], T)
-    l = p.value("l")
-    ths = p.value("theta_s")
-    k_h, k_f = model.leg_stiffness()
-    ts = np.array([(ev[LO[i]] - ev[TD[i]]) % T for i in range(4)])
-    ksum = sum((k_h if IS_HIND[i] else k_f) * ts[i] for i in range(4))
-    cos_psi0 = 1.0 - math.pi * T * math.cos(ths) / (2.0 * l * ksum)
-    psi0 = math.acos(min(max(cos_psi0, math.cos(1.2)), math.cos(0.15)))
-    dx = 2.0 * l * math.sin(psi0) / float(np.mean(ts))
-    # longest aerial phase: the largest gap between consecutive liftoff and touchdown of any leg
-    stance = np.zeros(2000, dtype=bool)
-    grid = np.arange(2000) * T / 2000
-    for i in range(4):
-        td, lo = ev[TD[i]], ev[LO[i]]
-        stance |= ((grid - td) % T) < ((lo - td) % T)
-    air = ~stance
-    longest = 0
-    run = 0
-    for a in np.concatenate([air, air]):
-        run = run + 1 if a else 0
-        longest = max(longest, min(run, air.size))
-    t_air = longest * T / 2000
-    z = l * math.cos(psi0) + math.cos(ths) * t_air**2 / 8.0
-    values: dict[str, float] = {"x": 0.0, "dx": dx, "z": z, "dz": 0.0, "pitch": 0.0, "dpitch": 0.0}
-    for i, leg in enumerate(LEGS):
-        td, lo = ev[TD[i]], ev[LO[i]]
-        t_lo = lo - T if lo > td else lo  # the liftoff before this stride's touchdown
-        if lo < td:  # stance wraps: in stance at the apex; put the leg on the foot-fixed line
-            frac = (0.0 - (td - T)) / ((lo - td) % T)
-            values[f"alpha_{leg}"] = psi0 * (1 - 2 * frac)
-            values[f"dalpha_{leg}"] = -2 * psi0 / ((lo - td) % T)
-            continue
-        # half a cosine from -psi0 at the previous liftoff to +psi0 at touchdown
-        ph = math.pi * (0.0 - t_lo) / (td - t_lo)
-        values[f"alpha_{leg}"] = -psi0 * math.cos(ph)
-        values[f"dalpha_{leg}"] = psi0 * math.pi / (td - t_lo) * math.sin(ph)
-    f_mean = model.load_friction() if force_mean is None else float(force_mean)
-    d = p.value("l_t") + max(f_mean, 0.0) / p.value("k_t")
-    dzl = z - p.value("H_L")
-    values["x_load"] = -math.sqrt(max(d * d - dzl * dzl, 0.01))
-    values["dx_load"] = dx
-    return State.from_mapping(values), schedule
-
 
 def periodic_residuals(model: Model, state0: State, schedule: Schedule, engine: Engine | None = None) -> np.ndarray:
     """The 25 active residuals of a single stride (all 1e3 if the stride cannot be completed).
@@ -229,17 +166,20 @@ def solve_periodic(
     """
     t0 = time.perf_counter()
     free = tuple(DEFAULT_FREE if free_params is None else free_params)
+    nearest = options.get("method") == "sqp"  # the levels as "broyden", then one SQP from the orbit
+    if nearest:
+        options = {**options, "method": "broyden"}
     evaluations = n_jac = attempts = 0
     best: PeriodicResult | None = None
     runs: list[dict] = []
 
-    def attempt(m: Model, names: Sequence[str], schedule_list, guess=None) -> PeriodicResult:
+    def attempt(m: Model, names: Sequence[str], schedule_list, guess=None, **extra) -> PeriodicResult:
         nonlocal evaluations, n_jac, attempts, best
         last = None
         for weights in schedule_list:
             c0 = time.process_time()
             res = solve_periodic_once(m, timing, duration, free_params=names, guess=guess,
-                                      template_weights=tuple(weights), **options)
+                                      template_weights=tuple(weights), **{**options, **extra})
             runs.append({"free": len(names), "weights": tuple(weights), "success": res.success,
                          "cpu_s": time.process_time() - c0, "strides": res.evaluations, "jacobians": res.jacobians})
             evaluations += res.evaluations
@@ -266,6 +206,13 @@ def solve_periodic(
         done = attempt(model, free, schedules, guess)
     out = done if done.success else best
     assert out is not None
+    if nearest and out.success:
+        sol = out.solution
+        space = pack(sol.model.with_params(sol.model.params.with_vary(sol.model.params, False).with_vary(free, True)),
+                     sol.state0, sol.schedule, free_state=DEFAULT_FREE_STATE)
+        scale = np.array([space[n].scale for n in space.varying()])
+        near = attempt(model, free, [()], guess, sqp_start=space.as_vector(scaled=False) / scale, method="sqp")
+        out = near if near.success else replace(out, message=f"converged (homotopy's orbit: the SQP did not, {near.message})")
     return replace(out, evaluations=evaluations, jacobians=n_jac, attempts=attempts, runs=runs,
                    seconds=time.perf_counter() - t0)
 
@@ -390,6 +337,7 @@ def solve_periodic_once(
     stage_tol: float | None = None,
     engine: Engine | None = None,
     name: str = "",
+    sqp_start: np.ndarray | None = None,
 ) -> PeriodicResult:
     """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
 
@@ -419,6 +367,11 @@ def solve_periodic_once(
 
     ``engine`` (default: the analytic one at 1e-12, without dense output) must support the
     prescribed mode (:class:`~sledmj.errors.UnsupportedError` otherwise).
+    ``method="sqp"``: the homotopy of ``"broyden"``, then from its orbit (or from ``sqp_start``,
+    a scaled decision vector of this problem, without the homotopy) the constrained least
+    squares ``min |timing - template|^2 + prox^2 |x - x0|^2 s.t. R = 0`` with a stance floor
+    (:mod:`sledmj.solvers.nearest`; exact Jacobians only; measured in docs/performance.md
+    "Periodic solve").
     """
     if free_params is None:
         free_params = DEFAULT_FREE
@@ -435,7 +388,9 @@ def solve_periodic_once(
     if method == "trf":
         x, history = _trf_homotopy(resid, template_terms, x0, lo, hi, template_weights, stage_iterations,
                                    max_newton, tol, jac=jac, template_jac=template_jac)
-    elif method == "broyden":
+    elif method == "sqp" and sqp_start is not None:
+        x, history = np.clip(np.asarray(sqp_start, dtype=float), lo, hi), []
+    elif method in ("broyden", "sqp"):
         x, J, r = x0, None, None
         for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
             tj = None if template_jac is None else (lambda z, w=w: template_jac(z, w))
@@ -458,7 +413,12 @@ def solve_periodic_once(
             nw = nw2 if np.linalg.norm(nw2.fun) < nw.cost else nw
         x = nw.x
     else:
-        raise ValueError(f"method must be 'broyden' or 'trf', got {method!r}")
+        raise ValueError(f"method must be 'broyden', 'trf' or 'sqp', got {method!r}")
+    sqp_note = ""
+    if method == "sqp":  # from the homotopy's orbit (or sqp_start) to the orbit nearest the template
+        x, more, sq = sqp_periodic(pf, target, duration, tol=tol, start=x)
+        history += more
+        sqp_note = f" (SQP: {sq.message}, stationarity {sq.stationarity:.1e}, {sq.iterations} iterations)"
     m, s, sch = split(x)
     tv = sch.normalised_timing()[0]
     gait = gait_of_timing(tv)
@@ -475,6 +435,7 @@ def solve_periodic_once(
         msg = f"degenerate stance of {', '.join(short)} (duty factor under half the template's)"
     else:
         msg = f"converged to a {gait} stride, not {target_gait}"
+    msg += sqp_note
     sol = Solution(m, s, 1, sch, name=name, meta={"source": "sledmj.solvers.periodic.solve_periodic", "free_params": list(free_params)})
     return PeriodicResult(
         solution=sol, residual_norm=rn, success=ok, message=msg, gait=gait, target_gait=target_gait,
