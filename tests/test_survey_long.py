@@ -156,3 +156,21 @@ def test_a_window_grown_only_part_way_is_not_usable():
     ok, why = usable(w)
     assert not ok and "grown to 4 of its 8 strides" in why
     assert usable(dict(w, strides_fitted=8))[0] and usable({"R2_w": 0.97, "residual_norm": 1e-9})[0]
+
+
+def test_long_windows_against_the_three_stride_windows(tmp_path):
+    from sledmj.reports.survey_figures import agreement_rows, write_agreement
+
+    w8 = ROOT / "fitting" / "survey" / "individual_1-w8" / "individual_1-w8-s020.json"
+    if not w8.is_file() or not W3.is_dir():
+        pytest.skip("committed long-window results absent")
+    r = json.loads(w8.read_text())
+    rows = agreement_rows([r], W3)
+    assert rows and all(r["first_stride"] + 1 <= x["stride"] <= r["first_stride"] + 6 for x in rows)
+    for x in rows:
+        short = json.loads((W3 / f"individual_1-w3-s{x['stride'] - 1:03d}.json").read_text())
+        assert x["type"] == short["transition"] and x["type"].split("->")[0] != x["type"].split("->")[1]
+        assert x["short"] == pytest.approx(short["uncertainty"]["boundaries"][1]["pairs"][x["pair"]]["value"])
+        assert x["long"] == pytest.approx(r["uncertainty"]["boundaries"][x["boundary"]]["pairs"][x["pair"]]["value"])
+    (p,) = write_agreement([r], W3, tmp_path)
+    assert p.name == "agreement.png" and p.read_bytes()[:4] == b"\x89PNG"

@@ -1,9 +1,12 @@
 """The survey's figures from its result files: the per-type distributions of ``Delta k_swing`` with
 their intervals, and the fitted parameters along the recording with the gait ribbon.
 
-``python -m sledmj.reports.survey_figures RESULTS_DIR OUT_DIR`` redraws them from a finished
-survey folder (also written by ``python -m sledmj.survey ... --report DIR``). Only usable windows
-(:func:`sledmj.survey.stats.usable`) are drawn. Files are written atomically.
+``python -m sledmj.reports.survey_figures RESULTS_DIR OUT_DIR [--against SHORTER_DIR]`` redraws
+them from a finished survey folder (also written by ``python -m sledmj.survey ... --report DIR``);
+only usable windows (:func:`sledmj.survey.stats.usable`) are drawn. ``--against`` adds, for long
+windows, ``agreement.png``: each interior boundary's swapped-pair contrast against the shorter
+survey's at the same boundary (every long window drawn, usable or not; its R2_w in the legend).
+Files are written atomically.
 """
 
 from __future__ import annotations
@@ -144,6 +147,74 @@ def along_figure(results: Sequence[dict[str, Any]], *, title: str = ""):
     return fig
 
 
+def agreement_rows(long_results: Sequence[dict[str, Any]], short_dir: str | Path) -> list[dict[str, Any]]:
+    """Per interior boundary ``b >= 1`` of each long window, and each pair whose touchdown order
+    swaps there: the long window's contrast against the shorter window's (``short_dir``, the
+    window whose tested boundary is the same stride boundary)."""
+    from sledmj.survey.chain import shorter_key
+    from sledmj.survey.profile import swapped_pairs
+
+    short_dir = Path(short_dir)
+    rows = []
+    for r in long_results:
+        for bd in r["uncertainty"]["boundaries"][1:]:
+            at = r["first_stride"] + bd["boundary"]
+            found = None
+            for m in range(len(r["strides"]) - 1, 2, -1):
+                p = short_dir / f"{shorter_key(r['key'], at - 1, m)}.json"
+                if p.is_file():
+                    found = json.loads(p.read_text())
+                    break
+            if found is None:
+                continue
+            sb = found["uncertainty"]["boundaries"][found["boundary"]]
+            for pair in swapped_pairs(found["transition"]):
+                rows.append({"window": r["key"], "boundary": bd["boundary"], "stride": at, "type": found["transition"],
+                             "pair": pair, "long": bd["pairs"][pair]["value"], "short": sb["pairs"][pair]["value"],
+                             "long_R2_w": r["R2_w"], "short_R2_w": found["R2_w"]})
+    return rows
+
+
+def agreement_figure(rows: Sequence[dict[str, Any]], *, title: str = ""):
+    """The long windows' swapped-pair contrasts against the shorter windows' at the same boundary."""
+    from sledmj.figures.style import new_figure
+
+    fig, ax = new_figure(6.5, 6.0)
+    wins = sorted({r["window"] for r in rows})
+    cmap = __import__("matplotlib").colormaps["tab10"]
+    lim = max([8.0] + [min(abs(v), 40.0) for r in rows for v in (r["long"], r["short"])]) * 1.1
+    ax.plot([-lim, lim], [-lim, lim], color="0.7", lw=0.8)
+    ax.axhline(0, color="0.85", lw=0.8)
+    ax.axvline(0, color="0.85", lw=0.8)
+    for k, w in enumerate(wins):
+        mine = [r for r in rows if r["window"] == w]
+        ax.plot([r["short"] for r in mine], [np.clip(r["long"], -lim, lim) for r in mine],
+                "o", color=cmap(k % 10), ms=5, label=f"{w} (R2_w {mine[0]['long_R2_w']:.2f})")
+        for r in mine:
+            ax.annotate(f"{r['type']} {r['pair']}", (r["short"], float(np.clip(r["long"], -lim, lim))), fontsize=5.5,
+                        xytext=(3, 2), textcoords="offset points", color=cmap(k % 10))
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_xlabel("three-stride window: swapped-pair contrast of Δk_swing")
+    ax.set_ylabel("long window, same boundary (clipped to the panel)")
+    ax.legend(fontsize=6.5, loc="upper left")
+    ax.set_title(title, fontsize=8.5)
+    return fig
+
+
+def write_agreement(long_results: Sequence[dict[str, Any]], short_dir: str | Path, folder: str | Path) -> list[Path]:
+    """``agreement.png`` in ``folder`` (nothing when no boundary has a shorter window to compare)."""
+    rows = agreement_rows(long_results, short_dir)
+    if not rows:
+        return []
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    agree = sum(1 for r in rows if r["long"] * r["short"] > 0)
+    fig = agreement_figure(rows, title=f"Long windows against {Path(short_dir).name} at the same boundaries: "
+                                       f"same sign in {agree} of {len(rows)}")
+    return [atomic_write(folder / "agreement.png", lambda p: fig.savefig(p, dpi=130, format="png"))]
+
+
 def write(results: Sequence[dict[str, Any]], folder: str | Path, *, profiles: dict | None = None,
           title: str = "") -> list[Path]:
     """``delta_k_by_type.png`` and ``parameters_along.png`` in ``folder``."""
@@ -160,8 +231,16 @@ def write(results: Sequence[dict[str, Any]], folder: str | Path, *, profiles: di
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
+    against = None
+    if len(args) == 4 and args[2] == "--against":
+        against = Path(args[3])
+        args = args[:2]
+        if not against.is_dir():
+            print(f"error: --against {against}: no such folder", file=sys.stderr)
+            return 2
     if len(args) != 2:
-        print("usage: python -m sledmj.reports.survey_figures RESULTS_DIR OUT_DIR", file=sys.stderr)
+        print("usage: python -m sledmj.reports.survey_figures RESULTS_DIR OUT_DIR [--against SHORTER_DIR]",
+              file=sys.stderr)
         return 2
     src, dst = Path(args[0]), Path(args[1])
     if not src.is_dir():
@@ -171,7 +250,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not results:
         print(f"error: {src}: no survey window results", file=sys.stderr)
         return 2
-    for p in write(results, dst, profiles=load_profiles(src), title=f"{results[0]['recording']}, {src.name}"):
+    paths = write(results, dst, profiles=load_profiles(src), title=f"{results[0]['recording']}, {src.name}")
+    if against is not None:
+        paths += write_agreement(results, against, dst)
+    for p in paths:
         print(p)
     return 0
 
