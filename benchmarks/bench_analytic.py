@@ -10,7 +10,8 @@ gallop of both dogs' committed templates from the built guess (:data:`BUILT_GUES
 means), with exact Jacobians (the default) beside finite differences (``jacobian="fd"``, the path
 of before), ``method="trf"``, the direct exact Newton solve and ``method="sqp"`` (the orbit nearest the template
 by constrained Gauss-Newton), in the same run, CPU and wall time
-(``--periodic exact,fd`` picks variants; ``--periodic-only`` skips the anchors).
+(``--periodic exact,fd`` picks variants; ``--periodic-only`` skips the anchors; ``--compare-sqp`` compares
+the default's orbits with ``method="sqp"``'s: timing, parameters, spectral radii).
 """
 
 from __future__ import annotations
@@ -141,6 +142,41 @@ def periodic_section(variants) -> None:
                       f"{nsim:7d} {njac:4d} {runs:4d} {lost:6.2f}  {msg}", flush=True)
 
 
+def sqp_comparison() -> None:
+    """The default's orbit against method="sqp"'s, every gallop: timing rms, the largest change of
+    an event phase and of a freed parameter (relative), the spectral radius of each orbit
+    (sledmj.stability.floquet, exact), and the singular values of the template terms' Jacobian
+    restricted to the tangent space of R = 0 at the default's orbit (A Z, Z = null(J)) with the
+    gradient of |t|^2 / 2 along it (|Z^T A^T t|: 0 at a minimiser of the timing distance alone)."""
+    import scipy.linalg
+
+    from sledmj.solvers.periodic import DEFAULT_FREE, periodic_functions
+    from sledmj.stability.floquet import floquet
+
+    print("\ndefault (homotopy) orbit -> method='sqp' orbit, every gallop from the built guess:")
+    for ind in (1, 2):
+        tpi = load_templates(ROOT / "fitting" / "templates" / f"individual_{ind}.json")
+        for gait, g in tpi.gaits.items():
+            fm = float(np.mean(g.force_mean))
+            a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm)
+            b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, method="sqp")
+            rho = [floquet(r.solution.model, r.solution.state0).spectral_radius for r in (a, b)]
+            pa, pb = a.solution.model.params, b.solution.model.params
+            rel = {n: abs(pb.value(n) - pa.value(n)) / abs(pa.value(n)) for n in DEFAULT_FREE}
+            worst = max(rel, key=rel.get)
+            ta, tb = (r.solution.schedule.normalised_timing()[0] for r in (a, b))
+            sol = a.solution
+            pf = periodic_functions(sol.model, g.timing_mean, g.duration_mean, guess=(sol.state0, sol.schedule))
+            Z = scipy.linalg.null_space(pf.jac(pf.x0))
+            A = pf.template_jac(pf.x0, 1.0)
+            sv = np.linalg.svd(A @ Z, compute_uv=False)
+            gz = float(np.linalg.norm(Z.T @ (A.T @ pf.template_terms(pf.x0, 1.0))))  # |t|^2 / 2's gradient along R = 0
+            print(f"  ind{ind} {gait:6s} rms {a.timing_rms:.4f} -> {b.timing_rms:.4f}  rho {rho[0]:.2f} -> {rho[1]:.2f}  "
+                  f"max |d phase| {np.max(np.abs((tb - ta + 0.5) % 1.0 - 0.5)):.4f}  max rel d param {rel[worst]:.2f} ({worst})  "
+                  f"sv(A Z) {' '.join(f'{v:.1e}' for v in sv[-3:])} of max {sv[0]:.1e}  |Z^T A^T t| {gz:.1e}\n"
+                  f"    sqp: {b.message}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reference", type=Path, default=ROOT.parent / "shared" / "reference")
@@ -150,6 +186,8 @@ def main() -> None:
     ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp", metavar="V,V",
                     help=f"periodic-solve variants, in the same run (of {', '.join(VARIANTS)}; empty: none)")
     ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
+    ap.add_argument("--compare-sqp", action="store_true",
+                    help="also compare the default's orbits with method='sqp''s (timing, parameters, spectral radius)")
     args = ap.parse_args()
     args.periodic = [v for v in args.periodic.split(",") if v]
     bad = [v for v in args.periodic if v not in VARIANTS]
@@ -175,6 +213,8 @@ def main() -> None:
         print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
     if args.periodic:
         periodic_section(args.periodic)
+    if args.compare_sqp:
+        sqp_comparison()
     tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
     if args.jitter:
         print(f"\nperiodic solve (default method) from {args.jitter} jittered starts per Individual 1 gallop "
