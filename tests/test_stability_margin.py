@@ -124,7 +124,7 @@ def test_margin_command_line(tmp_path, capsys):
 
     text = "\n".join(margin_lines([doc]))
     assert f"| {CASE} | committed | 1.269 |" in text and f"| {CASE} | 1.3 (10) |" in text
-    assert "2 of 2 agree" in text  # the start and the one run
+    assert "the perturbed runs grow on 2 of the 2 unstable ones" in text  # the start and the one run
     # an existing --out is not replaced without --overwrite; bad input is one line, exit 2
     for argv, msg in ((["--out", str(out)], "exists"), (["--targets", "0"], "--targets"),
                       (["--case", "ind1-rotl-tranl"], "single-stride")):
@@ -144,3 +144,32 @@ def test_the_volume_bound_is_a_lower_bound_on_rho(setup):
     # four zero multipliers (the massless legs' swing state is forgotten at touchdown): 10 non-zero
     assert int(np.sum(np.abs(f.multipliers) > 1e-8)) == 10
     assert 1.0 < bound <= f.spectral_radius
+
+
+STABILITY_DIR = Path(__file__).resolve().parents[1] / "fitting" / "stability"
+
+
+@pytest.mark.parametrize("name", ["ind2-tranr", "ind1-rotl"])
+def test_committed_margin_points_resimulate_to_their_verdicts(name):
+    """The committed experiment (fitting/stability): its lowest-rho point with the floors met and its
+    lowest-rho point overall re-simulate to their scores and spectral radius, and perturbed forward
+    runs confirm them."""
+    from sledmj.stability.optima import record_solution
+
+    path = STABILITY_DIR / f"{name}.json"
+    assert path.is_file(), f"{path} is missing: python -m sledmj.stability margin --solution fitting/results/{name}.json ..."
+    doc = json.loads(path.read_text())
+    pts = [r for t in doc["targets"] for r in t["runs"] if r["spectral_radius"] is not None
+           and r["scores"]["residual_norm"] <= 1e-6]
+    picks = [min((p for p in pts if p["all_floors"]), key=lambda p: p["spectral_radius"]),
+             min(pts, key=lambda p: p["spectral_radius"])]
+    for rec in picks:
+        _, sol, problem = record_solution(doc, rec)
+        ev = problem.evaluate(problem.x0() * 0 + np.asarray(rec["x"]))
+        for k in ("R2_T", "R2_F", "R2_D"):
+            assert getattr(ev.scores, k) == pytest.approx(rec["scores"][k], abs=1e-6), k
+        f = floquet(sol.model, sol.state0)
+        assert f.spectral_radius == pytest.approx(rec["spectral_radius"], rel=1e-6)
+        assert not f.stable and f.fixed_point_error < 1e-6
+        fc = forward_check(sol.model, f)
+        assert fc.agrees and fc.verdict == "grows", fc

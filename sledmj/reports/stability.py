@@ -109,12 +109,20 @@ def margin_lines(docs: Sequence[dict]) -> list[str]:
         lines.append(f"| {d['case']} | {d['start']['spectral_radius']:.3f} | "
                      + (f"{lo_met['spectral_radius']:.3f} | {lo_met['scores']['R2_w']:.4f}" if lo_met else "none | ")
                      + f" | {lo['spectral_radius']:.3f} | {lo['scores']['R2_w']:.4f} | {near} |")
-    checks = [p.get("forward", {}).get("agrees") for d in docs
-              for p in [d["start"], *[r for t in d["targets"] for r in t["runs"]], *d.get("samples", [])]
-              if _finite(p["spectral_radius"])]
+    fws = [p.get("forward", {}) for d in docs
+           for p in [d["start"], *[r for t in d["targets"] for r in t["runs"]], *d.get("samples", [])]
+           if _finite(p["spectral_radius"])]
+    unstable = [p for d in docs for p in [d["start"], *[r for t in d["targets"] for r in t["runs"]], *d.get("samples", [])]
+                if _finite(p["spectral_radius"]) and not p["stable"]]
+    grows = sum(1 for p in unstable if p.get("forward", {}).get("verdict") == "grows")
+    errs = sorted(f["linear_error"] for f in fws if _finite(f.get("linear_error")))
     failed = sum(1 for d in docs for p in d.get("samples", []) if not _finite(p["spectral_radius"]))
-    lines += ["", f"Verdicts checked against perturbed forward runs: {sum(bool(c) for c in checks)} of {len(checks)} agree"
-              f" ({failed} samples whose refit left the model's domain have no verdict).", ""]
+    lines += ["", f"Verdicts checked against perturbed forward runs: {len(fws)} verdicts ({len(unstable)} unstable); "
+              f"the perturbed runs grow on {grows} of the {len(unstable)} unstable ones; they follow the linearisation "
+              f"to 5 % on {sum(e <= 0.05 for e in errs)}, to 25 % on {sum(e <= 0.25 for e in errs)} of {len(errs)} "
+              f"(worst {errs[-1] if errs else float('nan'):.2f}); all criteria together ('agrees'): "
+              f"{sum(bool(f.get('agrees')) for f in fws)} of {len(fws)}; {failed} samples whose refit left the "
+              "model's domain have no verdict.", ""]
     return lines
 
 
