@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -85,18 +86,21 @@ def main() -> int:
         out["mujoco_evaluation_ms"] = 1e3 * median_time(lambda: mp.residuals(mp.x0()), 10)
     if args.transition:
         out["transition_jacobian"] = _sampled_jacobian_times(args.transition, max(3, args.repeat // 40))
+    print(f"before the fits: {out}", file=sys.stderr, flush=True)
     fits = {}
     names = list(args.fit) + ([args.transition] if args.transition else [])
+    plans = [(name, label) for label in ("exact", "fd")[: 2 if args.compare else 1] for name in names]
     with tempfile.TemporaryDirectory() as tmp:
-        for name in names:
+        for name, label in plans:  # every exact fit first, then the derivative-free ones (the slow half)
             c = load_case(name)
-            for label, st in (("exact", c.optimizer), ("fd", replace(c.optimizer, derivatives="fd")))[: 2 if args.compare else 1]:
-                c0, w0 = time.process_time(), time.perf_counter()
-                r = fit_case(c, results_dir=tmp, progress=False, settings=st, cross_check=False, write=False)
-                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-                fits[f"{name} {label}"] = {**{k: r.row[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm",
-                                                                    "evaluations", "seconds") if k in r.row},
-                                           "cpu_s": round(cpu, 2), "wall_s": round(wall, 2), "method": r.fit.method}
+            st = c.optimizer if label == "exact" else replace(c.optimizer, derivatives="fd")
+            c0, w0 = time.process_time(), time.perf_counter()
+            r = fit_case(c, results_dir=tmp, progress=False, settings=st, cross_check=False, write=False)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+            fits[f"{name} {label}"] = {**{k: r.row[k] for k in ("R2_T", "R2_F", "R2_D", "R2_w", "residual_norm",
+                                                                "evaluations", "seconds") if k in r.row},
+                                       "cpu_s": round(cpu, 2), "wall_s": round(wall, 2), "method": r.fit.method}
+            print(f"{name} {label}: {fits[f'{name} {label}']}", file=sys.stderr, flush=True)  # as each ends
     out["fits"] = fits
     if args.json:
         print(json.dumps(out, indent=1))

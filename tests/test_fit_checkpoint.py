@@ -41,7 +41,9 @@ def test_interrupted_fit_resumes_to_the_same_result(tmp_path):
     resumed = Fitter(problem, SETTINGS, progress=False, checkpoint=ckpt).run(x0)
     assert resumed.stop == "completed"
     np.testing.assert_array_equal(resumed.x, ref.x)
-    assert resumed.evaluations == ref.evaluations
+    # the resumed problem simulates its run's start once more: the uninterrupted fit had it kept
+    # from the run before (FitProblem keeps its last simulation)
+    assert ref.evaluations <= resumed.evaluations <= ref.evaluations + 1
     assert not ckpt.path.exists()  # cleared when the fit completes
 
 
