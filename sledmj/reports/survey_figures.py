@@ -21,6 +21,8 @@ import numpy as np
 from sledmj.atomic import atomic_write
 
 LIMBS = ("LH", "LF", "RF", "RH")
+#: Interior boundaries of a long window drawn filled in ``agreement.png`` (the rest hollow).
+EARLY = 3
 #: Parameters drawn along the recording: (name, label).
 ALONG = (("k", "leg stiffness k\n(m g / l0)"), ("k_r", "hind/fore\nratio k_r"), ("k_t", "tugline k_t\n(m g / l0)"),
          ("l_t", "tugline rest\nlength l_t (l0)"), ("M_L", "load mass\nM_L (m)"), ("mu", "load friction mu"))
@@ -188,15 +190,19 @@ def agreement_figure(rows: Sequence[dict[str, Any]], *, title: str = ""):
     ax.axvline(0, color="0.85", lw=0.8)
     for k, w in enumerate(wins):
         mine = [r for r in rows if r["window"] == w]
-        ax.plot([r["short"] for r in mine], [np.clip(r["long"], -lim, lim) for r in mine],
-                "o", color=cmap(k % 10), ms=5, label=f"{w} (R2_w {mine[0]['long_R2_w']:.2f})")
+        c = cmap(k % 10)
+        for early in (True, False):
+            part = [r for r in mine if (r["boundary"] <= EARLY) == early]
+            ax.plot([r["short"] for r in part], [np.clip(r["long"], -lim, lim) for r in part], "o", color=c, ms=5,
+                    mfc=c if early else "none", label=f"{w} (R2_w {mine[0]['long_R2_w']:.2f})" if early else None)
         for r in mine:
             ax.annotate(f"{r['type']} {r['pair']}", (r["short"], float(np.clip(r["long"], -lim, lim))), fontsize=5.5,
                         xytext=(3, 2), textcoords="offset points", color=cmap(k % 10))
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_xlabel("three-stride window: swapped-pair contrast of Δk_swing")
-    ax.set_ylabel("long window, same boundary (clipped to the panel)")
+    ax.set_ylabel(f"long window, same boundary (clipped to the panel)\nfilled: its boundaries 1-{EARLY}; "
+                  f"hollow: later ones")
     ax.legend(fontsize=6.5, loc="upper left")
     ax.set_title(title, fontsize=8.5)
     return fig
