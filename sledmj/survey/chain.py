@@ -3,7 +3,7 @@
 A window of ``n > 3`` strides from one steady gait fit (``--start gait``) must move every stride
 after the first to its own recorded gait in one fit; through a transition-rich stretch (seven
 gait changes in eight strides) that fit ran out of its evaluations far from the recorded
-footfalls (``docs/survey.md`` section 5.6). Chaining the two-stride fits of the same strides
+footfalls (``docs/survey.md`` section 5.5). Chaining the two-stride fits of the same strides
 into one start fails too: their shared parameters (leg, tugline, load) differ from window to
 window, so the chained strides do not join (the start's simulation breaks down at the third
 join). So a long window grows instead: it starts from the committed fit of the shorter window
@@ -16,7 +16,7 @@ hold it (its schedule row and swing stiffnesses: as the middle stride of the win
 stride before it, as the last of the one two before, as the first of its own); the committed
 steady fit of its recorded gait. A repeat alone breaks down where the stride before is a
 transition stride (its end is not its start): the repeated stride's legs meet the ground at the
-wrong angles and its simulation fails (section 5.6).
+wrong angles and its simulation fails (section 5.5).
 
 The shorter fits started every window, changes and controls alike, from its boundary's steady
 gait fit (``Delta k_swing = 0``), and each added stride starts as a repeat of the one before
@@ -64,7 +64,7 @@ def extension_candidates(window, folder: str | Path, catalog=None, have: int = 2
     """Per added stride ``m`` (``have .. n - 1``, as a string key), the candidates of the module
     docstring other than the repeat: ``{"row": schedule row, "k_swing": {leg: value}, "how": ...}``."""
     from sledmj.io.solution import load_solution
-    from sledmj.survey.task import _solution_from_json
+    from sledmj.survey.start import solution_from_json as _solution_from_json
 
     folder = Path(folder)
     i, n = window.first_stride, window.n_strides
@@ -117,7 +117,7 @@ def apply_candidate(sol, stride: int, cand: dict[str, Any]):
 def grow_start(window, folder: str | Path):
     """``(solution, how, path)``: the fitted solution of the longest shorter window (``2 <= m < n``
     strides) starting at ``window``'s first stride found in ``folder``; ``fit_window`` grows it."""
-    from sledmj.survey.task import _solution_from_json
+    from sledmj.survey.start import solution_from_json as _solution_from_json
 
     folder = Path(folder)
     n, i = window.n_strides, window.first_stride

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -186,3 +187,15 @@ def start_for(gaits: tuple[str, ...], cat: StartCatalog, boundary: int = 0, *,
     if sol.n_strides < len(gaits):
         sol = extend(sol, len(gaits))
     return sol, how, str(path)
+
+
+def solution_from_json(d: dict[str, Any]):
+    """A :class:`~sledmj.io.solution.Solution` from its JSON dict (the fields :func:`load_solution` reads)."""
+    from sledmj.model import ModelOptions, State
+
+    n = int(d["n_strides"])
+    params = Parameters.from_dict(d["parameters"], template=default_parameters(n))
+    sched = d.get("schedule")
+    schedule = None if sched is None else Schedule.from_array(np.array(sched["rows"], dtype=float))
+    return Solution(Model(params, ModelOptions(**d.get("options", {}))), State.from_mapping(d["state0"]), n, schedule,
+                    name=d.get("name", ""))

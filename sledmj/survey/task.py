@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from sledmj.atomic import json_safe
+from sledmj.survey.start import solution_from_json as _solution_from_json  # noqa: F401 (also profile's)
 
 #: Version of the per-window result format.
 FORMAT = "sledmj-survey-window/1"
@@ -195,19 +196,6 @@ def _added_stride(fitted, w, weights, engine, candidates: list[dict[str, Any]]) 
         out.append((cost, sol, how))
     out.sort(key=lambda t: t[0])
     return [(sol, f"{how} (start cost {cost:.4g})") for cost, sol, how in out]
-
-
-def _solution_from_json(d: dict[str, Any]):
-    """A :class:`~sledmj.io.solution.Solution` from its JSON dict (the fields :func:`load_solution` reads)."""
-    from sledmj.io.solution import Solution
-    from sledmj.model import Model, ModelOptions, Parameters, Schedule, State, default_parameters
-
-    n = int(d["n_strides"])
-    params = Parameters.from_dict(d["parameters"], template=default_parameters(n))
-    sched = d.get("schedule")
-    schedule = None if sched is None else Schedule.from_array(np.array(sched["rows"], dtype=float))
-    return Solution(Model(params, ModelOptions(**d.get("options", {}))), State.from_mapping(d["state0"]), n, schedule,
-                    name=d.get("name", ""))
 
 
 def _forward_gaits(sol, target) -> tuple[list[str], dict[str, Any]]:
