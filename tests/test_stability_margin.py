@@ -125,6 +125,12 @@ def test_margin_command_line(tmp_path, capsys):
     text = "\n".join(margin_lines([doc]))
     assert f"| {CASE} | committed | 1.269 |" in text and f"| {CASE} | 1.3 (10) |" in text
     assert "the perturbed runs grow on 2 of the 2 unstable ones" in text  # the start and the one run
+    # the text summary (no --json), and a missing value in it (a point without a verdict)
+    from sledmj.cli.stability import _num
+
+    assert main(["margin", "--solution", str(RESULTS_DIR / f"{CASE}.json"), "--targets", "1.3", "--weights", "10",
+                 "--max-iter", "1", "--quiet"]) == 0
+    assert "target 1.3: rho 1.26" in capsys.readouterr().out and _num(None, ".4f") == "n/a"
     # an existing --out is not replaced without --overwrite; bad input is one line, exit 2
     for argv, msg in ((["--out", str(out)], "exists"), (["--targets", "0"], "--targets"),
                       (["--case", "ind1-rotl-tranl"], "single-stride")):

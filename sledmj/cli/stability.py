@@ -154,19 +154,24 @@ def run_margin(args: argparse.Namespace) -> int:
         common.print_json(doc)
     else:
         s = doc["start"]
-        print(f"{case.name}: start rho {s['spectral_radius']:.4f}, R2_w {s['scores']['R2_w']:.4f}")
+        print(f"{case.name}: start rho {_num(s['spectral_radius'], '.4f')}, R2_w {_num(s['scores'].get('R2_w'), '.4f')}")
         for row in doc["targets"]:
-            r = row["result"]
-            print(f"  target {row['target']:g}: rho {r['spectral_radius']:.4f} ({'stable' if r['stable'] else 'unstable'}, "
-                  f"forward check {'agrees' if r['forward'].get('agrees') else 'DISAGREES'}), "
-                  f"R2_T {r['scores']['R2_T']:.4f} R2_F {r['scores']['R2_F']:.4f} R2_D {r['scores']['R2_D']:.4f} "
-                  f"R2_w {r['scores']['R2_w']:.4f} |R| {r['scores']['residual_norm']:.1e}, "
-                  f"floors {'met' if r['all_floors'] else 'MISSED'}")
+            r, sc = row["result"], row["result"]["scores"]
+            print(f"  target {row['target']:g}: rho {_num(r['spectral_radius'], '.4f')} "
+                  f"({'stable' if r['stable'] else 'unstable'}, forward check "
+                  f"{'agrees' if r['forward'].get('agrees') else 'DISAGREES'}), "
+                  + " ".join(f"{k} {_num(sc.get(k), '.4f')}" for k in ("R2_T", "R2_F", "R2_D", "R2_w"))
+                  + f" |R| {_num(sc.get('residual_norm'), '.1e')}, floors {'met' if r['all_floors'] else 'MISSED'}")
         if "spread" in doc:
             sp = doc["spread"]
             print(f"  near-equal optima ({sp.get('near_equal', 0)} within {sp.get('near', 0)} of R2_w): "
-                  f"rho {sp.get('rho_min', float('nan')):.4f} to {sp.get('rho_max', float('nan')):.4f}")
+                  f"rho {_num(sp.get('rho_min'), '.4f')} to {_num(sp.get('rho_max'), '.4f')}")
     return 0
+
+
+def _num(v, spec: str) -> str:
+    """``v`` formatted, or ``n/a`` for a missing value (JSON null: a point without a verdict)."""
+    return "n/a" if v is None else format(v, spec)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
