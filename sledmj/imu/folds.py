@@ -9,6 +9,10 @@ the last 70 % and scores the first 30 % (0.5 s guard gaps). Nothing of the recor
 
 Each fold prints the mean stance IoU with and without mirror test-time averaging
 (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
+
+These folds hold out time, so their two parts run the same gaits in the same mix; folds that hold
+out a gait family instead (train on the transverse strides, score the rotary ones, and the other
+way round: what fails on an unseen dog) are :mod:`sledmj.imu.gaitfolds`.
 """
 
 from __future__ import annotations
