@@ -119,3 +119,8 @@ def test_a_short_gait_fold_trains_and_scores_end_to_end(data_dir: Path) -> None:
         assert row[key]["footfalls"] > 200 and 0.0 <= row[key]["iou_mean"] <= 1.0
     with pytest.raises(ValueError, match="unknown gait fold"):
         run_gait_fold(_ind1(data_dir), "X", TrainConfig(steps=1), ModelConfig())
+    from sledmj.data import load_recording
+
+    ind2 = load_recording(data_dir / "Individual_2_GX010293_125_Hz.csv")  # 2 rotary strides in its training block
+    with pytest.raises(ValueError, match="only 95 samples of rotary strides"):
+        run_gait_fold(ind2, "R-T", TrainConfig(steps=1), ModelConfig())

@@ -147,7 +147,13 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config) -> dict
     from sledmj.imu.predict import predict
     from sledmj.imu.train import train
 
+    from sledmj.imu.windows import samples_for
+
     spliced, canon, score_mask, counts = fold_data(recording, fold)
+    if spliced.n_samples < samples_for(config.window_s, spliced.measured_rate_hz) + 2:
+        raise ValueError(f"{recording.path}: its training block has only {spliced.n_samples} samples of "
+                         f"{counts['train_family']} strides, less than one {config.window_s} s training window; "
+                         f"no {fold} gait fold for this recording")
     cfg = dataclasses.replace(config, test_fraction=0.0, canonical=False)  # the copies are canonical already
     t0 = time.perf_counter()
     c0 = time.process_time()
