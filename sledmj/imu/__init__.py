@@ -19,6 +19,8 @@ are numpy-only and import without it.
   :mod:`sledmj.imu.reference` holds the canonical responses and the published recordings'
   alignments;
 * :mod:`sledmj.imu.folds` -- validation folds inside a training block (how recipes are chosen).
+* :mod:`sledmj.imu.gaitfolds` -- gait-held-out validation folds (train on one gait family, score the
+  other).
 
 Command line::
 
