@@ -21,7 +21,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sledmj.continuation.gallop import EVENT_SCALE, FREE_STATE, FOOT_FRICTION, STATE_SCALE, GallopSystem, friction_needed, gait_of
+from sledmj.continuation.gallop import (EVENT_SCALE, FREE_STATE, FOOT_FRICTION, STATE_SCALE, GallopSystem,
+                                        forward_differences, friction_needed, gait_of)
 from sledmj.continuation.nstride import NStrideSystem, StrideLinearisation
 from sledmj.io.solution import Solution
 from sledmj.model import LEGS, Model, Schedule, State
@@ -135,14 +136,7 @@ class GallopStrides:
     def jacobian(self, u: np.ndarray) -> np.ndarray:
         if self.method == "exact":
             return self.chain.evaluate(u)[1]
-        f0 = self.residual(u)
-        J = np.empty((f0.size, u.size))
-        for j in range(u.size):
-            h = self.fd_step * max(1.0, abs(u[j]))
-            up = u.copy()
-            up[j] += h
-            J[:, j] = (self.residual(up) - f0) / h
-        return J
+        return forward_differences(self.residual, u, self.fd_step)
 
     def solution_at(self, u: np.ndarray, name: str = "") -> Solution:
         """The n-stride solution file of ``u`` (the swing stiffnesses of strides 1.. copied from stride 0)."""

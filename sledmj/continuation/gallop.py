@@ -90,6 +90,18 @@ def continuation_parameter(name: str, model: Model) -> ContinuationParameter:
     return ContinuationParameter(name, {name: 1.0}, model.params[name].scale, {name: v[name]}, v[name])
 
 
+def forward_differences(residual, u: np.ndarray, step: float) -> np.ndarray:
+    """``dF/du`` of ``residual`` at ``u`` by forward differences, step ``step * max(1, |u_j|)``."""
+    f0 = residual(u)
+    J = np.empty((f0.size, u.size))
+    for j in range(u.size):
+        h = step * max(1.0, abs(u[j]))
+        up = u.copy()
+        up[j] += h
+        J[:, j] = (residual(up) - f0) / h
+    return J
+
+
 @dataclass
 class GallopSystem:
     """``F(u)`` and its Jacobian for the branch of ``solution``'s gallop in ``param``.
@@ -179,14 +191,7 @@ class GallopSystem:
 
     def fd(self, u: np.ndarray) -> np.ndarray:
         """``dF/du`` by forward differences of :meth:`residual`."""
-        f0 = self.residual(u)
-        J = np.empty((f0.size, u.size))
-        for j in range(u.size):
-            h = self.fd_step * max(1.0, abs(u[j]))
-            up = u.copy()
-            up[j] += h
-            J[:, j] = (self.residual(up) - f0) / h
-        return J
+        return forward_differences(self.residual, u, self.fd_step)
 
     def exact(self, u: np.ndarray) -> np.ndarray:
         """``dF/du`` from the analytic engine's prescribed-mode sensitivities (``docs/derivatives.md``)."""

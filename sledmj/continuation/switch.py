@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+from scipy.optimize import brentq
 
 from sledmj.atomic import atomic_write_json
 from sledmj.continuation.arclength import Branch, Inspection, Point, Settings, continue_branch, correct, tangent
@@ -60,28 +61,18 @@ def refine_period_doubling(system: GallopSystem, u: np.ndarray, t: np.ndarray, d
             raise RuntimeError(f"the corrector failed at arclength {s:g} from the bracketing point")
         return v, flip_test(system, v)[0]
 
-    (ua, fa), (ub, fb) = at(0.0), at(ds)
-    a, b, side = 0.0, ds, 0
+    seen: dict[float, np.ndarray] = {}
+
+    def f(s: float) -> float:
+        v, value = at(s)
+        seen[s] = v
+        return value
+
+    fa, fb = f(0.0), f(ds)
     if np.sign(fa) == np.sign(fb):
         raise RuntimeError("det(M + I) does not change sign between the bracketing points")
-    for _ in range(max_iter):
-        s = (a * fb - b * fa) / (fb - fa)
-        us, fs = at(s)
-        if abs(b - a) <= tol or fs == 0.0:
-            return us
-        if np.sign(fs) == np.sign(fa):
-            a, fa = s, fs
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = s, fs
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        if abs(b - a) <= tol:
-            return us
-    return us
+    s = brentq(f, 0.0, ds, xtol=tol, maxiter=max_iter, disp=False)
+    return seen[s] if s in seen else at(s)[0]
 
 
 @dataclass
