@@ -4,10 +4,13 @@
 
     python -m sledmj.fit [CASE ...] [--all] [--engine analytic|mujoco] [--max-time S]
                          [--report DIR] [--no-fit] [--sensitivity] [--json] [--seed N]
-                         [--fresh] [--quiet] [--cases-dir DIR] [--results-dir DIR]
+                         [--fresh] [--quiet] [--cases-dir DIR] [--results-dir DIR] [--start FILE]
 
 With no case it fits ``ind1-rotl`` and prints its score row, then a line saying which of its
-targets (the paper's floors, ``[targets]`` of the case file) it met. ``--all`` fits every case
+targets (the paper's floors, ``[targets]`` of the case file) it met. ``--start FILE`` (one case)
+starts the fit from a solution file (a committed result, say) instead of the cold start: its
+parameters, state and schedule, with the case's vary flags, bounds and weights (a value outside
+the bounds is clipped, with a note); a file of another kind or number of strides is refused. ``--all`` fits every case
 of the cases folder. ``--no-fit --sensitivity`` recomputes the Delta k_swing scans of the
 transition results. ``--report DIR`` writes the Markdown report of every result in the results
 folder after the fits (``--no-fit``: from the results already there).
@@ -68,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results-dir", "--results", dest="results", default=None,
                    help="results folder (else $SLEDMJ_RESULTS, else fitting/runs for fits and the committed "
                         "fitting/results for --no-fit; --results-dir fitting/results regenerates the committed results)")
+    p.add_argument("--start", metavar="FILE", default=None,
+                   help="start the fit (one case) from this solution file's parameters, state and schedule instead "
+                        "of the cold start (the case's vary flags, bounds and weights apply)")
     p.set_defaults(runner=run)
     return p
 
@@ -89,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
     if args.sensitivity and not args.no_fit:
         raise common.UsageError("--sensitivity recomputes the scans of existing results: use it with --no-fit "
                                 "(a fit computes them anyway)")
+    if args.start is not None and (args.no_fit or args.all or len(args.cases) > 1):
+        raise common.UsageError("--start FILE starts one fit: give one CASE (not --all or --no-fit)")
     from sledmj.fit.pipeline import check_max_time
 
     try:
@@ -108,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
         for case in cases:
             res = fit_case(case, results_dir=results, max_time=args.max_time, progress=not args.quiet,
-                           resume=not args.fresh, seed=args.seed)
+                           resume=not args.fresh, seed=args.seed, start=args.start)
             rows.append(res.row)
             met = res.solution.meta.get("targets_met", {})
             if not all(met.values()):

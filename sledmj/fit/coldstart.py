@@ -5,14 +5,17 @@ defaults (with the case's bounds): no hand-made guess enters anywhere. For a tra
 solver finds a steady orbit of the first stride's gait (every swing stiffness at its Table-I
 value, so that the stride repeats exactly) and the sequence starts as that stride twice:
 consistent from the first evaluation, with the fit moving the second stride to the new gait.
-:func:`prefit` then fits the load side alone.
+:func:`prefit` then fits the load side alone. :func:`warm_start` instead starts from a solution
+file (``python -m sledmj.fit CASE --start FILE``): its parameters, state and schedule, with the
+case's vary flags and bounds.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import Any
+from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -20,7 +23,8 @@ from sledmj.fit.cases import FitCase, case_parameters, case_ties
 from sledmj.fit.fitter import Fitter, OptimizerSettings
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.scores import Target
-from sledmj.io.solution import Solution
+from sledmj.errors import SolutionFileError
+from sledmj.io.solution import Solution, load_solution
 from sledmj.model import LEGS, Model, Parameters, Schedule
 from sledmj.model.parameters import k_swing_name
 from sledmj.solvers.periodic import DEFAULT_FREE, solve_periodic
@@ -100,3 +104,41 @@ def with_case_vary(params: Parameters, case: FitCase) -> Parameters:
         if n in ref:
             out = out.set(n, vary=ref[n].vary, min=min(ref[n].min, params[n].value), max=max(ref[n].max, params[n].value))
     return out
+
+
+def warm_start(case: FitCase, path: str | Path, note: Callable[[str], None] | None = None) -> Solution:
+    """The start a solution file gives ``case``: its parameter values, initial state and schedule,
+    with the case's parameters (vary flags, bounds, scales) and the file's model options.
+
+    A value outside the case's bounds is clipped into them, and ``note`` says which. A file that
+    is not a solution of this case's kind (``meta["kind"]`` where the file has one), of another
+    number of strides, without the schedule a prescribed-mode fit needs, or missing one of the
+    case's parameters is a :class:`SolutionFileError` naming the file.
+    """
+    path = Path(path)
+    sol = load_solution(path)  # unreadable or malformed: SolutionFileError naming the file
+    kind = sol.meta.get("kind")
+    if kind is not None and kind != case.kind:
+        raise SolutionFileError(f"{path}: a {kind} solution, but case {case.name} is a {case.kind} fit: "
+                                "--start needs a solution of the case's kind")
+    if sol.n_strides != case.n_strides:
+        raise SolutionFileError(f"{path}: {sol.n_strides} stride(s), but case {case.name} ({case.kind}) fits "
+                                f"{case.n_strides}: --start needs a solution of the case's strides")
+    if case.mode == "prescribed" and sol.schedule is None:
+        raise SolutionFileError(f"{path}: no schedule, which case {case.name}'s prescribed-mode fit needs")
+    ref = case_parameters(case)
+    missing = [n for n in ref if n not in sol.model.params]
+    if missing:
+        raise SolutionFileError(f"{path}: no parameter {', '.join(missing)} of case {case.name}")
+    sol.model.validate(str(path))
+    values: dict[str, float] = {}
+    clipped: list[str] = []
+    for n, p in ref.items():
+        v = sol.model.params[n].value
+        values[n] = min(max(v, p.min), p.max)
+        if values[n] != v:
+            clipped.append(f"{n} {v:.6g} -> {values[n]:.6g}")
+    if clipped and note is not None:
+        note(f"{case.name}: the start {path} lies outside the case's bounds; clipped into them: {'; '.join(clipped)}")
+    return Solution(Model(ref.with_values(values), sol.model.options), sol.state0, sol.n_strides, sol.schedule,
+                    name=case.name)

@@ -5,7 +5,9 @@
 1. the target (:class:`sledmj.fit.scores.Target`) from the committed templates;
 2. **cold start** from Table-I defaults (with the case's bounds) through the periodic-orbit
    solver on the template's timing and duration, then a load-side pre-fit
-   (:mod:`sledmj.fit.coldstart`);
+   (:mod:`sledmj.fit.coldstart`); or, with ``start=FILE`` (``--start FILE``), a **warm start**
+   from that solution's parameters, state and schedule (:func:`sledmj.fit.coldstart.warm_start`;
+   no cold start, no pre-fit; ``cold_start: {"from": FILE}`` in the result's meta);
 3. the fit (:class:`sledmj.fit.fitter.Fitter`) in the case's mode; a MuJoCo (forward-mode) fit
    starts from the case's analytic result, fitting it first if there is none; a transition then
    hops between Delta k_swing basins (:func:`sledmj.fit.hop.hop`) and keeps the best optimum,
@@ -39,7 +41,7 @@ from sledmj.engines import get_engine
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.fit.cases import RESULTS_DIR, RUNS_DIR, FitCase, case_ties
 from sledmj.fit.checkpoint import Checkpoint, CheckpointError
-from sledmj.fit.coldstart import STEADY_FREE, cold_start, prefit, with_case_vary
+from sledmj.fit.coldstart import STEADY_FREE, cold_start, prefit, warm_start, with_case_vary
 from sledmj.fit.crossengine import cross_engine
 from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
 from sledmj.fit.hop import RELEASE_EVALUATIONS, hop, imposed_problem
@@ -48,6 +50,7 @@ from sledmj.fit.output import FINISHED, ResultLock, better, describe, existing_s
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.scores import Target
 from sledmj.fit.sensitivity import sensitivity_scans
+from sledmj.errors import SolutionFileError
 from sledmj.io.solution import Solution, load_solution
 from sledmj.model import Model
 from sledmj.model.parameters import delta_k_swing, delta_k_swing_next
@@ -118,7 +121,7 @@ def mujoco_settings(case: FitCase, doc_overrides: dict[str, Any] | None = None) 
 def fit_case(case: FitCase, *, results_dir: str | Path = RUNS_DIR, max_time: float | None = None,
              progress: bool = True, resume: bool = True, seed: int | None = None, write: bool = True,
              settings: OptimizerSettings | None = None, cross_check: bool = True,
-             note: Callable[[str], None] | None = None) -> CaseResult:
+             note: Callable[[str], None] | None = None, start: str | Path | None = None) -> CaseResult:
     """Fit one case and write its result file (see the module docstring and :mod:`sledmj.fit.output`).
 
     ``max_time``: the optimiser's wall-time limit in seconds, overriding the case's ``[optimizer]
@@ -126,19 +129,29 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RUNS_DIR, max_time: flo
     start, and a partial result is written; NaN or negative:
     ``ValueError``). ``note(text)`` receives the notes (resumed checkpoint, stale lock, what a
     stopped fit wrote); default: stderr. With ``write`` the result's lock is held throughout
-    (:class:`sledmj.fit.output.ResultLock`).
+    (:class:`sledmj.fit.output.ResultLock`). ``start``: a solution file to start from instead of
+    the cold start (and the pre-fit), its parameters clipped into the case's bounds
+    (:func:`sledmj.fit.coldstart.warm_start`; a file that is not of the case's kind or strides:
+    :class:`sledmj.errors.SolutionFileError`); a fit that would write over it is refused.
     """
     check_max_time(max_time)
     note = note or _stderr_note
     path = result_path(case, results_dir)
+    warm = None
+    if start is not None:
+        if write and Path(start).resolve() == path.resolve():
+            raise SolutionFileError(f"{start}: the fit's start is the result it would write; give another --results-dir")
+        warm = warm_start(case, start, note)  # checked before the lock is taken and any work done
     with (ResultLock(path, note=note) if write else nullcontext()), _Interrupts() as intr:
         return _fit_case(case, path, intr, results_dir=results_dir, max_time=max_time, progress=progress,
-                         resume=resume, seed=seed, write=write, settings=settings, cross_check=cross_check, note=note)
+                         resume=resume, seed=seed, write=write, settings=settings, cross_check=cross_check, note=note,
+                         warm=None if warm is None else (warm, _shown(Path(start))))
 
 
 def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str | Path, max_time: float | None,
               progress: bool, resume: bool, seed: int | None, write: bool, settings: OptimizerSettings | None,
-              cross_check: bool, note: Callable[[str], None]) -> CaseResult:
+              cross_check: bool, note: Callable[[str], None],
+              warm: tuple[Solution, str] | None = None) -> CaseResult:
     t0 = time.perf_counter()
     commit = git_commit()  # the code this fit runs, read before it starts (the tree may change meanwhile)
     target = build_target(case)
@@ -151,7 +164,11 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
             print(f"{case.name}: {text}", file=sys.stderr, flush=True)
 
     start_info: dict[str, Any]
-    if case.engine == "analytic" and case.mode == "prescribed":
+    if warm is not None:
+        phase(f"warm start from {warm[1]} (no cold start, no pre-fit)")
+        start, start_info = warm[0], {"from": warm[1]}
+        engine = get_engine(case.engine, **case.engine_settings) if case.engine == "mujoco" else AnalyticEngine(dense=True)
+    elif case.engine == "analytic" and case.mode == "prescribed":
         phase("cold start (Table-I defaults, periodic-orbit solve on the template's timing)")
         start, start_info = cold_start(case, target)
         engine = AnalyticEngine(dense=True)
@@ -175,7 +192,7 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
                          start.schedule, name=case.name)
         engine = get_engine(case.engine, **case.engine_settings) if case.engine == "mujoco" else AnalyticEngine(dense=True)
     prefit_info = None
-    if case.mode == "prescribed" and case.prefit:
+    if case.mode == "prescribed" and case.prefit and warm is None:
         phase(f"load-side pre-fit (up to {case.prefit_evaluations} simulations)")
         start, prefit_info = prefit(start, target, case, st, engine)
         start_info["prefit"] = prefit_info
