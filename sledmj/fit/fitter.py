@@ -25,6 +25,13 @@ perturbed in the whitened coordinates as above); ``method="nlopt"`` runs the nam
 algorithm instead (``LD_*`` then get the exact gradient ``2 J^T r``). ``derivatives="fd"`` is the
 derivative-free path of before: finite-difference Jacobians, and ``"auto"`` picks NLopt.
 
+**Failed points.** A point whose strides do not simulate costs ``+inf`` here (the problem fills
+its residuals with a finite :data:`~sledmj.fit.terms.FAILED_ENTRY`, which a large ``w_r`` times a
+start's ``|R|^2`` can exceed): no local run accepts or records one (the Levenberg-Marquardt step
+to it is rejected), a perturbed restart that starts on one is skipped, and a projection that
+ends on one is rejected. The result is the best point that simulates, never costlier (at the
+problem's own weights) than the start; if nothing simulates the stop is ``"failed"``.
+
 Stopping: total simulations (``max_evaluations``), wall time (``max_time``), NLopt's ``ftol_rel``
 and ``xtol_rel`` per run, and Ctrl-C; whichever comes first stops cleanly, keeping the best
 point (the projection still runs unless interrupted). The progress bar (tqdm, to stderr) shows
@@ -44,7 +51,7 @@ import numpy as np
 from sledmj.fit.checkpoint import Checkpoint, CheckpointState, fingerprint
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.terms import Evaluation
-from sledmj.fit.projection import ProjectionResult, project
+from sledmj.fit.projection import ProjectionResult, project, rejected, simulates
 from sledmj.fit.settings import OptimizerSettings, algorithm_id, uses_gradient
 from sledmj.solvers.steps import levenberg_marquardt
 
@@ -56,6 +63,7 @@ STOP_MESSAGES = {
     "max_evaluations": "evaluation budget spent",
     "max_time": "time limit reached",
     "interrupted": "interrupted (Ctrl-C)",
+    "failed": "no point tried could be simulated (the result is the start, which does not simulate)",
 }
 
 
@@ -161,10 +169,12 @@ class Fitter:
         nlopt.srand(int(st.seed))
         bar = _Bar(self.progress, st.max_evaluations, self.label, initial=evals0)
         stop = "completed"
+        start_ev: Evaluation | None = None  # the bar every result must clear
         if resumed is not None:
             best_cost = resumed.best_cost
         else:
-            best_cost = p.cost(best_x, residual_weight=st.penalties[plan[0][0]])
+            best_cost = _cost(p, best_x, st.penalties[plan[0][0]])
+            start_ev = p.evaluate(x0)  # the same simulation, not run (nor counted) again
         stage_of_best = plan[first_run][0] if first_run < len(plan) else len(st.penalties) - 1
         state = {"best_x": best_x, "best_cost": best_cost, "last_bar": 0.0}
 
@@ -181,7 +191,7 @@ class Fitter:
                 stage, restart = plan[k]
                 wr = st.penalties[stage]
                 if stage != stage_of_best:  # the cost changed with w_r: re-evaluate the best point
-                    state["best_cost"] = p.cost(state["best_x"], residual_weight=wr)
+                    state["best_cost"] = _cost(p, state["best_x"], wr)
                     stage_of_best = stage
                 if restart > 0 and _stage_finished(runs_done, stage, st.min_improvement):
                     continue
@@ -217,6 +227,21 @@ class Fitter:
             except KeyboardInterrupt:
                 stop = "interrupted"
         final = p.evaluate(x)
+        if start_ev is None:  # (not counted: a resumed fit's count stays the uninterrupted one's)
+            start_ev = _uncounted(p, x0, None)
+
+        def fine(ev: Evaluation) -> bool:
+            return ev.success and (not start_ev.success or ev.cost <= start_ev.cost)
+
+        if proj is not None and x is not state["best_x"] and (not final.success or (fine(before) and not fine(final))):
+            why = "the projected point does not simulate" if not final.success else "it costs more than the start"
+            proj, x, final = rejected(proj, state["best_x"], why), state["best_x"], before
+        if start_ev.success and not fine(final):  # nothing that simulates did better than the start
+            if proj is not None and proj.success:
+                proj = rejected(proj, x0, "neither it nor the point projected costs less than the start")
+            x, final = x0.copy(), start_ev
+        if not final.success and stop != "interrupted":
+            stop = "failed"
         seconds = spent_before + time.perf_counter() - t_start
         if self.checkpoint is not None and stop in ("completed", "max_evaluations"):
             self.checkpoint.clear()  # nothing left to resume
@@ -259,6 +284,8 @@ class Fitter:
         def fun(x: np.ndarray) -> np.ndarray:
             check()
             r = p.residuals(x, residual_weight=wr)
+            if not simulates(p, x):  # an infinite cost: levenberg_marquardt rejects the step
+                return np.full(r.size, np.inf)
             record(x, r)
             return r
 
@@ -276,6 +303,8 @@ class Fitter:
                 _, J0 = p.jacobian(x0, residual_weight=wr, step=st.gradient_step)
                 S = _whitening(J0, st.precondition_floor)
                 x0 = np.clip(x0 + S @ (perturb.normal(size=S.shape[1]) * st.restart_sigma), p.lower, p.upper)
+            if not np.all(np.isfinite(fun(x0))):  # a start that does not simulate: nothing to run
+                return state["best_x"], state["best_cost"], int(nlopt.FAILURE)
             ok = levenberg_marquardt(fun, x0, p.lower, p.upper, jac=jac, max_iter=st.lm_iterations,
                                      ftol=st.lm_ftol, xtol=st.lm_ftol, lam0=damping).success
             res = 1 if ok else 5
@@ -318,14 +347,14 @@ class Fitter:
             x = to_x(z)
             xc = np.clip(x, p.lower, p.upper)
             excess = x - xc
+            r0 = p.residuals(xc, residual_weight=wr)
+            failed = not simulates(p, xc)  # the kept simulation of xc: no extra run
             if grad.size:
-                r0, J = p.jacobian(xc, residual_weight=wr, step=st.gradient_step)
+                _, J = p.jacobian(xc, r0, residual_weight=wr, step=st.gradient_step)
                 g = 2.0 * (J.T @ r0) + 2.0 * BOUND_PENALTY * excess
                 grad[:] = S.T @ g if S is not None else g
-            else:
-                r0 = p.residuals(xc, residual_weight=wr)
             c_true = float(r0 @ r0)
-            if not math.isfinite(c_true):
+            if failed or not math.isfinite(c_true):
                 c_true = 1e30
             if c_true < state["best_cost"]:
                 state["best_cost"], state["best_x"] = c_true, xc.copy()
@@ -403,7 +432,13 @@ def _whitening(J: np.ndarray, floor_ratio: float) -> np.ndarray:
     return v / np.sqrt(s2 + floor**2)
 
 
-def _uncounted(problem: FitProblem, x: np.ndarray, wr: float) -> Evaluation:
+def _cost(problem: FitProblem, x: np.ndarray, wr: float) -> float:
+    """The cost of ``x`` at ``w_r``, ``+inf`` where its strides do not simulate."""
+    c = problem.cost(x, residual_weight=wr)
+    return c if simulates(problem, x) else math.inf
+
+
+def _uncounted(problem: FitProblem, x: np.ndarray, wr: float | None) -> Evaluation:
     """Evaluate for display without touching the evaluation count (which budgets the fit)."""
     n = problem.evaluations
     try:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -21,6 +21,20 @@ class ProjectionResult:
     message: str
 
 
+def simulates(problem: FitProblem, x: np.ndarray) -> bool:
+    """Whether the strides of ``x`` simulate (the problem's kept simulation where ``x`` was the
+    last point run: no extra run then). A failed point's residuals are filled with
+    :data:`~sledmj.fit.terms.FAILED_ENTRY`, a finite cost that a large penalty weight can make
+    look cheap; the fitter and the projection treat it as infinite instead."""
+    return problem._simulate(x).events is not None
+
+
+def rejected(result: ProjectionResult, x: np.ndarray, why: str) -> ProjectionResult:
+    """``result`` undone: back at ``x`` (the point projected), ``|R|`` as before, with the reason."""
+    return replace(result, x=np.array(x, dtype=float), norm_after=result.norm_before, success=False,
+                   message=f"{result.message}; rejected: {why}")
+
+
 def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: int = 40) -> ProjectionResult:
     """Gauss-Newton minimum-norm steps on the consistency residuals until ``|R| <= tol``.
 
@@ -36,6 +50,10 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
     penetration at each liftoff (~1-2e-4 a leg); the steps that lower it move far from the fit
     (R2_w of the MuJoCo transition fits from 0.985-0.994 to below 0 on the way to |R| ~ 2e-4,
     docs/mujoco-model.md), so their cases do not project on MuJoCo.
+
+    A trial point whose strides do not simulate is never taken (its FAILED_ENTRY-filled ``R``
+    can have the smaller norm when ``|R|`` is large); from a start that does not simulate
+    nothing moves ("the start does not simulate").
     """
     e0 = problem.evaluations
     x = np.array(x, dtype=float)
@@ -45,6 +63,8 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
     norm = n0
     it = 0
     msg = "converged"
+    if not simulates(problem, x):
+        return ProjectionResult(x, n0, n0, 0, problem.evaluations - e0, False, "the start does not simulate")
     while norm > tol:
         if it >= max_iter:
             msg = f"not converged after {max_iter} steps"
@@ -61,7 +81,7 @@ def project(problem: FitProblem, x: np.ndarray, *, tol: float = 1e-6, max_iter: 
             while lam > 1e-3:
                 xn = np.clip(x + lam * dx, problem.lower, problem.upper)
                 rn = problem.consistency(xn)
-                nn = float(np.linalg.norm(rn))
+                nn = float(np.linalg.norm(rn)) if simulates(problem, xn) else np.inf
                 if nn < norm:
                     accepted = True
                     break
