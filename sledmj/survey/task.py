@@ -106,16 +106,20 @@ def fit_window(window: dict[str, Any], start: dict[str, Any], settings: dict[str
     while True:
         k = min(options[0][0].n_strides, w.n_strides)
         target = w.head(k).target() if k < w.n_strides else w.target()
-        # an added stride's fit that ends where the strides cannot be simulated (no scores) is
-        # redone from the next-cheapest start of that stride (at most MAX_TRIES starts)
-        tries = []
+        # an added stride is fitted from each of its starts (at most MAX_TRIES) and the fit of
+        # lowest cost among those that score is kept (the fitter never returns a point worse
+        # than its start, so a poor start ends poor rather than failed: the first that scores
+        # need not be the best)
+        tries, best = [], None
         for sol, how in options[:MAX_TRIES]:
-            problem = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
-            fit = Fitter(problem, opt, progress=False, label=w.key).run(problem.x0(), resume=False)
-            tries.append({"start": how, "R2_w": fit.evaluation.scores.R2_w, "stop": fit.stop,
-                          "evaluations": fit.evaluations})
-            if _scored(fit):
-                break
+            cand = FitProblem.from_solution(sol, target, weights, kind="transition", engine=engine)
+            got = Fitter(cand, opt, progress=False, label=w.key).run(cand.x0(), resume=False)
+            tries.append({"start": how, "R2_w": got.evaluation.scores.R2_w, "stop": got.stop,
+                          "evaluations": got.evaluations,
+                          "cost": float(got.evaluation.cost) if np.isfinite(got.evaluation.cost) else None})
+            if best is None or (_scored(got) and (not _scored(best[1]) or got.evaluation.cost < best[1].evaluation.cost)):
+                best = (cand, got)
+        problem, fit = best
         stages.append({"strides": k, "R2_w": fit.evaluation.scores.R2_w, "tries": tries,
                        "cpu_seconds": time.process_time() - c0})
         if not _scored(fit) and last_ok is not None:
