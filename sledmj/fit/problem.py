@@ -236,6 +236,13 @@ class FitProblem:
         """The trajectory of ``x`` (None if the engine could not start)."""
         return self._simulate(x).traj
 
+    def simulates(self, x: np.ndarray) -> bool:
+        """Whether the strides of ``x`` simulate (the kept simulation where ``x`` was the last point
+        run: no extra run then). A failed point's residuals are filled with
+        :data:`~sledmj.fit.terms.FAILED_ENTRY`, a finite cost that a large penalty weight can make
+        look cheap; the fitter and the projection treat it as infinite instead."""
+        return self._simulate(x).events is not None
+
     # Cost -----------------------------------------------------------------------------------
     def residuals(self, x: np.ndarray, *, residual_weight: float | None = None) -> np.ndarray:
         """The vector whose squared norm is :meth:`cost` (slices: :attr:`layout`)."""

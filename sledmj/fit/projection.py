@@ -22,11 +22,8 @@ class ProjectionResult:
 
 
 def simulates(problem: FitProblem, x: np.ndarray) -> bool:
-    """Whether the strides of ``x`` simulate (the problem's kept simulation where ``x`` was the
-    last point run: no extra run then). A failed point's residuals are filled with
-    :data:`~sledmj.fit.terms.FAILED_ENTRY`, a finite cost that a large penalty weight can make
-    look cheap; the fitter and the projection treat it as infinite instead."""
-    return problem._simulate(x).events is not None
+    """:meth:`FitProblem.simulates` (kept as a function for the fitter's and the projection's use)."""
+    return problem.simulates(x)
 
 
 def rejected(result: ProjectionResult, x: np.ndarray, why: str) -> ProjectionResult:
