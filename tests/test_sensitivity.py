@@ -255,6 +255,59 @@ def test_tension_on_a_grid_and_its_derivative():
         np.testing.assert_allclose(J.dtension_dy0[:, j], fd, rtol=0, atol=1e-6 * max(1, np.abs(fd).max()))
 
 
+def test_states_on_a_grid_are_the_engines_with_their_derivatives():
+    """``states_on_grid``: the state at the grid times (an event time included: its left limit)
+    equals the engine's dense output, its rate the dense output's central difference in time, the
+    tension's derivative follows from the state's, and ``d state/d(y0, p, tau)`` at fixed time
+    matches central differences of the engine's dense output with a step study."""
+    sol = _read_anchor("P3_Individual_1_RR")
+    table = sol.schedule.as_array()[:1]
+    T = table[0, 8]
+    grid = np.concatenate([np.linspace(0.03, 0.97, 9) * T, [np.mod(table[0, 2], T)]])
+    J = stride_jacobians(sol.model, sol.state0, 1, sol.schedule, grid=grid, states_on_grid=True)
+    assert J.ok and J.grid_state.shape == (grid.size, 16)
+    e = AnalyticEngine(rtol=1e-13, atol=1e-13)
+    tr = AnalyticEngine().simulate(sol.model, sol.state0, 1, sol.schedule)
+    np.testing.assert_allclose(J.grid_state, tr.dense(grid), rtol=0, atol=1e-12)
+    ht = 1e-5
+    rate_fd = (tr.dense(grid[:9] + ht) - tr.dense(grid[:9] - ht)) / (2 * ht)
+    np.testing.assert_allclose(J.grid_rate[:9], rate_fd, rtol=0, atol=1e-6 * np.abs(rate_fd).max())
+    g = np.empty(jac.NZ)
+    for i in range(grid.size):
+        assert jac.tension_grad(np.ascontiguousarray(J.grid_state[i]), J.constants, g) == J.tension[i]
+        dp = g[:16] @ J.dgrid_state_dp[i] + g[16:] @ J.dconstants_dp
+        np.testing.assert_allclose(dp, J.dtension_dp[i], rtol=0, atol=1e-12 * max(1.0, np.abs(dp).max()))
+    names = tuple(sol.model.params)
+    y0 = np.array(sol.state0.vector)
+
+    def dense_at(y=y0, values=None, tab=table):
+        model = sol.model if values is None else Model(sol.model.params.with_values(values), sol.model.options)
+        return e.simulate(model, State(y), 1, Schedule.from_array(tab)).dense(grid)
+
+    v0 = sol.model.params.valuesdict()
+    cases = [(J.dgrid_state_dy0[:, :, j], lambda h, j=j: dense_at(y=y0 + h * np.eye(16)[j])) for j in (1, 5, 9)]
+    for name in ("k", "k_t", "M_L"):
+        cases.append((J.dgrid_state_dp[:, :, names.index(name)],
+                      lambda h, name=name: dense_at(values={**v0, name: v0[name] + h})))
+    cases.append((J.dgrid_state_dtau[:, :, 1], lambda h: dense_at(tab=table + h * np.eye(9)[1])))
+    for exact, run in cases:
+        errs = [np.abs((run(h) - run(-h)) / (2 * h) - exact).max() / max(1.0, np.abs(exact).max())
+                for h in (1e-4, 1e-5, 1e-6)]
+        assert min(errs) < 1e-6, errs
+    # forward mode: the states are the forward run's, d state/d y0 at fixed times between events by FD
+    Jf = stride_jacobians(sol.model, sol.state0, 1, None, grid=grid[:9], states_on_grid=True)
+    assert Jf.ok and Jf.dgrid_state_dtau is None
+    fwd = lambda y: e.simulate(sol.model, State(y), 1, None).dense(grid[:9])  # noqa: E731
+    np.testing.assert_allclose(Jf.grid_state, AnalyticEngine().simulate(sol.model, sol.state0, 1, None).dense(grid[:9]),
+                               rtol=0, atol=1e-12)
+    away = np.min(np.abs(grid[:9, None] - Jf.events[0, None, :8]), axis=1) > 1e-3
+    for j in (1, 5):
+        h, dj = 1e-6, np.eye(16)[j]
+        fd = (fwd(y0 + h * dj) - fwd(y0 - h * dj)) / (2 * h)
+        err = np.abs(fd[away] - Jf.dgrid_state_dy0[away, :, j]).max() / max(1.0, np.abs(fd).max())
+        assert err < 1e-6, err
+
+
 # (c, d) forward mode ------------------------------------------------------------------------------
 
 FWD_FD = AnalyticEngine(rtol=1e-13, atol=1e-13, event_tol=1e-14, dense=False)

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
+from numba import njit
 
 from sledmj.engines.analytic import dynamics as dyn
 from sledmj.engines.analytic import jacobians as jac
@@ -27,6 +28,8 @@ from sledmj.model.system import L_B_CLAMP
 OK = sc.OK
 NY = L.N_STATE
 N_EV = L.N_EVENT_COLUMNS
+#: the state rows the tugline tension depends on (ascending; :func:`.jacobians.tension_grad`)
+TENSION_ROWS = np.array(sorted((L.X, L.Z, L.X_LOAD)), dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -35,7 +38,11 @@ class Jacobians:
 
     ``dy_end_dp`` etc. have one column per name in ``param_names`` (``model.params`` order);
     ``*_dtau`` one per name in ``event_names`` (prescribed mode: each stride's 8 event times and
-    its stride time). ``status`` is 0 when every returned number is a derivative; otherwise
+    its stride time). With ``states_on_grid``: ``grid_state`` (m x 16) the state at the grid times
+    (the left limit at an event), ``grid_rate`` (m x 16) its time derivative ``f(y)`` there,
+    ``dgrid_state_*`` (m x 16 x columns) its derivatives at fixed time, and the right-hand side's
+    constants ``constants`` (N_CONST) with ``dconstants_dp`` (N_CONST x P), for functions of the
+    state and the constants. ``status`` is 0 when every returned number is a derivative; otherwise
     ``message`` says why it is not (a non-differentiable situation, or a failed integration).
     """
 
@@ -61,6 +68,13 @@ class Jacobians:
     dtension_dy0: np.ndarray | None = None
     dtension_dp: np.ndarray | None = None
     dtension_dtau: np.ndarray | None = None
+    grid_state: np.ndarray | None = None
+    grid_rate: np.ndarray | None = None
+    dgrid_state_dy0: np.ndarray | None = None
+    dgrid_state_dp: np.ndarray | None = None
+    dgrid_state_dtau: np.ndarray | None = None
+    constants: np.ndarray | None = None
+    dconstants_dp: np.ndarray | None = None
 
     @property
     def ok(self) -> bool:
@@ -135,6 +149,23 @@ def _grad_tension(y, c):
     return ft, g[:NY], g[jac.OFF_C:]
 
 
+@njit(cache=True)
+def _grid_tension(ygrid, sgrid, rows, c, tens, dtens):
+    """Tension at each grid state and its derivative ``grad f_t . S`` (+ the c part), local columns;
+    ``sgrid`` holds the ``rows`` of ``S`` (ascending; all those the tension depends on)."""
+    g = np.empty(jac.NZ)
+    for gi in range(ygrid.shape[0]):
+        tens[gi] = jac.tension_grad(ygrid[gi], c, g)
+        dtens[gi, :] = 0.0
+        for k in range(rows.shape[0]):
+            j = rows[k]
+            if g[j] != 0.0:
+                for q in range(dtens.shape[1]):
+                    dtens[gi, q] += g[j] * sgrid[gi, k, q]
+        for m in range(jac.NZ - NY):
+            dtens[gi, sc.COL_C + m] += g[NY + m]
+
+
 def _residual_jacobian(y_start, y_end, S0, S1, dfoot, c, dcdp, P):
     """(N_RESIDUALS x G) derivative of :func:`.residuals.stride_residuals` from the chained sensitivities."""
     G = S0.shape[1]
@@ -159,16 +190,20 @@ def _residual_jacobian(y_start, y_end, S0, S1, dfoot, c, dcdp, P):
 
 def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Schedule | None = None, *,
                      rtol: float = 1e-10, atol: float = 1e-10, grid: np.ndarray | None = None,
-                     max_step: float = 0.05, max_stride_time: float = 6.0, event_tol: float = 1e-12) -> Jacobians:
+                     max_step: float = 0.05, max_stride_time: float = 6.0, event_tol: float = 1e-12,
+                     states_on_grid: bool = False) -> Jacobians:
     """Simulate ``strides`` strides from ``state0`` and return the exact derivatives (see :class:`Jacobians`).
 
     Prescribed mode with a ``schedule``, forward (event-driven) mode without. The integrator
     settings default to :class:`~sledmj.engines.analytic.AnalyticEngine`'s, so states, events
     and residuals are the engine's to rounding. ``grid`` (absolute times, within the strides)
-    asks for the tugline tension and its derivatives there.
+    asks for the tugline tension and its derivatives there, and with ``states_on_grid`` for the
+    state, its rate and its derivatives too (computed in the same loop, from the same dense output).
     """
     if strides < 1:
         raise ValueError(f"strides must be >= 1, got {strides}")
+    if states_on_grid and grid is None:
+        raise ValueError("states_on_grid needs a grid (the times where the states are wanted)")
     names = tuple(model.params)
     P = len(names)
     c = dyn.pack_constants(model)
@@ -188,9 +223,13 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
         g_order = np.argsort(g_in, kind="mergesort")
         g_arr = np.ascontiguousarray(g_in[g_order])
     ncl = sc.NCOL_PRESCRIBED if prescribed else sc.NCOL_FORWARD
-    tens = np.full(g_arr.size, np.nan)
-    dtens_loc = np.zeros((g_arr.size, ncl))
-    dtens = np.full((g_arr.size, G), np.nan)
+    m = g_arr.size
+    # the kernels store the state, its rate and these rows of S at the grid times (rows below gi are set)
+    rows = np.arange(NY) if states_on_grid else TENSION_ROWS
+    yg, sg_loc = np.full((m, NY), np.nan), np.empty((m, rows.size, ncl))
+    fg = np.full((m if states_on_grid else 0, NY), np.nan)  # empty: the kernels skip the rate
+    tens, dtens_loc, dtens = np.full(m, np.nan), np.empty((m, ncl)), np.full((m, G), np.nan)
+    dyg = np.full((m, NY, G), np.nan) if states_on_grid else None
     y = np.array(state0.vector, dtype=float)
     S_glob = np.zeros((NY, G))
     S_glob[:, :NY] = np.eye(NY)
@@ -218,7 +257,7 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
                 raw = np.asarray(table[n, :L.N_EVENTS], dtype=float)
                 ev = np.mod(raw, T)
                 h, st, gi, fl = sc.prescribed_stride_sens(y, t, c, T, ev, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
-                                                          S_loc, foot, dfoot, g_arr, gi, tens, dtens_loc)
+                                                          S_loc, foot, dfoot, g_arr, gi, yg, fg, sg_loc, rows)
                 M = _local_to_global(S_glob, dcdp, kcols, n, ncl, G, P, raw, T)
                 if fl:
                     st = st if st != OK else sc.SIMULTANEOUS
@@ -228,7 +267,7 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
                 dev_loc = np.zeros((N_EV, ncl))
                 h, st, gi, fl, T = sf.forward_stride_sens(y, t, c, ksw[n, 0], ksw[n, 1], rtol, atol, h, max_step,
                                                           max_stride_time, event_tol, S_loc, ev, dev_loc, foot, dfoot,
-                                                          g_arr, gi, tens, dtens_loc)
+                                                          g_arr, gi, yg, fg, sg_loc, rows)
                 T = float(T)
                 M = _local_to_global(S_glob, dcdp, kcols, n, ncl, G, P)
                 events[n, :L.N_EVENTS], events[n, L.T_STRIDE] = ev, T
@@ -244,7 +283,10 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
             status = st
         S_new = S_loc @ M
         if gi > gi0:
+            _grid_tension(yg[gi0:gi], sg_loc[gi0:gi], rows, c, tens[gi0:gi], dtens_loc[gi0:gi])
             dtens[gi0:gi] = dtens_loc[gi0:gi] @ M
+            if states_on_grid:
+                dyg[gi0:gi] = sg_loc[gi0:gi] @ M
         residuals[n] = stride_residuals(y_start, y, foot, c)
         R[n] = _residual_jacobian(y_start, y, S_glob, S_new, dfoot @ M, c, dcdp, P)
         S_glob = S_new
@@ -265,6 +307,11 @@ def stride_jacobians(model: Model, state0: State, strides: int = 1, schedule: Sc
                   dtension_dp=dtens[inv, NY:NY + P])
         if prescribed:
             kw["dtension_dtau"] = dtens[inv, NY + P:]
+        if states_on_grid:
+            kw.update(grid_state=yg[inv], grid_rate=fg[inv], dgrid_state_dy0=dyg[inv, :, :NY],
+                      dgrid_state_dp=dyg[inv, :, NY:NY + P], constants=c, dconstants_dp=dcdp)
+            if prescribed:
+                kw["dgrid_state_dtau"] = dyg[inv, :, NY + P:]
     return Jacobians(
         mode="prescribed" if prescribed else "forward", state_names=tuple(STATE_NAMES), param_names=names,
         y_end=y, dy_end_dy0=S_glob[:, :NY], dy_end_dp=S_glob[:, NY:NY + P], residuals=residuals.reshape(-1),

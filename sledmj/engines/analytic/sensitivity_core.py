@@ -110,9 +110,18 @@ def sens_step(y, ynew, h, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys, tmod
 
 
 @njit(cache=True)
+def _out(gi, yt, c, stance, ksw, ygrid, fgrid):
+    """Grid row ``gi``: the state ``yt`` and (unless ``fgrid`` is empty) its rate ``f(yt)``."""
+    ygrid[gi, :] = yt
+    if fgrid.shape[0] > 0:
+        dyn.rhs(yt, c, stance, ksw, fgrid[gi])
+
+
+@njit(cache=True)
 def _grid_in_step(y, ynew, t0, h, c, stance, ksw, K, Sold, S, kcol, dK, dY, dF, J, Jk, w, ys, F, tmp,
-                  grid, gi, tens, dtens, t_hi):
-    """Tension and its derivative at the grid times in ``(t0, t0 + h]`` from the differentiated dense output."""
+                  grid, gi, ygrid, fgrid, sgrid, rows, t_hi):
+    """State, rate and the sensitivity's ``rows`` at the grid times in ``(t0, t0 + h]`` from the
+    differentiated dense output (``sgrid[gi, k]`` is row ``rows[k]`` of ``S``)."""
     ncol = S.shape[1]
     if gi >= grid.shape[0] or grid[gi] > t_hi:
         return gi
@@ -133,9 +142,7 @@ def _grid_in_step(y, ynew, t0, h, c, stance, ksw, K, Sold, S, kcol, dK, dY, dF, 
                 for r in range(N_EXT):
                     acc += D[p, r] * dK[r, j, q]
                 dF[3 + p, j, q] = h * acc
-    g = np.empty(NZ)
     yt = np.empty(NY)
-    dyt = np.empty(ncol)
     while gi < grid.shape[0] and grid[gi] <= t_hi:
         x = (grid[gi] - t0) / h
         if x < 0.0:
@@ -146,21 +153,15 @@ def _grid_in_step(y, ynew, t0, h, c, stance, ksw, K, Sold, S, kcol, dK, dY, dF, 
                 acc += F[N_POW - 1 - p, j]
                 acc *= x if p % 2 == 0 else 1.0 - x
             yt[j] = acc + y[j]
-        tens[gi] = jac.tension_grad(yt, c, g)
-        for q in range(ncol):
-            dyt[q] = 0.0
-        for j in range(NY):
-            if g[j] != 0.0:
-                for q in range(ncol):
-                    acc = 0.0
-                    for p in range(N_POW):
-                        acc += dF[N_POW - 1 - p, j, q]
-                        acc *= x if p % 2 == 0 else 1.0 - x
-                    dyt[q] += g[j] * (acc + Sold[j, q])
-        for q in range(ncol):
-            dtens[gi, q] = dyt[q]
-        for m in range(NZ - NY):
-            dtens[gi, COL_C + m] += g[NY + m]
+        _out(gi, yt, c, stance, ksw, ygrid, fgrid)
+        for k in range(rows.shape[0]):
+            j = rows[k]
+            for q in range(ncol):
+                acc = 0.0
+                for p in range(N_POW):
+                    acc += dF[N_POW - 1 - p, j, q]
+                    acc *= x if p % 2 == 0 else 1.0 - x
+                sgrid[gi, k, q] = acc + Sold[j, q]
         gi += 1
     return gi
 
@@ -247,20 +248,6 @@ def _var_advance(F, y, t0, h, xa, xb, c, stance, ksw, S, kcol, dK, dY, J, Jk, w,
 
 
 @njit(cache=True)
-def _grid_tension(yt, Sg, c, g, out):
-    """Tension at ``yt`` and its derivative ``grad f_t . Sg`` (+ the c part) into ``out``."""
-    ft = jac.tension_grad(yt, c, g)
-    out[:] = 0.0
-    for j in range(NY):
-        if g[j] != 0.0:
-            for q in range(out.shape[0]):
-                out[q] += g[j] * Sg[j, q]
-    for m in range(NZ - NY):
-        out[COL_C + m] += g[NY + m]
-    return ft
-
-
-@njit(cache=True)
 def _sub_step(y, s_len, c, stance, ksw, K1, y1, tmp):
     """One DOP853 step of length ``s_len`` from ``y`` (stages into ``K1``, end into ``y1``); returns d - l_t at the end."""
     dyn.rhs(y, c, stance, ksw, K1[0])
@@ -269,7 +256,8 @@ def _sub_step(y, s_len, c, stance, ksw, K1, y1, tmp):
 
 
 @njit(cache=True)
-def _kink_step(y, ynew, t, h, c, stance, ksw, K, F, tmp, S, kcol, dK, dY, J, Jk, w, ys, grid, gi, tens, dtens, t_new):
+def _kink_step(y, ynew, t, h, c, stance, ksw, K, F, tmp, S, kcol, dK, dY, J, Jk, w, ys, grid, gi, ygrid, fgrid, sgrid,
+               rows, t_new):
     """A step across the tugline's slack/taut kink. The discrete derivative of such a step is off by
     O(h * jump of df/dy), so ``S`` is propagated instead through two sub-steps that end and start at
     the kink (located on the RK sub-step map itself), each differentiated on its own smooth branch.
@@ -312,15 +300,14 @@ def _kink_step(y, ynew, t, h, c, stance, ksw, K, F, tmp, S, kcol, dK, dY, J, Jk,
         sens_step(y1, y2, h - sk, c, stance, ksw, K1, S, kcol, dK, dY, J, Jk, w, ys, 1 - m1)
         return gi
     x_prev = 0.0
-    g = np.empty(NZ)
-    row = np.empty(S.shape[1])
     while gi < grid.shape[0] and grid[gi] <= t_new:
         x = max(0.0, (grid[gi] - t) / h)
         _var_advance(F, y, t, h, x_prev, x, c, stance, ksw, S, kcol, dK, dY, J, Jk, w, ys, tmp)
         x_prev = x
         dense_eval(F, y, t, h, t + x * h, tmp)
-        tens[gi] = _grid_tension(tmp, S, c, g, row)
-        dtens[gi, :] = row
+        _out(gi, tmp, c, stance, ksw, ygrid, fgrid)
+        for k in range(rows.shape[0]):
+            sgrid[gi, k, :] = S[rows[k], :]
         gi += 1
     _var_advance(F, y, t, h, x_prev, 1.0, c, stance, ksw, S, kcol, dK, dY, J, Jk, w, ys, tmp)
     return gi
@@ -328,24 +315,24 @@ def _kink_step(y, ynew, t, h, c, stance, ksw, K, F, tmp, S, kcol, dK, dY, J, Jk,
 
 @njit(cache=True)
 def _take_step(y, t, t_new, h_used, c, stance, ksw, K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w, ys,
-               grid, gi, tens, dtens):
+               grid, gi, ygrid, fgrid, sgrid, rows):
     """Sensitivities (and grid output) of the accepted step ``t -> t_new``; returns the grid index."""
     if _crosses_kink(y, ynew, h_used, c, K, ys):
         return _kink_step(y, ynew, t, h_used, c, stance, ksw, K, F, tmp, S, kcol, dK, dY, J, Jk, w, ys,
-                          grid, gi, tens, dtens, t_new)
+                          grid, gi, ygrid, fgrid, sgrid, rows, t_new)
     want = gi < grid.shape[0] and grid[gi] <= t_new
     if want:
         Sold[:, :] = S
     sens_step(y, ynew, h_used, c, stance, ksw, K, S, kcol, dK, dY, J, Jk, w, ys)
     if want:
         gi = _grid_in_step(y, ynew, t, h_used, c, stance, ksw, K, Sold, S, kcol, dK, dY, dF, J, Jk, w, ys, F,
-                           tmp, grid, gi, tens, dtens, t_new)
+                           tmp, grid, gi, ygrid, fgrid, sgrid, rows, t_new)
     return gi
 
 
 @njit(cache=True)
 def _integrate_to(y, t, t1, h, c, stance, ksw, rtol, atol, max_step, K, ynew, tmp, F, S, kcol,
-                  dK, dY, Sold, dF, J, Jk, w, ys, grid, gi, tens, dtens):
+                  dK, dY, Sold, dF, J, Jk, w, ys, grid, gi, ygrid, fgrid, sgrid, rows):
     """As :func:`.core._integrate_to`, carrying ``S``; returns (h_next, status, grid index)."""
     if t1 <= t:
         return h, OK, gi
@@ -355,7 +342,7 @@ def _integrate_to(y, t, t1, h, c, stance, ksw, rtol, atol, max_step, K, ynew, tm
         if not ok:
             return h, STEP_TOO_SMALL, gi
         gi = _take_step(y, t, t_new, h_used, c, stance, ksw, K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w,
-                        ys, grid, gi, tens, dtens)
+                        ys, grid, gi, ygrid, fgrid, sgrid, rows)
         y[:] = ynew
         t = t_new
         for j in range(NY):
@@ -417,12 +404,14 @@ def _row_dot(g, S, fm, out):
 
 @njit(cache=True)
 def prescribed_stride_sens(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max_step, S, foot_res, dfoot,
-                           grid, gi, tens, dtens):
+                           grid, gi, ygrid, fgrid, sgrid, rows):
     """One prescribed stride (as :func:`.core.prescribed_stride`) with its sensitivity ``S`` (NY x NCOL_PRESCRIBED).
 
     ``S`` holds the start's sensitivity on entry (normally ``[I | 0]``) and the end's on return;
     ``dfoot`` (8 events x NCOL_PRESCRIBED) gets the foot heights' derivatives. Returns (h_next, status, grid index, flags):
-    flags = 1 when two events share an instant (their jumps need not commute).
+    flags = 1 when two events share an instant (their jumps need not commute). At the ``grid``
+    times from index ``gi`` (ascending, absolute): the state into ``ygrid``, its rate into
+    ``fgrid`` (skipped when empty) and rows ``rows`` of ``S`` into ``sgrid`` (m x len(rows) x NCOL).
     """
     K = np.empty((N_EXT, NY))
     ynew = np.empty(NY)
@@ -463,7 +452,8 @@ def prescribed_stride_sens(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max
         i = L.EVENT_LEG[e]
         te = ev[e]
         h, status, gi = _integrate_to(y, t_start + tloc, t_start + te, h, c, stance, ksw, rtol, atol, max_step,
-                                      K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w, ys, grid, gi, tens, dtens)
+                                      K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w, ys, grid, gi, ygrid, fgrid,
+                                      sgrid, rows)
         if status != OK:
             return h, status, gi, flags
         tloc = max(tloc, te)
@@ -488,7 +478,8 @@ def prescribed_stride_sens(y, t_start, c, T, ev, kpre, kpost, rtol, atol, h, max
         for j in range(NY):
             S[j, COL_TAU + e] += rf[j] - fp[j]
     h, status, gi = _integrate_to(y, t_start + tloc, t_start + T, h, c, stance, ksw, rtol, atol, max_step,
-                                  K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w, ys, grid, gi, tens, dtens)
+                                  K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w, ys, grid, gi, ygrid, fgrid, sgrid,
+                                  rows)
     if status == OK:
         dyn.rhs(y, c, stance, ksw, fm)
         for j in range(NY):

@@ -78,7 +78,7 @@ def _jump(S, rf, fp, dtv):
 
 @njit(cache=True)
 def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_max, xtol, S, ev_out, dev,
-                        foot_res, dfoot, grid, gi, tens, dtens):
+                        foot_res, dfoot, grid, gi, ygrid, fgrid, sgrid, rows):
     """Event-driven stride (as :func:`.core.forward_stride`, every foot starting in the air) with its
     sensitivity ``S`` (NY x NCOL_FORWARD), the event times' derivatives ``dev`` (an event row: 8 events, stride time)
     and saltation matrices at every touchdown, liftoff and the final apex.
@@ -158,7 +158,7 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
                     best_t, best_kind, best_leg = te, EV_APEX, 0
         if best_kind < 0:
             gi = _take_step(y, t, t_new, h_used, c, stance, ksw, K, ynew, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk,
-                            w, ys, grid, gi, tens, dtens)
+                            w, ys, grid, gi, ygrid, fgrid, sgrid, rows)
             y[:] = ynew
             t = t_new
             h = h_next
@@ -174,7 +174,7 @@ def forward_stride_sens(y, t_start, c, kpre, kpost, rtol, atol, h, max_step, t_m
         if he > 0:
             t_e, h_e, h_dummy, n_rhs, ok = attempt_step(y, t, he, best_t, c, stance, ksw, 1.0, 1.0, K, yev, tmp)
             gi = _take_step(y, t, t_e, h_e, c, stance, ksw, K, yev, tmp, F, S, kcol, dK, dY, Sold, dF, J, Jk, w, ys,
-                            grid, gi, tens, dtens)
+                            grid, gi, ygrid, fgrid, sgrid, rows)
             y[:] = yev
         t = best_t
         if best_kind == EV_APEX:
