@@ -104,8 +104,47 @@ def test_a_warm_fit_starts_at_the_file_and_records_it(tmp_path, capsys):
     row = json.loads(captured.out)
     assert row["stop"] == "max_time"
     sol = load_solution(results / "ind1-rotl.partial.json")
-    assert sol.meta["cold_start"] == {"from": str(RESULT.relative_to(ROOT))}  # no cold start, no pre-fit
+    info = sol.meta["cold_start"]
+    assert info["from"] == str(RESULT.relative_to(ROOT)) and "prefit" not in info  # no cold start, no pre-fit
+    # the start's cost is the result's (stopped at once), its gradient a positive norm
+    assert info["cost"] == pytest.approx(sol.meta["cost"], rel=1e-9)
+    assert info["gradient_norm"] > 0 and info["gradient_largest"] in _problem().names
     committed = load_solution(RESULT).meta["scores"]
     for k in ("R2_T", "R2_F", "R2_D", "R2_w"):
         assert row[k] == pytest.approx(committed[k], abs=1e-9), k  # stopped at once: the start's scores
     assert row["evaluations"] < 10  # the cold start and its pre-fit took thousands
+
+
+def _problem():
+    from dataclasses import replace
+
+    from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.fit.cases import case_ties
+    from sledmj.fit.pipeline import build_target
+    from sledmj.fit.problem import FitProblem
+
+    case = load_case("ind1-rotl")
+    return FitProblem.from_solution(warm_start(case, RESULT), build_target(case),
+                                    replace(case.weights, residual=case.optimizer.penalties[-1]), kind=case.kind,
+                                    engine=AnalyticEngine(dense=True), free_state=case.free_state, ties=case_ties(case))
+
+
+def test_the_starts_gradient_matches_differences_of_the_cost():
+    """``start_gradient``'s norm is the cost's slope along the gradient: central differences of the
+    cost along it (steps 1e-7, 1e-8; larger ones cross the kinks of the one-sided terms)."""
+    import numpy as np
+
+    from sledmj.fit.coldstart import start_gradient
+
+    p = _problem()
+    x = p.x0()
+    got = start_gradient(p, x)
+    assert got["cost"] == pytest.approx(p.cost(x), rel=1e-12)
+    r, J = p.jacobian(x)
+    g = 2.0 * J.T @ r
+    assert not ((x <= p.lower) | (x >= p.upper)).any()  # no bound active here: the norm is the plain one
+    assert got["gradient_norm"] == pytest.approx(np.linalg.norm(g), rel=1e-12)
+    d = g / np.linalg.norm(g)
+    for h in (1e-7, 1e-8):
+        fd = (p.cost(x + h * d) - p.cost(x - h * d)) / (2 * h)
+        assert fd == pytest.approx(got["gradient_norm"], rel=2e-2), h

@@ -142,3 +142,17 @@ def warm_start(case: FitCase, path: str | Path, note: Callable[[str], None] | No
         note(f"{case.name}: the start {path} lies outside the case's bounds; clipped into them: {'; '.join(clipped)}")
     return Solution(Model(ref.with_values(values), sol.model.options), sol.state0, sol.n_strides, sol.schedule,
                     name=case.name)
+
+
+def start_gradient(problem: FitProblem, x: np.ndarray) -> dict[str, Any]:
+    """Whether a (warm) start is a stationary point of ``problem``'s cost: the cost ``r.r`` at
+    ``x``, the norm of its exact gradient ``2 J^T r`` (scaled decision coordinates) with the
+    components that push out of an active bound dropped, and the decision variable of the
+    largest one. Empty where the problem has no exact Jacobian (no finite differences spent)."""
+    if not problem.has_exact_jacobian:
+        return {}
+    r, J = problem.jacobian(x)
+    g = 2.0 * (J.T @ r)
+    g[((x <= problem.lower) & (g > 0)) | ((x >= problem.upper) & (g < 0))] = 0.0
+    k = int(np.argmax(np.abs(g)))
+    return {"cost": float(r @ r), "gradient_norm": float(np.linalg.norm(g)), "gradient_largest": problem.names[k]}

@@ -7,7 +7,9 @@
    solver on the template's timing and duration, then a load-side pre-fit
    (:mod:`sledmj.fit.coldstart`); or, with ``start=FILE`` (``--start FILE``), a **warm start**
    from that solution's parameters, state and schedule (:func:`sledmj.fit.coldstart.warm_start`;
-   no cold start, no pre-fit; ``cold_start: {"from": FILE}`` in the result's meta);
+   no cold start, no pre-fit; ``cold_start: {"from": FILE, "cost", "gradient_norm",
+   "gradient_largest"}`` in the result's meta: the start's cost and projected gradient,
+   :func:`sledmj.fit.coldstart.start_gradient`);
 3. the fit (:class:`sledmj.fit.fitter.Fitter`) in the case's mode; a MuJoCo (forward-mode) fit
    starts from the case's analytic result, fitting it first if there is none; a transition then
    hops between Delta k_swing basins (:func:`sledmj.fit.hop.hop`) and keeps the best optimum,
@@ -41,7 +43,7 @@ from sledmj.engines import get_engine
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.fit.cases import RESULTS_DIR, RUNS_DIR, FitCase, case_ties
 from sledmj.fit.checkpoint import Checkpoint, CheckpointError
-from sledmj.fit.coldstart import STEADY_FREE, cold_start, prefit, warm_start, with_case_vary
+from sledmj.fit.coldstart import STEADY_FREE, cold_start, prefit, start_gradient, warm_start, with_case_vary
 from sledmj.fit.crossengine import cross_engine
 from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
 from sledmj.fit.hop import RELEASE_EVALUATIONS, hop, imposed_problem
@@ -204,6 +206,8 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
     ckpt = Checkpoint(path.with_suffix(".ckpt.json")) if write else None
     limit = max_time if max_time is not None else st.max_time
     x0 = problem.x0()
+    if warm is not None:  # is the start stationary for this problem? (one exact Jacobian)
+        start_info.update(start_gradient(problem, x0))
     spent = 0.0
     bars: list[_BudgetBar] = []
     fitter = Fitter(problem, st, progress=False, checkpoint=ckpt, max_time=max_time, label=case.name,
