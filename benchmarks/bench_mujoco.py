@@ -1,6 +1,6 @@
 """Milliseconds per stride of the MuJoCo engine: the defaults beside the earlier settings, in one run.
 
-    python benchmarks/bench_mujoco.py [--repeat 7] [--case NAME ...] [--baseline-rev REV] [--quick]
+    python benchmarks/bench_mujoco.py [--repeat 7] [--case NAME ...] [--baseline-rev REV] [--quick] [--only TEXT ...]
     python benchmarks/bench_mujoco.py --convergence [--case NAME ...]   (the README's table)
     python benchmarks/bench_mujoco.py --profile [--repeat 7]   (where a stride's CPU time goes)
     python benchmarks/bench_mujoco.py --fd-jacobian [--repeat 3]   (a fit's differences, batched or not)
@@ -50,6 +50,8 @@ VARIANTS: list[tuple[str, dict]] = [
     ("earlier settings (dt 5e-4, Newton, ratio 4, limit, blocks 40)", EARLIER),
     ("dt 5e-4", {"timestep": 5e-4}),
     ("dt 2e-3", {"timestep": 2e-3}),
+    ("dt 2e-3, 20 PGS sweeps, liftoff arm 1e-3 l", {"timestep": 2e-3, "iterations": 20, "liftoff_arm": 1e-3}),
+    ("dt 1.5e-3", {"timestep": 1.5e-3}),
     ("solver Newton", {"solver": "newton"}),
     ("leg stop: limit row", {"leg_stop": "limit"}),
     ("fixed blocks of 40", {"adaptive_blocks": False, "block_steps": 40}),
@@ -220,6 +222,8 @@ def main(argv=None) -> int:
     p.add_argument("--case", action="append", default=None, help="a pinned gallop or a committed result (repeatable)")
     p.add_argument("--baseline-rev", default=None, help="also time the engine module of this git revision")
     p.add_argument("--quick", action="store_true", help="only the defaults and the earlier settings")
+    p.add_argument("--only", action="append", default=None, metavar="TEXT",
+                   help="only the configurations whose label contains TEXT (repeatable; the defaults always run)")
     p.add_argument("--convergence", action="store_true", help="print the convergence-with-dt table instead")
     p.add_argument("--profile", action="store_true", help="print where the defaults' CPU time goes instead")
     p.add_argument("--fd-jacobian", action="store_true", help="time a MuJoCo fit's differences, batched or not")
@@ -258,6 +262,8 @@ def main(argv=None) -> int:
     counter = Counter()
     for label, kw in VARIANTS:
         if args.quick and label not in QUICK:
+            continue
+        if args.only and label != VARIANTS[0][0] and not any(t in label for t in args.only):
             continue
         configs.append([label, MujocoEngine(**kw)])
     if args.baseline_rev:

@@ -47,7 +47,7 @@ from mujoco import rollout
 
 from sledmj.engines.base import Capabilities, Values, require, values_dict
 from sledmj.engines.mujoco.run import _XFRC, _Run
-from sledmj.engines.mujoco.spec import PhysicsSettings, compile_model
+from sledmj.engines.mujoco.spec import ModelIndex, PhysicsSettings, compile_model
 from sledmj.errors import SledmjError
 from sledmj.model import Model, Schedule, State, Trajectory
 from sledmj.model.schedule import legs_in_stance_at_start
@@ -121,8 +121,9 @@ class MujocoEngine:
         return f"MujocoEngine({s}, sample_interval={self.sample_interval!r}, block_steps={self.block_steps}, adaptive_blocks={self.adaptive_blocks})"
 
     def compile(self, model: Model) -> mujoco.MjModel:
-        """The compiled MuJoCo model of ``model`` under this engine's settings."""
-        return compile_model(model, self.settings)
+        """The compiled MuJoCo model of ``model`` under this engine's settings, without the geoms
+        that only draw (:func:`compile_model`; the renderer builds its own)."""
+        return compile_model(model, self.settings, visual=False)
 
     def simulate(self, model: Model, state0: State, strides: int = 1, schedule: Schedule | None = None) -> Trajectory:
         """Simulate ``strides`` strides from the apex state ``state0`` (forward mode).
@@ -144,7 +145,8 @@ class MujocoEngine:
         """A :class:`MujocoRunner` for ``model``'s layout (see :class:`sledmj.engines.base.Runner`)."""
         return MujocoRunner(self, model)
 
-    def _simulate(self, model: Model, state0: State | np.ndarray, strides: int, m: mujoco.MjModel | None) -> Trajectory:
+    def _simulate(self, model: Model, state0: State | np.ndarray, strides: int, m: mujoco.MjModel | None,
+                  data: mujoco.MjData | None = None, index: ModelIndex | None = None) -> Trajectory:
         if strides < 1:
             raise ValueError(f"strides must be >= 1, got {strides}")
         if model.n_strides < strides:
@@ -152,7 +154,7 @@ class MujocoEngine:
         if not isinstance(state0, State):
             state0 = State(state0)
         run = _Run(model, self.compile(model) if m is None else m, self.settings, strides, self.sample_interval,
-                   self.block_steps, self.max_stride_time, self.adaptive_blocks)
+                   self.block_steps, self.max_stride_time, self.adaptive_blocks, data=data, index=index)
         return run.execute(state0)
 
 
@@ -170,6 +172,8 @@ class MujocoRunner:
         self._geometry = [n for n in self._names if not n.startswith(_RUNTIME_PARAMETERS)]
         self._key: tuple[float, ...] | None = None
         self._compiled: mujoco.MjModel | None = None
+        self._data: mujoco.MjData | None = None  # with the compiled model: its MjData and index, reused
+        self._index: ModelIndex | None = None
 
     def simulate(self, values: Values | None, state0: np.ndarray, strides: int = 1,
                  table: np.ndarray | None = None) -> Trajectory:
@@ -180,7 +184,9 @@ class MujocoRunner:
         key = tuple(float(v[k]) for k in self._geometry)
         if key != self._key or self._compiled is None:
             self._compiled, self._key = self.engine.compile(model), key
-        return self.engine._simulate(model, State(np.asarray(state0, dtype=float)), strides, self._compiled)
+            self._data, self._index = mujoco.MjData(self._compiled), ModelIndex(self._compiled)
+        return self.engine._simulate(model, State(np.asarray(state0, dtype=float)), strides, self._compiled,
+                                     self._data, self._index)
 
     def simulate_batch(self, values: "Sequence[Values | None]", states0: "Sequence[np.ndarray]", strides: int = 1,
                        nthread: int = 2) -> list[Trajectory]:

@@ -197,7 +197,7 @@ KIND_NAMES = ("", "ON", "TD", "LO", "APEX")
 
 
 @njit(cache=True)
-def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, phase, blocked, lo_armed,
+def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, arm, phase, blocked, lo_armed,
               complete, prev_h, prev_q, prev_dz, out_kind, out_frac, out_first_compressed, out_first_left):
     """:meth:`GaitTracker.scan` and the signals of :meth:`sledmj.engines.mujoco.run._Run.signals`, compiled, on FULLPHYSICS
     rows ``rows[:nrows]`` (``q_*``/``v_*``: column of that coordinate in a row).
@@ -205,7 +205,7 @@ def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, pha
     Writes, per leg, ``out_kind`` (``K_*``: the leg's event at the returned row, or ``K_NONE``)
     and ``out_frac`` (where in that row's step), and index 4 for the apex; ``out_first_compressed``
     / ``out_first_left``: the first row at which each leg is compressed beyond
-    :data:`LIFTOFF_ARM` / out of the "ahead and above" region (``nrows`` if none), for
+    ``arm`` (a fraction of ``l``; the engine's ``liftoff_arm``, default :data:`LIFTOFF_ARM`) / out of the "ahead and above" region (``nrows`` if none), for
     :meth:`GaitTracker.observe`. Returns the row of the first event, or -1.
     """
     best = nrows
@@ -233,7 +233,7 @@ def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, pha
             ahead = psi > 0.0 and h > 0.0
             if not ahead and out_first_left[i] == nrows:
                 out_first_left[i] = r
-            if s < -LIFTOFF_ARM and out_first_compressed[i] == nrows:
+            if s < -arm and out_first_compressed[i] == nrows:
                 out_first_compressed[i] = r
             if k_leg[i] < 0:
                 if ph == GATED:
@@ -252,7 +252,7 @@ def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, pha
                         out_frac[i] = 1.0 if den == 0.0 else min(max(hprev / den, 0.0), 1.0)
                 else:
                     if not armed_lo:
-                        if s < -LIFTOFF_ARM:
+                        if s < -arm:
                             armed_lo = True
                     if armed_lo and s >= 0.0 and k_leg[i] < 0:
                         k_leg[i] = r

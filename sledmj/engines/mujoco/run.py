@@ -12,18 +12,20 @@ import numpy as np
 from mujoco import rollout
 
 from sledmj.model import LEGS, Model, State, Trajectory
-from sledmj.model.kinematics import Geometry, tug_tension
-from sledmj.model.layout import ALPHA, DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, PITCH, T_STRIDE, TD, X, X_LOAD, Z
+from sledmj.model.kinematics import Geometry
+from sledmj.model.layout import DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, T_STRIDE, TD, X, X_LOAD, Z
 from sledmj.engines.mujoco.events import K_NONE, KIND_NAMES, STANCE, Event, GaitTracker, Signals, scan_rows, steps_to_event
+from sledmj.engines.mujoco.kernels import CHECK_FELL, CHECK_LIMIT, CHECK_NONFINITE, check_rows, foot_pull, row_signals, sample_rows
 from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
+from sledmj.engines.mujoco.output import trajectory_of
 from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings
 
 _SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _XFRC = mujoco.mjtState.mjSTATE_XFRC_APPLIED
 #: One rollout object (no thread pool) reused by every call: no set-up per block.
 _ROLLOUT = rollout.Rollout(nthread=0)
-_ALPHA = np.array(ALPHA)
 _TD, _LO = list(TD), list(LO)
+_NO_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 #: How far a foot is put into the ground at its touchdown instant (model units; see ``stop_foot``).
 TOUCHDOWN_DEPTH = 1e-8
 
@@ -32,10 +34,13 @@ class _Run:
     """One simulation: the MuJoCo data, the gait tracker and the growing output."""
 
     def __init__(self, model: Model, m: mujoco.MjModel, settings: PhysicsSettings, strides: int,
-                 sample_interval: float, block_steps: int, max_stride_time: float, adaptive: bool = True):
+                 sample_interval: float, block_steps: int, max_stride_time: float, adaptive: bool = True,
+                 data: mujoco.MjData | None = None, index: ModelIndex | None = None):
+        # data, index: an MjData and the ModelIndex of ``m`` to reuse (a prepared runner keeps them
+        # with its compiled model: an MjData costs ~0.5 ms to make; :meth:`start` resets it)
         self.model, self.m, self.settings, self.strides = model, m, settings, strides
-        self.d = mujoco.MjData(m)
-        self.idx = ModelIndex(m)
+        self.d = mujoco.MjData(m) if data is None else data
+        self.idx = ModelIndex(m) if index is None else index
         self.dt = settings.timestep
         self.sample_interval = sample_interval
         self.block = block_steps
@@ -70,11 +75,15 @@ class _Run:
         if self.authors_swing:
             self.nctrl = mujoco.mj_stateSize(m, _XFRC)
             self.ctrl = np.zeros((1, block_steps, self.nctrl))
-            self.foot_cols = np.array([6 * int(b) for b in self.idx.b_feet])
+            self.foot_cols = np.array([6 * int(b) for b in self.idx.b_feet], dtype=np.int64)
         self._q_swing = (self.q0 + self.idx.q_swing).astype(np.int64)
         self._q_spring = (self.q0 + self.idx.q_spring).astype(np.int64)
         self._v_swing = (self.v0 + self.idx.v_swing).astype(np.int64)
         self._v_spring = (self.v0 + self.idx.v_spring).astype(np.int64)
+        self._spring_cols = self.spring_cols.astype(np.int64)
+        self._sample_idx = np.empty(block_steps, dtype=np.int64)
+        #: the event signals of the current row (:meth:`set_prev`): foot heights, slides / l, dz
+        self.prev_h, self.prev_s, self.prev_dz = np.zeros(4), np.zeros(4), 0.0
         self.g_normal = math.cos(model.params.value("theta_s"))
         self.adaptive = adaptive
         self.min_block = 2
@@ -106,7 +115,14 @@ class _Run:
 
     # -- model switches --------------------------------------------------------------------
     def set_contact(self, leg: int, on: bool) -> None:
-        self.m.geom_contype[self.idx.g_foot[leg]] = self.idx.foot_contype if on else 0
+        """Switch the foot's ground contact; while no foot's is on, MuJoCo's collision detection is
+        switched off (the ``contact`` disable flag: the same steps, number for number, ~15 % cheaper)."""
+        m = self.m
+        m.geom_contype[self.idx.g_foot[leg]] = self.idx.foot_contype if on else 0
+        if m.geom_contype[self.idx.g_foot].any():
+            m.opt.disableflags &= ~_NO_CONTACT
+        else:
+            m.opt.disableflags |= _NO_CONTACT
 
     def set_swing_stiffness(self, leg: int, k_swing: float) -> None:
         self.m.jnt_stiffness[self.idx.j_swing[leg]] = k_swing * self.settings.foot_mass
@@ -145,19 +161,10 @@ class _Run:
         d.xfrc_applied[:] = 0.0
         d.qacc_warmstart[:] = 0.0
         mujoco.mj_forward(m, d)
-        q0, v0 = self.q0, self.v0
-        r0 = np.array([row[q0 + i.q_x] - row[q0 + i.q_load], row[q0 + i.q_z] - self.geom.H_L])
-        r1 = np.array([row[v0 + i.v_x] - row[v0 + i.v_load], row[v0 + i.v_z]])
-        r2 = np.array([d.qacc[i.v_x] - d.qacc[i.v_load], d.qacc[i.v_z]])
-        tk = self.dt * np.arange(nstep)[:, None]
-        r = r0 + r1 * tk + 0.5 * r2 * tk * tk  # (nstep x 2)
-        dist = np.sqrt(np.sum(r * r, axis=1))
-        pull = -self.geom.k_t * np.maximum(dist - self.geom.l_t, 0.0) / dist  # times r: the pull per unit mass
-        f = self.settings.foot_mass * pull[:, None] * r
-        c = self.ctrl[0, :nstep]
-        for col in self.foot_cols:
-            c[:, col] = f[:, 0]
-            c[:, col + 2] = f[:, 1]
+        q0, v0, qacc = self.q0, self.v0, d.qacc
+        foot_pull(row[q0 + i.q_x] - row[q0 + i.q_load], row[q0 + i.q_z] - self.geom.H_L,
+                  row[v0 + i.v_x] - row[v0 + i.v_load], row[v0 + i.v_z], qacc[i.v_x] - qacc[i.v_load], qacc[i.v_z],
+                  self.dt, nstep, self.geom.k_t, self.geom.l_t, self.settings.foot_mass, self.foot_cols, self.ctrl[0])
 
     # -- stepping --------------------------------------------------------------------------
     def block_length(self, cur: np.ndarray) -> int:
@@ -229,12 +236,10 @@ class _Run:
 
     def signal_of(self, ev: Event, row: np.ndarray) -> float:
         """The gating function of ``ev`` at a state row (0 at the event)."""
-        sig = self.signals(row[None])
-        if ev.kind == "TD":
-            return float(sig.height[0, ev.leg])
-        if ev.kind == "LO":
-            return float(sig.spring[0, ev.leg])
-        return float(sig.dz[0])
+        i, h, q = self.idx, np.empty(4), np.empty(4)
+        dz = row_signals(row, self.q0 + i.q_z, self.q0 + i.q_pitch, self._q_swing, self._q_spring, self.v0 + i.v_z,
+                         self.offsets, self.l, h, q)
+        return float(h[ev.leg] if ev.kind == "TD" else q[ev.leg] if ev.kind == "LO" else dz)
 
     # -- events ----------------------------------------------------------------------------
     def apply(self, ev: Event, row: np.ndarray) -> None:
@@ -334,14 +339,17 @@ class _Run:
     def record_rows(self, rows: np.ndarray, t_before: float) -> None:
         """Regular samples: the rows of ``rows`` (consecutive, after ``t_before``) that are the first
         at or past a multiple of ``sample_interval``."""
-        if rows.shape[0] == 0:
+        n = rows.shape[0]
+        if n == 0:
             return
-        bins = np.floor(rows[:, 0] / self.sample_interval + 1e-9)
-        prev = np.concatenate([[math.floor(t_before / self.sample_interval + 1e-9)], bins[:-1]])
-        stance = self.gait.stance().copy()
-        for k in np.flatnonzero(bins > prev):
+        idx = self._sample_idx
+        count = sample_rows(rows, n, t_before, self.sample_interval, idx)
+        if count == 0:
+            return
+        stance = self.gait.stance()
+        for k in idx[:count]:
             r = rows[k]
-            self.record(float(r[0]), r[self.state_cols].copy(), r[self.spring_cols].copy(), stance)
+            self.record(float(r[0]), r[self.state_cols], r[self.spring_cols], stance)
 
     # -- the run ---------------------------------------------------------------------------
     def start(self, state0: State) -> np.ndarray:
@@ -369,11 +377,13 @@ class _Run:
         a stride too long), as :attr:`failure`."""
         t = float(rows[last, 0])
         i = self.idx
-        if not np.all(np.isfinite(rows[last])):  # a non-finite value stays so in later rows
+        # a non-finite value stays so in later rows: row ``last`` is checked for it
+        code = check_rows(rows, last, self.q0 + i.q_z, self._spring_cols, 0.1 * self.l, -(LEG_TRAVEL - 0.05) * self.l)
+        if code == CHECK_NONFINITE:
             self.failure = f"stride {self.n}: the simulation became unstable near t = {t:.4f}"
-        elif rows[: last + 1, self.q0 + i.q_z].min() < 0.1 * self.l:
+        elif code == CHECK_FELL:
             self.failure = f"stride {self.n}: the torso fell to the ground near t = {t:.4f}"
-        elif rows[: last + 1, self.spring_cols].min() < -(LEG_TRAVEL - 0.05) * self.l:
+        elif code == CHECK_LIMIT:
             leg = LEGS[int(np.argmin(rows[: last + 1, self.spring_cols].min(axis=0)))]
             self.failure = f"stride {self.n}: leg {leg} compressed to its limit near t = {t:.4f}"
         elif t - self.stride_start[self.n] > self.max_stride_time:
@@ -381,13 +391,20 @@ class _Run:
             why = f"legs {', '.join(missing)} did not complete a step" if missing else "no apex after the last liftoff"
             self.failure = f"stride {self.n}: not finished after {self.max_stride_time:g} time units ({why})"
 
-    def scan(self, rows: np.ndarray, prev: Signals) -> tuple[int, list[Event]]:
+    def set_prev(self) -> None:
+        """The event signals of the current row (the start of the next block's first step)."""
+        i = self.idx
+        self.prev_dz = row_signals(self.cur, self.q0 + i.q_z, self.q0 + i.q_pitch, self._q_swing, self._q_spring,
+                                   self.v0 + i.v_z, self.offsets, self.l, self.prev_h, self.prev_s)
+
+    def scan(self, rows: np.ndarray) -> tuple[int, list[Event]]:
         """The first row of ``rows`` at which something happens and its events (compiled scan,
         :func:`~sledmj.engines.mujoco.events.scan_rows`); ``(-1, [])`` if nothing does."""
         i, g, sc = self.idx, self.gait, self._scan
         k = scan_rows(rows, rows.shape[0], self.q0 + i.q_z, self.q0 + i.q_pitch, self._q_swing, self._q_spring,
-                      self.v0 + i.v_z, self.offsets, self.l, g.phase, g.blocked, g.lo_armed, g.stride_complete(),
-                      prev.height[0], prev.spring[0], float(prev.dz[0]), sc[0], sc[1], sc[2], sc[3])
+                      self.v0 + i.v_z, self.offsets, self.l, self.settings.liftoff_arm, g.phase, g.blocked, g.lo_armed,
+                      g.stride_complete(),
+                      self.prev_h, self.prev_s, self.prev_dz, sc[0], sc[1], sc[2], sc[3])
         if k < 0:
             return -1, []
         kinds, frac = sc[0], sc[1]
@@ -405,7 +422,7 @@ class _Run:
         """Set up the run at its start apex (:meth:`advance` then takes the blocks)."""
         self.cur = self.start(state0)
         self.record(0.0, self.model_state(self.cur).copy(), self.cur[self.spring_cols].copy(), self.gait.stance().copy())
-        self.prev = self.signals(self.cur[None])
+        self.set_prev()
 
     @property
     def finished(self) -> bool:
@@ -419,9 +436,9 @@ class _Run:
         """Take the block ``rows`` (the states after each of its steps from the current state):
         record it up to its first event, apply that event at its instant (a sub-step), and move
         the current state there; the rest of the block is discarded."""
-        cur, prev = self.cur, self.prev
+        cur = self.cur
         n = rows.shape[0]
-        k, events = self.scan(rows, prev)
+        k, events = self.scan(rows)
         self.check(rows, k if k >= 0 else n - 1)
         if self.failure:
             return
@@ -430,7 +447,7 @@ class _Run:
             self.record_rows(rows, float(cur[0]))
             self.steps += n
             self.cur = rows[-1].copy()
-            self.prev = self.signals(self.cur[None])
+            self.set_prev()
             return
         switches = [e for e in events if e.kind != "ON"]
         if not switches:
@@ -441,7 +458,7 @@ class _Run:
             for ev in events:
                 self.apply(ev, self.cur)
             self.steps += k + 1
-            self.prev = self.signals(self.cur[None])
+            self.set_prev()
             return
         # the first touchdown, liftoff or apex: restart from the row before its step with a
         # sub-step to its instant; the rest of the block is discarded (a later event of the same
@@ -454,7 +471,7 @@ class _Run:
         self.cur = self.locate(ev, base, rows)
         self.steps += k + 1
         self.apply(ev, self.cur)
-        self.prev = self.signals(self.cur[None])
+        self.set_prev()
 
     def execute(self, state0: State) -> Trajectory:
         self.begin(state0)
@@ -472,29 +489,5 @@ class _Run:
             row[_LO] = self.lo_time - start
             events.append(row)
             residuals.append(np.full(N_RESIDUALS, np.nan))
-        t = np.array([s[0] for s in self.samples])
-        states = np.array([s[1] for s in self.samples]).reshape(-1, N_STATE)
-        spring = np.array([s[2] for s in self.samples]).reshape(-1, 4)
-        stance = np.array([s[3] for s in self.samples], dtype=bool).reshape(-1, 4)
-        # a stance leg's ground reaction is its spring force along the leg (exact for a massless
-        # foot, O(m_foot) here); a swinging leg carries none
-        leg_force = -self.k_leg * spring * stance
-        psi = states[:, [PITCH]] + states[:, _ALPHA]
-        grf = leg_force[..., None] * np.stack([-np.sin(psi), np.cos(psi)], axis=-1)
-        return Trajectory(
-            t=t,
-            states=states,
-            tug_force=tug_tension(states, self.geom),
-            leg_force=leg_force,
-            grf=grf,
-            stance=stance,
-            stride=np.array([s[4] for s in self.samples], dtype=int),
-            events=np.array(events).reshape(-1, N_EVENT_COLUMNS),
-            residuals=np.array(residuals).reshape(-1, N_RESIDUALS),
-            stride_start=np.array(self.stride_start),
-            engine="mujoco",
-            mode="forward",
-            success=not self.failure,
-            message=self.failure or f"{self.n} stride(s) completed in {self.steps} steps",
-            rhs_evaluations=self.steps,
-        )
+        return trajectory_of(self.samples, events, residuals, self.stride_start, self.k_leg, self.geom, self.failure,
+                             f"{self.n} stride(s) completed in {self.steps} steps", self.steps)

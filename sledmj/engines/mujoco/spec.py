@@ -103,6 +103,8 @@ class PhysicsSettings:
         to its time constant, and to the leg spring at touchdown: no constraint rows in swing) or
         ``"limit"`` (the MJCF's hard stop at rest length, a constraint row per swinging leg).
     stop_steps: the swing spring's period over 2 pi, in timesteps (``"spring"`` stop).
+    liftoff_arm: a stance leg may lift off only once its spring has been compressed by more than
+        this fraction of ``l`` in that stance (docs/mujoco-model.md section 3).
     """
 
     foot_mass: float = 1e-4
@@ -123,6 +125,7 @@ class PhysicsSettings:
     compensate_mass: bool = True
     leg_stop: str = "spring"
     stop_steps: float = 1.0
+    liftoff_arm: float = 1e-5
 
     def __post_init__(self) -> None:
         if not (0 < self.foot_mass <= 0.1):
@@ -138,6 +141,8 @@ class PhysicsSettings:
             raise ParameterError(f"leg_stop must be 'spring' or 'limit', got {self.leg_stop!r}")
         if not self.stop_steps >= 0.5:
             raise ParameterError(f"stop_steps must be >= 0.5 (a stiffer swing spring is unstable), got {self.stop_steps}")
+        if not 0 < self.liftoff_arm < 0.5:
+            raise ParameterError(f"liftoff_arm must be in (0, 0.5) (a fraction of the leg length), got {self.liftoff_arm}")
         if self.iterations < 1 or self.ls_iterations < 1:
             raise ParameterError("iterations and ls_iterations must be >= 1")
 
@@ -222,9 +227,16 @@ def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, p
     return spec
 
 
-def compile_model(model: Model, settings: PhysicsSettings = PhysicsSettings()) -> mujoco.MjModel:
-    """The compiled MuJoCo model of ``model`` under ``settings``."""
-    return build_spec(model, settings).compile()
+def compile_model(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, visual: bool = True) -> mujoco.MjModel:
+    """The compiled MuJoCo model of ``model`` under ``settings``; ``visual=False`` leaves out the
+    geoms that only draw (no contact, no mass: torso, head, limbs, paws, load): the same dynamics,
+    number for number, at ~6 % less a step (collision detection visits 5 geoms instead of 17)."""
+    spec = build_spec(model, settings)
+    if not visual:
+        for g in list(spec.geoms):
+            if g.contype == 0 and g.conaffinity == 0 and g.mass == 0 and not g.name.endswith("_foot"):
+                spec.delete(g)
+    return spec.compile()
 
 
 class ModelIndex:
