@@ -147,6 +147,9 @@ RUNS: list[tuple[str, list[str]]] = [
     ("fit", [f"{C}/unphysical.toml"]),
     ("fit", ["--cases-dir", f"{C}/missing-folder"]),
     ("fit", ["--no-fit"]),
+    ("fit", ["ind1-rotl", "--start", str(TRANSITION)]),  # a two-stride start for a one-stride case
+    ("fit", ["ind1-rotl", "--start", f"{C}/missing.json"]),
+    ("fit", ["ind1-rotl", "--start", f"{C}/notjson.json"]),
     # stability and continuation: bad solutions and numbers
     *[("stability", ["--solution", f"{C}/{f}"]) for f in ("missing.json", "binary.json", "no_k.json", "negative_mass.json")],
     ("stability", ["--solution", S, "--step", "0"]),
