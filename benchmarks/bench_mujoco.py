@@ -2,7 +2,8 @@
 
     python benchmarks/bench_mujoco.py [--repeat 7] [--case NAME ...] [--baseline-rev REV] [--quick] [--only TEXT ...]
     python benchmarks/bench_mujoco.py --convergence [--case NAME ...]   (the README's table)
-    python benchmarks/bench_mujoco.py --profile [--repeat 7]   (where a stride's CPU time goes)
+    python benchmarks/bench_mujoco.py --profile [--repeat 7] [--preset fast]   (where a stride's CPU time goes)
+    python benchmarks/bench_mujoco.py --convergence --preset fast   (the table with a preset's other settings)
     python benchmarks/bench_mujoco.py --fd-jacobian [--repeat 3]   (a fit's differences, batched or not)
 
 Each configuration simulates each case (a pinned gallop over two strides, or a committed result
@@ -38,7 +39,7 @@ import mujoco
 import numpy as np
 
 from sledmj.engines.analytic import AnalyticEngine
-from sledmj.engines.mujoco import MujocoEngine
+from sledmj.engines.mujoco import PRESETS, MujocoEngine
 from sledmj.validation import compare, pinned_gallop
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,7 +51,7 @@ VARIANTS: list[tuple[str, dict]] = [
     ("earlier settings (dt 5e-4, Newton, ratio 4, limit, blocks 40)", EARLIER),
     ("dt 5e-4", {"timestep": 5e-4}),
     ("dt 2e-3", {"timestep": 2e-3}),
-    ("dt 2e-3, 20 PGS sweeps, liftoff arm 1e-3 l", {"timestep": 2e-3, "iterations": 20, "liftoff_arm": 1e-3}),
+    ("preset 'fast' (dt 2e-3, 20 PGS sweeps, liftoff arm 1e-3 l)", PRESETS["fast"]),
     ("dt 1.5e-3", {"timestep": 1.5e-3}),
     ("solver Newton", {"solver": "newton"}),
     ("leg stop: limit row", {"leg_stop": "limit"}),
@@ -108,12 +109,12 @@ CONVERGENCE_CASES = ("ind1-rotl", "ind2-rotl", "ind1-rotl-tranr", "ind1-tranr-ro
 CONVERGENCE_DTS = (2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4)
 
 
-def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, **kw) -> str:
+def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, rough_dt=1e-3, **kw) -> str:
     """Markdown: per case and timestep, the largest event error against the analytic engine (% of
     its stride, over every stride) / tugline R^2; and the events' roughness in the step: the
     largest second difference of any event time over six timesteps dt (1 ... 1.01), % of a stride
     (a model switched at the next step boundary jumps by up to dt between neighbours)."""
-    lines = ["| case | " + " | ".join(f"dt {dt:g}" for dt in dts) + " | roughness at dt 1e-3 |",
+    lines = ["| case | " + " | ".join(f"dt {dt:g}" for dt in dts) + f" | roughness at dt {rough_dt:g} |",
              "|---|" + "---|" * (len(dts) + 1)]
     for name in names:
         model, s0, k = load_case(name)
@@ -126,7 +127,7 @@ def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, **k
                 continue
             c = compare(ref, tr, model)
             cells.append(f"{100 * c.event_error_max:.3f} % / {c.force_r2:.5f}")
-        ev = np.array([engine_class(timestep=1e-3 * f, **kw).simulate(model, s0, k).events[:, :-1].ravel()
+        ev = np.array([engine_class(timestep=rough_dt * f, **kw).simulate(model, s0, k).events[:, :-1].ravel()
                        for f in np.linspace(1.0, 1.01, 6)])
         rough = np.abs(np.diff(ev, 2, axis=0)).max() / ref.events[0, -1]
         lines.append(f"| {name}{'' if (ROOT / 'fitting' / 'results' / f'{name}.json').is_file() else ' (gallop)'}, {k} "
@@ -134,13 +135,13 @@ def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, **k
     return "\n".join(lines)
 
 
-def profile(cases, repeat: int) -> str:
-    """CPU time per stride of the defaults split into the native rollout calls (by the number of
+def profile(cases, repeat: int, preset: str | None = None) -> str:
+    """CPU time per stride of the defaults (or of a preset) split into the native rollout calls (by the number of
     foot contacts active at each block's end) and everything else (Python: scan, event location,
     switches, samples, model build)."""
     from sledmj.engines.mujoco import run as R
 
-    eng, strides = MujocoEngine(), sum(k for *_, k in cases)
+    eng, strides = (MujocoEngine.preset(preset) if preset else MujocoEngine()), sum(k for *_, k in cases)
     acc = {"native": 0.0}
     per = {}
 
@@ -226,6 +227,7 @@ def main(argv=None) -> int:
                    help="only the configurations whose label contains TEXT (repeatable; the defaults always run)")
     p.add_argument("--convergence", action="store_true", help="print the convergence-with-dt table instead")
     p.add_argument("--profile", action="store_true", help="print where the defaults' CPU time goes instead")
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="--profile/--convergence: that preset's settings")
     p.add_argument("--fd-jacobian", action="store_true", help="time a MuJoCo fit's differences, batched or not")
     args = p.parse_args(argv)
     if args.fd_jacobian:
@@ -237,13 +239,16 @@ def main(argv=None) -> int:
     if args.profile:
         names = args.case or list(DEFAULT_CASES)
         print(f"mujoco {mujoco.__version__}, load average {os.getloadavg()[0]:.2f}; {', '.join(names)}")
-        print(profile([(n, *load_case(n)) for n in names], args.repeat))
+        print(profile([(n, *load_case(n)) for n in names], args.repeat, args.preset))
         print(f"load average at the end {os.getloadavg()[0]:.2f}")
         return 0
     if args.convergence:
         names = args.case or list(CONVERGENCE_CASES)
         print(f"event error (max over strides, % of a stride) / tugline R2 against the analytic engine; mujoco {mujoco.__version__}")
-        print(convergence_table(names))
+        if args.preset:
+            print(f"preset {args.preset!r}: {PRESETS[args.preset]}")
+        kw = {k: v for k, v in PRESETS[args.preset].items() if k != "timestep"} if args.preset else {}
+        print(convergence_table(names, rough_dt=PRESETS[args.preset]["timestep"] if args.preset else 1e-3, **kw))
         if args.baseline_rev:
             print(f"\nthe engine at {args.baseline_rev} (its settings but the timestep):")
             Old = baseline_engine_class(args.baseline_rev)

@@ -129,3 +129,42 @@ def test_collision_detection_is_off_exactly_while_no_foot_contact_is_on(run):
     assert not run.m.opt.disableflags & flag
     run.set_contact(3, False)
     assert run.m.opt.disableflags & flag
+
+
+# -- the "fast" preset (dt 2e-3, 20 PGS sweeps, liftoff armed past 1e-3 l) ------------------------
+
+def test_the_liftoff_arm_keeps_a_rebounding_foot_in_stance():
+    """ind2-rotl at dt 2e-3: FR's foot rebounds in the softer contact two steps after its touchdown
+    (peak compression below 6e-4 l); armed at the default 1e-5 l that is a liftoff and the stride
+    fails, armed at 1e-3 l (the preset) the stance goes on and the stride is the analytic one's."""
+    from sledmj.engines.analytic import AnalyticEngine
+    from sledmj.engines.mujoco import PRESETS
+    from sledmj.fit.cases import RESULTS_DIR
+    from sledmj.io.solution import load_solution
+    from sledmj.validation import compare
+
+    sol = load_solution(RESULTS_DIR / "ind2-rotl.json")
+    rebound = MujocoEngine(timestep=2e-3, iterations=20).simulate(sol.model, sol.state0, 1)
+    assert not rebound.success and "no apex after the last liftoff" in rebound.message
+    fast = MujocoEngine.preset("fast").simulate(sol.model, sol.state0, 1)
+    assert fast.success, fast.message
+    c = compare(AnalyticEngine().simulate(sol.model, sol.state0, 1), fast, sol.model)
+    assert c.event_error_max < 5e-3 and c.force_r2 > 0.99
+    assert PRESETS["fast"]["timestep"] == 2e-3
+
+
+def test_the_liftoff_arm_changes_nothing_at_the_default_step():
+    case = pinned_gallop("individual_2_TranR")
+    model = case.model_for(1)
+    a = MujocoEngine().simulate(model, case.state0, 1)
+    b = MujocoEngine(liftoff_arm=1e-3).simulate(model, case.state0, 1)
+    np.testing.assert_array_equal(a.events, b.events)
+    np.testing.assert_array_equal(a.states, b.states)
+
+
+def test_an_unknown_preset_is_named():
+    from sledmj.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="unknown MuJoCo preset 'quick' \\(have: fast\\)"):
+        MujocoEngine.preset("quick")
+    assert MujocoEngine.preset("fast", timestep=1.5e-3).settings.timestep == 1.5e-3

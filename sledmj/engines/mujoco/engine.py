@@ -48,9 +48,15 @@ from mujoco import rollout
 from sledmj.engines.base import Capabilities, Values, require, values_dict
 from sledmj.engines.mujoco.run import _XFRC, _Run
 from sledmj.engines.mujoco.spec import ModelIndex, PhysicsSettings, compile_model
-from sledmj.errors import SledmjError
+from sledmj.errors import ParameterError, SledmjError
 from sledmj.model import Model, Schedule, State, Trajectory
 from sledmj.model.schedule import legs_in_stance_at_start
+
+#: Named settings (keywords of :class:`MujocoEngine`, :meth:`MujocoEngine.preset`). ``"fast"``: dt 2e-3
+#: (half the steps), 20 PGS sweeps (the friction of feet at the edge of the cone converges) and a
+#: stance leg armed for liftoff only past 1e-3 l of compression (a light foot's rebound in the
+#: softer contact is no liftoff). Measured speed and the cases it fails: docs/mujoco-model.md section 4.
+PRESETS: dict[str, dict] = {"fast": dict(timestep=2e-3, iterations=20, liftoff_arm=1e-3)}
 
 #: Parameters the compiled model does not depend on (the swing stiffnesses are set at each run's start).
 _RUNTIME_PARAMETERS = ("k_pre_", "k_swing_")
@@ -115,6 +121,13 @@ class MujocoEngine:
         self.block_steps = int(block_steps)
         self.adaptive_blocks = bool(adaptive_blocks)
         self.max_stride_time = float(max_stride_time)
+
+    @classmethod
+    def preset(cls, name: str, **overrides) -> "MujocoEngine":
+        """The engine with the named settings of :data:`PRESETS` (``overrides`` win)."""
+        if name not in PRESETS:
+            raise ParameterError(f"unknown MuJoCo preset {name!r} (have: {', '.join(PRESETS)})")
+        return cls(**{**PRESETS[name], **overrides})
 
     def __repr__(self) -> str:
         s = ", ".join(f"{k}={v!r}" for k, v in asdict(self.settings).items())

@@ -148,20 +148,27 @@ class PhysicsSettings:
 
 
 @lru_cache(maxsize=4)
-def _parsed(path: str, mtime_ns: int) -> mujoco.MjSpec:
-    return mujoco.MjSpec.from_file(path)
+def _parsed(path: str, mtime_ns: int, visual: bool = True) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec.from_file(path)
+    if not visual:  # the geoms that only draw: no contact, no mass (deleted once per file version)
+        for g in list(spec.geoms):
+            if g.contype == 0 and g.conaffinity == 0 and g.mass == 0 and not g.name.endswith("_foot"):
+                spec.delete(g)
+    return spec
 
 
-def load_spec(path: Path | None = None) -> mujoco.MjSpec:
-    """A fresh copy of the parsed MJCF (parsed once per file version)."""
+def load_spec(path: Path | None = None, *, visual: bool = True) -> mujoco.MjSpec:
+    """A fresh copy of the parsed MJCF (parsed once per file version); ``visual=False``: without
+    the geoms that only draw (torso, head, limbs, paws, load; no contact, no mass)."""
     path = Path(path or mjcf_path())
-    return _parsed(str(path), path.stat().st_mtime_ns).copy()
+    return _parsed(str(path), path.stat().st_mtime_ns, visual).copy()
 
 
-def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, path: Path | None = None) -> mujoco.MjSpec:
+def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, path: Path | None = None,
+               visual: bool = True) -> mujoco.MjSpec:
     """The parsed MJCF with every parameter of ``model`` and every setting applied."""
     p = model.params
-    spec = load_spec(path)
+    spec = load_spec(path, visual=visual)
     l = p.value("l")
     l_b = model.l_b()
     k_h, k_f = model.leg_stiffness()
@@ -187,15 +194,17 @@ def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, p
     torso.mass = 1.0 - 4 * settings.foot_mass if settings.compensate_mass else 1.0
     j = p.value("J")
     torso.inertia = [j, j, j]
-    spec.geom("torso").fromto = [-l_b, 0, 0, 1 - l_b, 0, 0]
-    spec.geom("head").pos = [1 - l_b + 0.08, 0, 0.06]
+    if visual:
+        spec.geom("torso").fromto = [-l_b, 0, 0, 1 - l_b, 0, 0]
+        spec.geom("head").pos = [1 - l_b + 0.08, 0, 0.06]
     cam = spec.camera("side")
     c, s = math.cos(th_s), math.sin(th_s)
     cam.alt.xyaxes = [c, 0.0, s, -s, 0.0, c]
 
     for leg, hind in zip(LEGS, IS_HIND):
         spec.body(f"{leg}_leg").pos = [-l_b if hind else 1 - l_b, 0, 0]
-        spec.geom(f"{leg}_limb").fromto = [0, 0, 0, 0, 0, -l]
+        if visual:
+            spec.geom(f"{leg}_limb").fromto = [0, 0, 0, 0, 0, -l]
         spec.body(f"{leg}_foot").pos = [0, 0, -l]
         spring = spec.joint(f"{leg}_spring")
         spring.stiffness = [k_h if hind else k_f, 0.0, 0.0]
@@ -219,7 +228,8 @@ def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, p
     load = spec.body("load")
     load.mass = p.value("M_L")
     load.pos = [load.pos[0], 0.0, h_l]
-    spec.geom("load_strut").fromto = [0, 0, 0, 0, 0, -h_l]
+    if visual:
+        spec.geom("load_strut").fromto = [0, 0, 0, 0, 0, -h_l]
     tug = spec.tendon("tugline")
     tug.stiffness = [p.value("k_t"), 0.0, 0.0]
     tug.springlength = [0.0, p.value("l_t")]
@@ -231,12 +241,7 @@ def compile_model(model: Model, settings: PhysicsSettings = PhysicsSettings(), *
     """The compiled MuJoCo model of ``model`` under ``settings``; ``visual=False`` leaves out the
     geoms that only draw (no contact, no mass: torso, head, limbs, paws, load): the same dynamics,
     number for number, at ~6 % less a step (collision detection visits 5 geoms instead of 17)."""
-    spec = build_spec(model, settings)
-    if not visual:
-        for g in list(spec.geoms):
-            if g.contype == 0 and g.conaffinity == 0 and g.mass == 0 and not g.name.endswith("_foot"):
-                spec.delete(g)
-    return spec.compile()
+    return build_spec(model, settings, visual=visual).compile()
 
 
 class ModelIndex:
