@@ -24,7 +24,11 @@
     is damped except by constraints, so semi-implicit Euler equals implicitfast. Elliptic cones
     with a large impratio make friction nearly rigid (the model's feet do not slip). PGS: a few
     sweeps solve these few rows (Newton spends ~28 line-search evaluations a step on them).
-    Measurements: docs/mujoco-model.md, sections 3-4.
+    The engine's "fast" preset (MujocoEngine.preset("fast")) runs timestep 2e-3 with 20 sweeps and
+    arms a stance leg for liftoff only past 1e-3 l of compression: 8.8 against 12.9 ms a stride,
+    within 0.27 % of a stride on every validation case, but not the default (it misses a pinned
+    two-stride gallop and the MuJoCo fits made at 1e-3). Measurements: docs/mujoco-model.md,
+    sections 3-4.
   -->
   <option timestep="1e-3" integrator="Euler" gravity="0.0998334 0 -0.9950042"
           cone="elliptic" impratio="100" solver="PGS" iterations="8" ls_iterations="50"
@@ -45,7 +49,9 @@
   </asset>
 
   <default>
-    <!-- Visual geoms never collide and carry no mass: dynamics come from explicit inertials. -->
+    <!-- Visual geoms never collide and carry no mass: dynamics come from explicit inertials. The
+         engine compiles the model without them (the same dynamics, fewer geoms to collide); the
+         viewer and the renderer keep them. -->
     <geom contype="0" conaffinity="0" mass="0" group="1"/>
     <default class="swing">
       <!-- The leg's hinge at hip/shoulder. Its torsional spring is the swing spring: a foot of

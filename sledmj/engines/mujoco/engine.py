@@ -100,6 +100,8 @@ class MujocoEngine:
         has ``block_steps`` steps): fewer steps computed and thrown away after an event.
     max_stride_time: a stride that has not ended after this long fails.
     Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact, resets).
+    :meth:`preset` gives the named settings of :data:`PRESETS` (``"fast"``: dt 2e-3, ~30 % less CPU
+    a stride, within 0.27 % of a stride on the validation cases; not the default, see there).
 
     Only the forward mode exists (:attr:`capabilities`): with a ``schedule``, :meth:`simulate`
     raises :class:`~sledmj.errors.UnsupportedError` (a physics engine cannot put a foot on the
