@@ -85,6 +85,7 @@ def _ind1(data_dir: Path):
 
 
 def test_gait_folds_of_individual_1_splice_only_the_training_family(data_dir: Path) -> None:
+    pytest.importorskip("torch")  # fold_data builds its training configuration (sledmj.imu.train)
     from sledmj.imu.gaitfolds import fold_data
 
     rec = _ind1(data_dir)
