@@ -220,3 +220,25 @@ def test_plot_or_table_may_not_overwrite_an_input(tmp_path, monkeypatch, capsys)
         assert validate_main(["--templates", str(tpl), "--no-reference", flag, str(tpl / "individual_1.json")]) == 2
         assert "would be overwritten" in capsys.readouterr().err
     assert (tpl / "individual_1.json").read_bytes() == before
+
+
+def test_a_preset_reaches_the_engine_and_an_unknown_one_is_an_error(monkeypatch, capsys):
+    import sledmj.validation as validation
+    from sledmj.engines.mujoco import PRESETS
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def fake_validate(**kw):
+        seen.update(kw["mujoco_settings"])
+        raise Stop
+
+    monkeypatch.setattr(validation, "validate", fake_validate)
+    with pytest.raises(Stop):
+        validate_main(["--pinned", "--no-reference", "--no-convergence", "--preset", "fast", "--timestep", "1.5e-3"])
+    assert seen == {**PRESETS["fast"], "timestep": 1.5e-3}  # the preset's values, the explicit flag wins
+    assert validate_main(["--pinned", "--no-reference", "--preset", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --preset: unknown MuJoCo preset 'nope'") and "fast" in err

@@ -3,7 +3,7 @@
 ::
 
     python -m sledmj.validate [--pinned] [--no-convergence] [--convergence-case NAME]
-        [--plot FILE.png] [--table FILE.md] [--foot-mass M] [--timestep DT]
+        [--plot FILE.png] [--table FILE.md] [--preset NAME] [--foot-mass M] [--timestep DT]
         [--templates DIR] [--reference DIR | --no-reference] [--results-dir DIR] [--json]
 
 Every case needs its inputs: the templates folder (its gallops; not with ``--pinned``) and the
@@ -35,6 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--convergence-case", default=None, help="gallop of the convergence study (default: the first)")
     p.add_argument("--plot", type=Path, default=None, help="write the convergence plot (PNG) here")
     p.add_argument("--table", type=Path, default=None, help="write the convergence table (Markdown) here")
+    p.add_argument("--preset", default=None, metavar="NAME",
+                   help="a named MuJoCo preset (sledmj.engines.mujoco.PRESETS, e.g. fast); --foot-mass and "
+                        "--timestep override its values")
     p.add_argument("--foot-mass", type=common.positive_float, default=None, help="MuJoCo foot mass (default: the engine's)")
     p.add_argument("--timestep", type=common.positive_float, default=None, help="MuJoCo timestep (default: the engine's)")
     p.add_argument("--templates", type=Path, default=None,
@@ -86,6 +89,12 @@ def run(args: argparse.Namespace) -> int:
 
     log = (lambda s: print(s, file=sys.stderr)) if args.json else print
     settings = {k: v for k, v in (("foot_mass", args.foot_mass), ("timestep", args.timestep)) if v is not None}
+    if args.preset is not None:
+        from sledmj.engines.mujoco import PRESETS
+
+        if args.preset not in PRESETS:
+            raise common.UsageError(f"--preset: unknown MuJoCo preset {args.preset!r} (have: {', '.join(PRESETS)})")
+        settings = {**PRESETS[args.preset], **settings}
     templates, reference, results = input_folders(args)
     for flag, out in (("--plot", args.plot), ("--table", args.table)):
         common.refuse_overwrite_in(out, [("the templates", templates), ("the reference files", reference),
