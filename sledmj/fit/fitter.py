@@ -247,6 +247,20 @@ class Fitter:
             self.checkpoint.clear()  # nothing left to resume
         return FitResult(x, final, before, proj, p.evaluations, seconds, stop, runs_done, history, self.describe())
 
+    def _note(self, x: np.ndarray, c: float, wr: float, bar: "_Bar", state: dict, history: list) -> None:
+        """Keep ``x`` as the best point if its cost ``c`` beats it (history, callback), and update
+        the progress bar at most twice a second (both local methods call it at every evaluation)."""
+        p = self.problem
+        if c < state["best_cost"]:
+            state["best_cost"], state["best_x"] = c, x.copy()
+            history.append((p.evaluations, c))
+            if self.callback is not None:
+                self.callback(p.evaluations, c)
+        now = time.perf_counter()
+        if now - state["last_bar"] > 0.5:
+            bar.update(p.evaluations, state["best_cost"], lambda: _uncounted(p, state["best_x"], wr))
+            state["last_bar"] = now
+
     def _local_lm(self, start: np.ndarray, wr: float, deadline: float | None, bar: "_Bar", state: dict,
                   history: list, perturb: np.random.Generator | None = None) -> tuple[np.ndarray, float, int]:
         """One bounded Levenberg-Marquardt run on the residual vector (exact Jacobians where the
@@ -269,17 +283,8 @@ class Fitter:
 
         def record(x: np.ndarray, r: np.ndarray) -> None:
             c = float(r @ r)
-            if not math.isfinite(c):
-                return
-            if c < state["best_cost"]:
-                state["best_cost"], state["best_x"] = c, x.copy()
-                history.append((p.evaluations, c))
-                if self.callback is not None:
-                    self.callback(p.evaluations, c)
-            now = time.perf_counter()
-            if now - state["last_bar"] > 0.5:
-                bar.update(p.evaluations, state["best_cost"], lambda: _uncounted(p, state["best_x"], wr))
-                state["last_bar"] = now
+            if math.isfinite(c):
+                self._note(x, c, wr, bar, state, history)
 
         def fun(x: np.ndarray) -> np.ndarray:
             check()
@@ -356,15 +361,7 @@ class Fitter:
             c_true = float(r0 @ r0)
             if failed or not math.isfinite(c_true):
                 c_true = 1e30
-            if c_true < state["best_cost"]:
-                state["best_cost"], state["best_x"] = c_true, xc.copy()
-                history.append((p.evaluations, c_true))
-                if self.callback is not None:
-                    self.callback(p.evaluations, c_true)
-            now = time.perf_counter()
-            if now - state["last_bar"] > 0.5:
-                bar.update(p.evaluations, state["best_cost"], lambda: _uncounted(p, state["best_x"], wr))
-                state["last_bar"] = now
+            self._note(xc, c_true, wr, bar, state, history)
             return c_true + BOUND_PENALTY * float(excess @ excess)
 
         opt = nlopt.opt(algorithm_id(st.algorithm), n)
