@@ -29,8 +29,11 @@ derivative-free path of before: finite-difference Jacobians, and ``"auto"`` pick
 its residuals with a finite :data:`~sledmj.fit.terms.FAILED_ENTRY`, which a large ``w_r`` times a
 start's ``|R|^2`` can exceed): no local run accepts or records one (the Levenberg-Marquardt step
 to it is rejected), a perturbed restart that starts on one is skipped, and a projection that
-ends on one is rejected. The result is the best point that simulates, never costlier (at the
-problem's own weights) than the start; if nothing simulates the stop is ``"failed"``.
+ends on one is rejected. The result is the best point that simulates, ranked by whether its
+``|R|`` meets the target ``tol`` (where ``project`` is on) before its cost at the problem's own
+weights (:func:`standing`), and never ranked below the start: a fit whose projection misses
+``tol`` or costs more than a start that met it returns the start; if nothing simulates the stop
+is ``"failed"``.
 
 Stopping: total simulations (``max_evaluations``), wall time (``max_time``), NLopt's ``ftol_rel``
 and ``xtol_rel`` per run, and Ctrl-C; whichever comes first stops cleanly, keeping the best
@@ -230,15 +233,18 @@ class Fitter:
         if start_ev is None:  # (not counted: a resumed fit's count stays the uninterrupted one's)
             start_ev = _uncounted(p, x0, None)
 
+        tol = st.tol if st.project else None
+
         def fine(ev: Evaluation) -> bool:
-            return ev.success and (not start_ev.success or ev.cost <= start_ev.cost)
+            return ev.success and (not start_ev.success or standing(ev, tol) >= standing(start_ev, tol))
 
         if proj is not None and x is not state["best_x"] and (not final.success or (fine(before) and not fine(final))):
-            why = "the projected point does not simulate" if not final.success else "it costs more than the start"
+            why = ("the projected point does not simulate" if not final.success else
+                   "it ranks below the start (|R| target, then cost)")
             proj, x, final = rejected(proj, state["best_x"], why), state["best_x"], before
         if start_ev.success and not fine(final):  # nothing that simulates did better than the start
-            if proj is not None and proj.success:
-                proj = rejected(proj, x0, "neither it nor the point projected costs less than the start")
+            if proj is not None:  # the record says where the result is: back at the start
+                proj = rejected(proj, x0, "neither it nor the point projected ranks above the start")
             x, final = x0.copy(), start_ev
         if not final.success and stop != "interrupted":
             stop = "failed"
@@ -400,6 +406,12 @@ class Fitter:
         except (nlopt.RoundoffLimited, RuntimeError, ValueError):
             res = int(nlopt.ROUNDOFF_LIMITED)
         return state["best_x"], state["best_cost"], res
+
+
+def standing(ev: Evaluation, tol: float | None) -> tuple[bool, float]:
+    """How a fit's points rank (higher is better): ``|R| <= tol`` first (``tol`` None: no
+    target, every point meets it), then the lower cost (returned negated)."""
+    return (tol is None or bool(ev.scores.residual_norm <= tol)), -float(ev.cost)
 
 
 def _stage_finished(runs_done: list[dict[str, Any]], stage: int, min_improvement: float) -> bool:

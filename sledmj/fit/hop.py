@@ -16,7 +16,7 @@ import numpy as np
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.fit.cases import FitCase, case_ties
 from sledmj.fit.coldstart import with_case_vary
-from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
+from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings, standing
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.scores import Target
 from sledmj.io.solution import Solution
@@ -67,7 +67,8 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     Levenberg-Marquardt (it cannot leave it; NLopt's derivative-free runs still try). The best
     imposed optimum, if it beats the free one, is released and
     fitted again with every Delta free (at most :data:`RELEASE_EVALUATIONS` simulations); the
-    choice is by cost alone. Returns the winning problem and fit, and a record of every hop.
+    choice ranks ``|R|`` within the target ``tol`` first, then the cost (the fitter's
+    :func:`~sledmj.fit.fitter.standing`). Returns the winning problem and fit, and a record of every hop.
     Deterministic like the rest.
     """
     t0 = time.perf_counter()
@@ -76,7 +77,8 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     rows: list[dict[str, Any]] = []
     sub = replace(st, max_evaluations=case.screen_evaluations, max_run_evaluations=min(st.max_run_evaluations,
                   case.screen_evaluations // 3), restarts=2, max_time=None, project=True)
-    best: tuple[float, FitProblem, FitResult] | None = None
+    best: tuple[tuple[bool, float], FitProblem, FitResult] | None = None
+    tol = st.tol  # the hops are projected (project=True below)
     starts: list[tuple[str, dict[str, float], OptimizerSettings]] = []
     for deltas in case.screen_starts:
         imposed = {limb: float(d) for limb, d in zip(LIMBS, deltas) if d != 0}
@@ -104,13 +106,13 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
         rows.append({"source": source, "imposed": imposed, "cost": res.evaluation.cost,
                      "scores": res.evaluation.scores.as_dict(), "delta_k_swing": delta_k_swing(full),
                      "evaluations": res.evaluations})
-        c = res.evaluation.cost
-        if np.isfinite(c) and (best is None or c < best[0]):
+        c = standing(res.evaluation, tol)
+        if np.isfinite(res.evaluation.cost) and (best is None or c > best[0]):
             best = (c, prob, res)
     info: dict[str, Any] = {"free_cost": fit.evaluation.cost, "hops": rows, "released": None,
                             "evaluations": int(sum(r["evaluations"] for r in rows))}
     out_problem, out_fit = problem, fit
-    if best is not None and best[0] < fit.evaluation.cost:
+    if best is not None and best[0] > standing(fit.evaluation, tol):
         hop_sol = best[1].to_solution(best[2].x, name=case.name)
         # release: the same decision space as the free fit, started at the best imposed optimum
         released = FitProblem.from_solution(
@@ -123,7 +125,7 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
         info["released"] = {"from_hop": int(np.argmin([r["cost"] for r in rows])), "cost": res.evaluation.cost,
                             "scores": res.evaluation.scores.as_dict(), "evaluations": res.evaluations}
         info["evaluations"] += res.evaluations
-        if res.evaluation.cost < fit.evaluation.cost:
+        if standing(res.evaluation, tol) > standing(fit.evaluation, tol):
             out_problem, out_fit = released, res
     info["seconds"] = time.perf_counter() - t0
     info["chosen"] = "free" if out_fit is fit else "released"
