@@ -61,8 +61,15 @@ def test_a_transition_keeps_its_gait_sequence_and_stride_ends():
 
 def test_the_feet_follow_the_authors_swing_option():
     """With swing="authors" the feet do not feel the tugline's pull on the hip; with "consistent"
-    they do: MuJoCo follows the analytic engine in both, and the two options differ."""
-    sol = _result("ind1-rotl-tranr")
+    they do: MuJoCo follows the analytic engine in both, and the two options differ.
+
+    An engine property, so on a fixed solution of its own (``tests/data/``: a copy of
+    fitting/results/ind1-rotl-tranr.json as committed at 2e584e5, on which the two options end the
+    strides 0.85 apart), not on the committed result: a refit may be a gait on which they nearly
+    agree (0.009 on ind1-rotl-tranr's warm refit)."""
+    from pathlib import Path
+
+    sol = load_solution(Path(__file__).parent / "data" / "swing_options_ind1-rotl-tranr.json")
     errs, strides_end = {}, {}
     for swing in ("authors", "consistent"):
         model = Model(sol.model.params, ModelOptions(swing=swing, friction=sol.model.options.friction))
