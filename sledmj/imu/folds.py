@@ -61,7 +61,8 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
         result.model.save(out / f"{recording.metadata.key}_fold_{fold}.pt")
     return {"recording": recording.name, "fold": fold, "block": block.to_json(), "seconds": time.perf_counter() - t0,
             "members": cfg.members, "steps": cfg.steps, "mirror": cfg.mirror, "canonical": cfg.canonical,
-            "gait_balance": cfg.gait_balance, "steps_done": result.steps_done, "message": result.message, **scores}
+            "gait_balance": cfg.gait_balance,
+            "pair_mirror": cfg.pair_mirror, "hind_head": model_config.hind_head, "steps_done": result.steps_done, "message": result.message, **scores}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -77,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-minutes", type=float, default=45.0,
                    help="guard against a runaway run (default 45; a loaded machine must not cut a fold short)")
     p.add_argument("--gait-balance", action="store_true", help="gait-balanced window sampling (TrainConfig.gait_balance)")
+    p.add_argument("--pair-mirror", action="store_true", help="pair-mirror augmentation (TrainConfig.pair_mirror)")
+    p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
     p.add_argument("--out", default=None, help="also save each fold's model here")
     common.add_json(p, "the fold scores")
     common.add_recording_arguments(p)
@@ -87,12 +90,12 @@ def main(argv: list[str] | None = None) -> int:
 
         config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
                              canonical=not args.no_canonical,
-                             gait_balance=args.gait_balance, max_minutes=args.max_minutes, **({"steps": args.steps} if args.steps else {}))
+                             gait_balance=args.gait_balance, pair_mirror=args.pair_mirror, max_minutes=args.max_minutes, **({"steps": args.steps} if args.steps else {}))
         rows = []
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)
             for fold in args.fold:
-                row = run_fold(rec, fold, config, ModelConfig(), Path(args.out) if args.out else None)
+                row = run_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head), Path(args.out) if args.out else None)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
         if args.json:

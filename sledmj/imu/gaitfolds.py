@@ -171,7 +171,7 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config) -> dict
             "stride_gait_accuracy": js.get("stride_gait_accuracy"), "gait_confusion": js.get("gait_confusion")}
     return {"recording": recording.name, "fold": fold, **counts, "seconds": time.perf_counter() - t0,
             "cpu_seconds_parent": time.process_time() - c0, "members": cfg.members, "seed": cfg.seed,
-            "steps": cfg.steps, "mirror": cfg.mirror, "gait_balance": cfg.gait_balance,
+            "steps": cfg.steps, "mirror": cfg.mirror, "gait_balance": cfg.gait_balance, "pair_mirror": cfg.pair_mirror, "hind_head": model_config.hind_head,
             "steps_done": result.steps_done, "message": result.message, **scores}
 
 
@@ -186,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-mirror", action="store_true")
     p.add_argument("--max-minutes", type=float, default=45.0, help="guard against a runaway run (default 45)")
     p.add_argument("--gait-balance", action="store_true", help="gait-balanced window sampling (TrainConfig.gait_balance)")
+    p.add_argument("--pair-mirror", action="store_true", help="pair-mirror augmentation (TrainConfig.pair_mirror)")
+    p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
     common.add_json(p, "the fold scores")
     common.add_recording_arguments(p)
 
@@ -194,13 +196,13 @@ def main(argv: list[str] | None = None) -> int:
         from sledmj.imu.train import TrainConfig
 
         config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
-                             gait_balance=args.gait_balance, max_minutes=args.max_minutes,
+                             gait_balance=args.gait_balance, pair_mirror=args.pair_mirror, max_minutes=args.max_minutes,
                              **({"steps": args.steps} if args.steps else {}))
         rows = []
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)
             for fold in args.fold:
-                row = run_gait_fold(rec, fold, config, ModelConfig())
+                row = run_gait_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head))
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
         if args.json:

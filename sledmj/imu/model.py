@@ -23,6 +23,7 @@ import torch
 from torch import nn
 
 from sledmj.imu.windows import CHANNELS
+from sledmj.model.legs import LIMBS
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,11 @@ class ModelConfig:
         layers: stacked recurrent layers.
         kind: ``"gru"`` or ``"lstm"``.
         dropout: dropout between recurrent layers and before the head.
+        hind_head: ``"rnn"``: all four limbs from the recurrent layers; ``"local"``: the hind
+            limbs (``LH``, ``RH``) from a separate stack of dilated convolutions on the input
+            features alone (:data:`LOCAL_REACH` samples either side, ~0.12 s at 120 Hz: one hind
+            contact cluster, not the stride), so their stance cannot be read off the fore limbs'
+            phase over the stride (``docs/imu-experiments.md`` section 11).
     """
 
     n_inputs: int = len(CHANNELS)
@@ -46,10 +52,13 @@ class ModelConfig:
     layers: int = 2
     kind: str = "gru"
     dropout: float = 0.1
+    hind_head: str = "rnn"
 
     def __post_init__(self) -> None:
         if self.kind not in ("gru", "lstm"):
             raise ValueError(f"kind must be 'gru' or 'lstm', got {self.kind!r}")
+        if self.hind_head not in ("rnn", "local"):
+            raise ValueError(f"hind_head must be 'rnn' or 'local', got {self.hind_head!r}")
         if self.conv_kernel % 2 == 0 or self.conv_kernel < 1:
             raise ValueError(f"conv_kernel must be a positive odd number, got {self.conv_kernel}")
         for name in ("n_inputs", "hidden", "layers"):
@@ -60,6 +69,20 @@ class ModelConfig:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
+
+
+LOCAL_DILATIONS = (1, 2, 4)
+"""Dilations of the local hind head's kernel-5 convolutions."""
+LOCAL_REACH = 2 * sum(LOCAL_DILATIONS)
+"""Samples either side of a sample that the local hind head reads (14)."""
+HIND = (LIMBS.index("LH"), LIMBS.index("RH"))
+
+
+def _local_head(n_inputs: int, width: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for k, d in enumerate(LOCAL_DILATIONS):
+        layers += [nn.Conv1d(n_inputs if k == 0 else width, width, 5, dilation=d, padding=2 * d), nn.GELU()]
+    return nn.Sequential(*layers, nn.Conv1d(width, len(HIND), 1))
 
 
 class StanceNet(nn.Module):
@@ -81,13 +104,21 @@ class StanceNet(nn.Module):
         )
         self.drop = nn.Dropout(config.dropout)
         self.head = nn.Linear(2 * config.hidden, 4)
+        self.local = _local_head(config.n_inputs, max(config.conv_channels, 32)) if config.hind_head == "local" else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """``(batch, time, n_inputs)`` features -> ``(batch, time, 4)`` stance logits."""
+        inputs = x
         if self.conv is not None:
             x = nn.functional.gelu(self.conv(x.transpose(1, 2))).transpose(1, 2)
         h, _ = self.rnn(x)
-        return self.head(self.drop(h))
+        out = self.head(self.drop(h))
+        if self.local is None:
+            return out
+        hind = self.local(inputs.transpose(1, 2)).transpose(1, 2)
+        out = out.clone()
+        out[..., list(HIND)] = hind
+        return out
 
 
 def n_parameters(model: nn.Module) -> int:

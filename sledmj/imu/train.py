@@ -81,6 +81,9 @@ class TrainConfig:
         mirror: mirror augmentation: a mirrored copy of every training recording (lateral IMU
             channels negated, left and right limbs swapped; :mod:`sledmj.imu.frame`), drawn as
             often as the original, so the model sees both leads of every gallop.
+        pair_mirror: also a copy of each source (original and mirrored) with only the fore pair's
+            part of every clean stride mirrored (:mod:`sledmj.imu.pairs`): the other gait family
+            (transverse <-> rotary) with the hind half of each stride unchanged.
         canonical: put every recording into the canonical harness frame and label clock
             (:func:`sledmj.imu.frame.recording_alignment`) before training and prediction.
         threshold: stance when the probability is at least this (:func:`binarise`), or
@@ -114,6 +117,7 @@ class TrainConfig:
     members: int = 3
     threads: int = 1
     mirror: bool = True
+    pair_mirror: bool = False
     canonical: bool = True
     threshold: float | str = 0.5
     min_stance: int = 3
@@ -244,6 +248,10 @@ def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Calla
                                  f"({guard} samples); raise --guard-s")
             y = to_canonical_clock(y, al, rec.measured_rate_hz)
         copies = [(x, y)] + ([(mirror_features(x), np.ascontiguousarray(mirror_stance(y)))] if config.mirror else [])
+        if config.pair_mirror:
+            from sledmj.imu.pairs import pair_mirrored
+
+            copies += [pair_mirrored(cx, cy, rec.rate_hz)[:2] for cx, cy in copies]
         for cx, cy in copies:
             p = (gait_start_weights(cy, train_block, window(rec), rec.rate_hz, config.gait_floor)
                  if config.gait_balance else None)
