@@ -44,6 +44,7 @@ from sledmj.model.layout import ACTIVE_RESIDUALS, N_EVENTS, SOLVER_RESIDUALS, T_
 from sledmj.model.legs import ANAT_FROM_MODEL
 from sledmj.engines.base import jacobians
 from sledmj.solvers.chain import FAILED_STATUS as _FAILED_STATUS, DecisionChain, residual_jacobian
+from sledmj.solvers.consistent import consistent_periodic
 from sledmj.solvers.nearest import sqp_periodic
 from sledmj.solvers.guess import initial_guess
 from sledmj.solvers.steps import fd_jacobian, levenberg_marquardt, newton_min_norm
@@ -195,7 +196,18 @@ def solve_periodic(
 
     base = tuple(n for n in free if not _is_swing_stiffness(n))
     done = None
-    if base != free:
+    if options.get("method") == "consistent":  # one level, every parameter of free_params freed
+        done = attempt(model, free, [()], guess)
+        if not done.success:  # the default's levels, from the built guess
+            options = {**options, "method": "broyden"}
+            fallback = solve_periodic(model, timing, duration, free_params=free, schedules=schedules, guess=guess, **options)
+            evaluations += fallback.evaluations
+            n_jac += fallback.jacobians
+            attempts += fallback.attempts
+            runs += fallback.runs
+            done = replace(fallback, message=f"{fallback.message} (homotopy: method='consistent' did not, {done.message})")
+            best = done
+    elif base != free:
         steady = attempt(model, base, schedules, guess)
         if steady.success:
             s = steady.solution
@@ -228,8 +240,8 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
     (:data:`SOLVER_RESIDUALS`), ``template_terms(x, w)``, ``jac(x)`` and ``template_jac(x, w)``
     (their exact Jacobians; None with ``jacobian="fd"`` or an engine without derivatives),
     ``split(x)`` (the model, state and schedule of ``x``), ``count`` (simulations), ``jac_count``
-    (exact Jacobians), ``engine``
-    and ``model``.
+    (exact Jacobians), ``engine``, ``model``, ``dmap`` (the decision map), ``chain`` (its
+    :class:`~sledmj.solvers.chain.DecisionChain`; None without exact Jacobians) and ``jacobian_tol``.
     """
     target = np.asarray(timing, dtype=float)
     fast = engine or AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
@@ -275,7 +287,7 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
         dt = (tv - target + 0.5) % 1.0 - 0.5
         return np.concatenate([w * dt, [w * (T - duration) / duration]])
 
-    jac = template_jac = None
+    jac = template_jac = chain = None
     if jacobian == "exact" and fast.capabilities.derivatives:
         jeng = fast.with_tolerance(jacobian_tol, jacobian_tol) if fast.capabilities.tolerance else fast
         jrunner = jeng.prepare(model)
@@ -312,7 +324,8 @@ def periodic_functions(model: Model, timing: Sequence[float], duration: float, *
     return SimpleNamespace(engine=fast, model=model, x0=x0, lo=lo, hi=hi, count=count, jac_count=jac_count,
                            split=split, resid=resid,
                            resid_stage=resid_stage,
-                           template_terms=template_terms, jac=jac, template_jac=template_jac, dmap=dmap)
+                           template_terms=template_terms, jac=jac, template_jac=template_jac, dmap=dmap,
+                           chain=chain, jacobian_tol=jacobian_tol)
 
 
 def solve_periodic_once(
@@ -371,7 +384,10 @@ def solve_periodic_once(
     a scaled decision vector of this problem, without the homotopy) the constrained least
     squares ``min |timing - template|^2 + prox^2 |x - x0|^2 s.t. R = 0`` with a stance floor
     (:mod:`sledmj.solvers.nearest`; exact Jacobians only; measured in docs/performance.md
-    "Periodic solve").
+    "Periodic solve"). ``method="consistent"``: no homotopy; the built guess's swing legs made
+    consistent, exact Newton, a short polish towards the orbit nearest the template
+    (:mod:`sledmj.solvers.consistent`; exact Jacobians only; with :func:`solve_periodic`, one
+    level with every parameter of ``free_params`` free, the default's levels if it fails).
     """
     if free_params is None:
         free_params = DEFAULT_FREE
@@ -390,6 +406,9 @@ def solve_periodic_once(
                                    max_newton, tol, jac=jac, template_jac=template_jac)
     elif method == "sqp" and sqp_start is not None:
         x, history = np.clip(np.asarray(sqp_start, dtype=float), lo, hi), []
+    elif method == "consistent":
+        cs = consistent_periodic(pf, target, duration, tol=tol, max_newton=max_newton)
+        x, history = cs.x, cs.history
     elif method in ("broyden", "sqp"):
         x, J, r = x0, None, None
         for w in template_weights:  # homotopy: from the template towards the nearest periodic orbit
@@ -413,8 +432,8 @@ def solve_periodic_once(
             nw = nw2 if np.linalg.norm(nw2.fun) < nw.cost else nw
         x = nw.x
     else:
-        raise ValueError(f"method must be 'broyden', 'trf' or 'sqp', got {method!r}")
-    sqp_note = ""
+        raise ValueError(f"method must be 'broyden', 'trf', 'sqp' or 'consistent', got {method!r}")
+    sqp_note = f" ({cs.message})" if method == "consistent" else ""
     if method == "sqp":  # from the homotopy's orbit (or sqp_start) to the orbit nearest the template
         x, more, sq = sqp_periodic(pf, target, duration, tol=tol, start=x)
         history += more
@@ -427,12 +446,19 @@ def solve_periodic_once(
     duty_target = np.mod(target[list(TIMING_LO)] - target[list(TIMING_TD)], 1.0)
     short = [LIMBS[j] for j in range(4) if duty[j] < 0.5 * duty_target[j]]
     ok = rn <= tol and (gait == target_gait or target_gait == "other") and not short
+    other_events = False
+    if ok and method == "consistent":  # its Newton steps see no path constraint: the forward run must agree
+        fwd = fast.simulate(m, s, 1)
+        other_events = not (fwd.success and np.allclose(fwd.events, sch.as_array(), atol=1e-6 * sch.durations[0]))
+        ok = not other_events
     if ok:
         msg = "converged"
     elif rn > tol:
         msg = f"residual norm {rn:.2e} > {tol:.0e}"
     elif short:
         msg = f"degenerate stance of {', '.join(short)} (duty factor under half the template's)"
+    elif other_events:
+        msg = "the forward (event-driven) run of the orbit takes other events"
     else:
         msg = f"converged to a {gait} stride, not {target_gait}"
     msg += sqp_note
