@@ -8,8 +8,10 @@ median wall time per stride and the RHS evaluations per stride; the same stride 
 Python-loop baseline); forward (event-driven) mode; and the periodic-orbit solve of each
 gallop of both dogs' committed templates from the built guess (:data:`BUILT_GUESS` says what that
 means), with exact Jacobians (the default) beside finite differences (``jacobian="fd"``, the path
-of before), ``method="trf"``, the direct exact Newton solve and ``method="sqp"`` (the orbit nearest the template
-by constrained Gauss-Newton), in the same run, CPU and wall time
+of before), ``method="trf"``, the direct exact Newton solve, ``method="sqp"`` (the orbit nearest the template
+by constrained Gauss-Newton) and ``method="consistent"`` (no homotopy: the guess's swing made
+consistent, Newton with transversal touchdowns, a short polish), in the same run, CPU and wall time,
+and whether each orbit is admissible (:func:`sledmj.validation.inadmissible`)
 (``--periodic exact,fd`` picks variants; ``--periodic-only`` skips the anchors; ``--compare-sqp`` compares
 the default's orbits with ``method="sqp"``'s: timing, parameters, spectral radii).
 """
@@ -30,6 +32,7 @@ from sledmj.engines.analytic import dynamics as dyn
 from sledmj.model import Model, State
 from sledmj.solvers.periodic import initial_guess, solve_periodic
 from sledmj.data.templates import load_templates
+from sledmj.validation import inadmissible
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -75,6 +78,7 @@ VARIANTS: dict[str, dict] = {
     "trf-fd": {"method": "trf", "jacobian": "fd"},
     "direct": {},
     "sqp": {"method": "sqp"},  # the default's homotopy, then the orbit nearest the template (sledmj.solvers.nearest)
+    "consistent": {"method": "consistent"},  # no homotopy: consistent swing, transversal Newton, polish (solvers.consistent)
 }
 
 BUILT_GUESS = ("'from the built guess': Table-I default parameters (Model.default()), the apex state and event\n"
@@ -116,11 +120,13 @@ def periodic_section(variants) -> None:
     print("(exact: the default, exact Jacobians Broyden-updated in between; fd: finite differences; trf: the fits'\n"
           " cold start; direct: exact Newton on R alone, no template pull; sqp: the default, then from its orbit the\n"
           " constrained least squares min |timing - template|^2 + 0.01^2 |x - guess|^2 s.t. R = 0 (the SQP's CPU\n"
-          " in the last run); timing rms: distance of the orbit's\n"
+          " in the last run); consistent: no homotopy, the guess's swing legs made consistent, exact Newton with\n"
+          " transversal touchdowns, 6 polish steps towards the nearest orbit; timing rms: distance of the orbit's\n"
           " events to the template's, stride fractions; strides: simulated; jac: exact Jacobians; runs: attempts;\n"
-          " failed: CPU s of attempts that did not converge: a schedule retried, or a refinement given up)")
+          " failed: CPU s of attempts that did not converge: a schedule retried, or a refinement given up;\n"
+          " adm: admissible as sledmj.validation.inadmissible says, checked after the timing)")
     print(f"  {'gallop':11s} {'variant':11s} {'CPU s':>6s} {'wall s':>6s} {'|R|':>8s} {'gait':5s} {'timing rms':>10s} "
-          f"{'strides':>7s} {'jac':>4s} {'runs':>4s} {'failed':>6s}  message")
+          f"{'strides':>7s} {'jac':>4s} {'runs':>4s} {'failed':>6s} {'adm':>3s}  message")
     for ind in (1, 2):
         tpi = load_templates(ROOT / "fitting" / "templates" / f"individual_{ind}.json")
         for gait, g in tpi.gaits.items():
@@ -129,17 +135,19 @@ def periodic_section(variants) -> None:
                 c0, w0 = time.process_time(), time.perf_counter()
                 if label == "direct":
                     rn, rms, got, nsim, njac, msg = direct_newton(g, fm)
-                    runs, lost = 1, 0.0
+                    runs, lost, sol = 1, 0.0, None
                 else:
                     r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, **VARIANTS[label])
                     rn, rms, got, nsim, njac, runs, msg = (r.residual_norm, r.timing_rms, r.gait, r.evaluations,
                                                            r.jacobians, r.attempts, r.message)
                     lost = sum(run["cpu_s"] for run in r.runs if not run["success"])
+                    sol = r.solution
                     if label == "sqp" and r.runs and r.runs[-1]["weights"] == ():
                         msg += f" (SQP {r.runs[-1]['cpu_s']:.2f} s)"
                 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+                adm = "-" if sol is None else ("yes" if not inadmissible(sol) else "no")
                 print(f"  ind{ind} {gait:6s} {label:11s} {cpu:6.2f} {wall:6.2f} {rn:8.1e} {got:5s} {rms:10.4f} "
-                      f"{nsim:7d} {njac:4d} {runs:4d} {lost:6.2f}  {msg}", flush=True)
+                      f"{nsim:7d} {njac:4d} {runs:4d} {lost:6.2f} {adm:>3s}  {msg}", flush=True)
 
 
 def sqp_comparison() -> None:
@@ -183,7 +191,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=50)
     ap.add_argument("--jitter", type=int, default=6, metavar="N",
                     help="periodic solves from N starts: the built guess with its state scaled by 1 + 1e-6 N(0, 1)")
-    ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp", metavar="V,V",
+    ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp,consistent", metavar="V,V",
                     help=f"periodic-solve variants, in the same run (of {', '.join(VARIANTS)}; empty: none)")
     ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
     ap.add_argument("--compare-sqp", action="store_true",
