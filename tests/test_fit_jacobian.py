@@ -8,6 +8,7 @@ each stride's own clock), with a tied parameter, columns scaled and clipped as t
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -76,3 +77,26 @@ def test_finite_difference_path_and_non_prescribed_problems_difference():
     assert q.jacobian_evaluations == 1
     big = np.abs(Jq).max()
     assert np.abs(J - Jq).max() < 1e-3 * big  # forward differences at 1e-6 agree to their accuracy
+
+
+def test_the_second_strides_first_tension_sample_moves_with_the_first_strides_time():
+    """The tension sample at the second stride's start (u = 0) is the engine's left limit, in the
+    first stride at a fixed time: its time moves with T_0, which the Jacobian missed (0 exact
+    against -0.0065 by differences where the tugline is taut at the stride boundary: the refit of
+    ind1-tranr-rotl, kept in tests/data; the committed transitions were slack there)."""
+    case = load_case("ind1-tranr-rotl")
+    sol = load_solution(Path(__file__).resolve().parent / "data" / "ind1-tranr-rotl-boundary.json")
+    p = FitProblem.from_solution(sol, build_target(case), replace(case.weights, residual=1e4), kind=case.kind,
+                                 engine=AnalyticEngine(dense=True, rtol=1e-12, atol=1e-12),
+                                 free_state=case.free_state, ties=dict(case_ties(case)))
+    x = p.x0()
+    _, J = p.jacobian(x)
+    j = p.names.index("event.0.t_stride")
+    row = p.layout.force.start + len(p.terms.grids[0])  # stride 1, u = 0
+    assert p.terms.grids[1][0] == 0.0
+    xp, xm = x.copy(), x.copy()
+    xp[j] += 1e-6
+    xm[j] -= 1e-6
+    fd = (p.residuals(xp)[row] - p.residuals(xm)[row]) / 2e-6
+    assert abs(fd) > 1e-3  # the tugline is taut there: the term is not zero
+    assert J[row, j] == pytest.approx(fd, rel=1e-5)

@@ -444,6 +444,12 @@ class FitProblem:
         # against differences over two strides)
         dF = chain.apply(jj.dtension_dy0, jj.dtension_dp, jj.dtension_dtau)
         dt = np.vstack([g[:, None] * ET[k][None, :] for k, g in enumerate(u)])
+        # a sample at a stride's very start (u = 0, stride k >= 1) is the engine's left limit, in
+        # stride k-1 at a fixed time: its time moves with the earlier strides' T as well
+        first = np.cumsum([0] + [g.size for g in u[:-1]])
+        for k in range(1, n):
+            if u[k].size and u[k][0] == 0.0:
+                dt[first[k]] += ET[:k].sum(axis=0)
         dF += self._tension_rate(sim.traj, times, values)[:, None] * dt
         parts.append(math.sqrt(w.force / tt.ss_force) * dF)
         parts.append(np.sqrt(w.duration * tt.u2 / tt.ss_duration)[:, None] * ET)
