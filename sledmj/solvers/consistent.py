@@ -24,8 +24,8 @@ On the functions of :func:`sledmj.solvers.periodic.periodic_functions` (exact Ja
    SQP steps on ``min 1/2 |t|^2 + 1/2 prox^2 |x - x_g|^2 s.t. R = 0`` (``t`` the template terms
    at weight 1, ``x_g`` the built guess) with the stance floor and the touchdown bound, as
    :func:`sledmj.solvers.sqp.nearest_on_manifold`, but with a trust radius and each trial point
-   brought back onto ``R = 0`` by chord steps with the Jacobian of the current iterate (strides
-   only; one exact sensitivity run per trial point). A fixed small number of steps (6): it
+   brought back onto ``R = 0`` by chord steps with the Jacobian of the current iterate,
+   Broyden-updated (strides only; one exact sensitivity run per trial point). A fixed small number of steps (6): it
    lowers the timing distance, it does not converge to the minimiser (Gauss-Newton's linear rate,
    docs/performance.md, "Periodic solve"); then Newton to ``|R| <= 0.3 tol``.
 
@@ -48,7 +48,7 @@ from sledmj.model.legs import IS_HIND
 from sledmj.solvers.chain import FAILED_STATUS, DecisionChain, residual_jacobian
 from sledmj.solvers.nearest import stance_floor
 from sledmj.solvers.sqp import kkt_step
-from sledmj.solvers.steps import newton_min_norm
+from sledmj.solvers.steps import _broyden, newton_min_norm
 
 #: the solver residuals of the swing legs' periodicity (angle and rate of each leg)
 LEG_ROWS: tuple[int, ...] = tuple(i for i, k in enumerate(SOLVER_RESIDUALS)
@@ -195,7 +195,8 @@ def transversal_newton(pf, x: np.ndarray, r: np.ndarray, *, tol: float, v_max: f
 def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: float, *,
            x_ref: np.ndarray, prox: float, steps: int, v_max: float, duty_floor: float = 0.5,
            chord: int = 8, chord_tol: float = 1e-6, rescue: float = 1e-2,
-           lam: float = 1e-2, radius0: float = 1.0) -> tuple[np.ndarray, np.ndarray, int]:
+           lam: float = 1e-2, radius0: float = 1.0, broyden: bool = True, rescue_steps: int = 2
+           ) -> tuple[np.ndarray, np.ndarray, int]:
     """Step 3 of the module doc from a point ``x`` on ``R = 0`` (``r = R(x)``): ``steps`` KKT
     steps of the damped Gauss-Newton model (``lam`` times the largest diagonal entry of ``A^T A``
     on the diagonal, :func:`sledmj.solvers.sqp.kkt_step`) with the inequalities linearised: every
@@ -203,8 +204,9 @@ def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: 
     (``v_i <= -v_max``, :func:`touchdown_states`). Each step is cut to a trust radius (from
     ``radius0`` in the scaled decision vector: halved below the step on a rejection, times 1.5
     after an accepted full-radius step), its trial point brought back to ``|R| <= chord_tol`` by
-    at most ``chord`` minimum-norm steps with the Jacobian of ``x`` (a step that does not halve
-    ``|R|`` ends them; then at most 2 exact Newton steps where ``|R| <= rescue``) and accepted
+    at most ``chord`` minimum-norm steps with the Jacobian of ``x``, Broyden-updated by each
+    (``broyden``; a step that does not halve ``|R|`` ends them; then at most ``rescue_steps``
+    exact Newton steps where ``|R| <= rescue``) and accepted
     when the objective fell and no inequality went below its bound (or below where it was).
     One exact sensitivity run per trial point (its Jacobian and touchdowns). Returns the point
     (``|R| <= chord_tol``: the caller finishes with Newton), ``R`` there and the steps accepted."""
@@ -236,16 +238,19 @@ def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: 
             s *= radius / size
         xs = np.clip(x + s, lo, hi)
         rs = pf.resid(xs)
-        for _ in range(chord):  # back onto R = 0 with the Jacobian of x (strides only)
+        Jb = J.copy()
+        for _ in range(chord):  # back onto R = 0: the Jacobian of x, Broyden-updated (strides only)
             if not np.all(np.isfinite(rs)) or np.linalg.norm(rs) <= chord_tol:
                 break
-            xn = np.clip(xs + np.linalg.lstsq(J, -rs, rcond=1e-12)[0], lo, hi)
+            xn = np.clip(xs + np.linalg.lstsq(Jb, -rs, rcond=1e-12)[0], lo, hi)
             rn = pf.resid(xn)
+            if broyden:
+                _broyden(Jb, xn - xs, rn - rs)
             if not np.linalg.norm(rn) < 0.5 * np.linalg.norm(rs):
                 break
             xs, rs = xn, rn
         if np.all(np.isfinite(rs)) and chord_tol < np.linalg.norm(rs) <= rescue:  # near: Newton proper
-            nw = newton_min_norm(pf.resid, xs, lo, hi, tol=chord_tol, f0=rs, max_iter=2, jac=pf.jac)
+            nw = newton_min_norm(pf.resid, xs, lo, hi, tol=chord_tol, f0=rs, max_iter=rescue_steps, jac=pf.jac)
             xs, rs = nw.x, nw.fun
         ok = bool(np.all(np.isfinite(rs))) and np.linalg.norm(rs) <= chord_tol
         fs = objective(xs) if ok else np.inf
