@@ -145,7 +145,7 @@ def consistent_swing(pf, x: np.ndarray, r: np.ndarray, iterations: int = 4) -> t
 
 
 def transversal_newton(pf, x: np.ndarray, r: np.ndarray, *, tol: float, v_max: float, max_iter: int = 25,
-                       chord_below: float = 1e-3) -> tuple[np.ndarray, np.ndarray, bool, str]:
+                       chord_below: float = 1e-3, lin: tuple | None = None) -> tuple[np.ndarray, np.ndarray, bool, str, tuple]:
     """Step 2 of the module doc: minimum-norm Newton steps on ``R`` (exact Jacobians) with every
     touchdown kept transversal, ``v_i <= -v_max`` (:func:`touchdown_states`, linearised; a step
     that would cross is solved with the crossing rows held on the bound,
@@ -153,24 +153,26 @@ def transversal_newton(pf, x: np.ndarray, r: np.ndarray, *, tol: float, v_max: f
     falls (or is below 1e-4: near ``R = 0`` a step along it that restores a touchdown may raise
     ``|R|`` a little, the next step takes it back). Below ``|R| = chord_below`` the last exact
     Jacobian is kept (chord steps, one stride each, the touchdowns' velocities predicted by their
-    linearisation) while each step at least halves ``|R|``. Returns the point, ``R``, success
-    (``|R| <= tol`` and every touchdown transversal) and a message."""
+    linearisation) while each step at least halves ``|R|``; ``lin`` (``(x_j, v, dv, J)`` of
+    :func:`touchdown_states` at a point ``x_j`` near ``x``) starts them with a kept one. Returns
+    the point, ``R``, success (``|R| <= tol`` and every touchdown transversal), a message and the
+    last linearisation."""
     lo, hi = pf.lo, pf.hi
     eye = np.eye(x.size)
     zero = np.zeros(x.size)
     norm = float(np.linalg.norm(r))
-    lin = None  # (x, v, dv, J) of the last exact sensitivity run
+    # (x, v, dv, J) of the last exact sensitivity run
     for it in range(max_iter):
         if lin is None:
             try:
                 _, _, v, dv, J = touchdown_states(pf, x)
             except FloatingPointError as exc:
-                return x, r, False, str(exc)
+                return x, r, False, str(exc), None
             lin = (x, v, dv, J)
         xj, vj, dv, J = lin
         v = vj + dv @ (x - xj)
         if norm <= tol and np.all(v <= -v_max * (1 - 1e-6)):
-            return x, r, True, f"converged ({it} steps)"
+            return x, r, True, f"converged ({it} steps)", lin
         s = kkt_step(eye, zero, J, r, x, lo, hi, -dv, -(v + v_max))[0]
         chord = xj is not x
         a = 1.0
@@ -185,18 +187,18 @@ def transversal_newton(pf, x: np.ndarray, r: np.ndarray, *, tol: float, v_max: f
             if chord:  # the kept Jacobian misled: a fresh one at x
                 lin = None
                 continue
-            return x, r, False, f"line search failed (|R| {norm:.1e})"
+            return x, r, False, f"line search failed (|R| {norm:.1e})", lin
         x, r, norm = xn, rn, nn
         if norm > chord_below:
             lin = None
-    return x, r, False, f"iteration limit (|R| {norm:.1e})"
+    return x, r, False, f"iteration limit (|R| {norm:.1e})", lin
 
 
 def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: float, *,
            x_ref: np.ndarray, prox: float, steps: int, v_max: float, duty_floor: float = 0.5,
            chord: int = 8, chord_tol: float = 1e-6, rescue: float = 1e-2,
-           lam: float = 1e-2, radius0: float = 1.0, broyden: bool = True, rescue_steps: int = 2
-           ) -> tuple[np.ndarray, np.ndarray, int]:
+           lam: float = 1e-2, radius0: float = 1.0, broyden: bool = True, rescue_steps: int = 2,
+           lin: tuple | None = None) -> tuple[np.ndarray, np.ndarray, int, tuple]:
     """Step 3 of the module doc from a point ``x`` on ``R = 0`` (``r = R(x)``): ``steps`` KKT
     steps of the damped Gauss-Newton model (``lam`` times the largest diagonal entry of ``A^T A``
     on the diagonal, :func:`sledmj.solvers.sqp.kkt_step`) with the inequalities linearised: every
@@ -208,8 +210,10 @@ def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: 
     (``broyden``; a step that does not halve ``|R|`` ends them; then at most ``rescue_steps``
     exact Newton steps where ``|R| <= rescue``) and accepted
     when the objective fell and no inequality went below its bound (or below where it was).
-    One exact sensitivity run per trial point (its Jacobian and touchdowns). Returns the point
-    (``|R| <= chord_tol``: the caller finishes with Newton), ``R`` there and the steps accepted."""
+    One exact sensitivity run per trial point (its Jacobian and touchdowns); ``lin`` (as
+    :func:`transversal_newton`'s) stands in for the run at ``x``. Returns the point (``|R| <=
+    chord_tol``: the caller finishes with Newton), ``R`` there, the steps accepted and the
+    linearisation at the point."""
     floor = stance_floor(pf, target, duration, duty_floor)
     lo, hi = pf.lo, pf.hi
     eye = np.eye(x.size)
@@ -218,13 +222,18 @@ def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: 
         t = pf.template_terms(z, 1.0)
         return 0.5 * float(t @ t) + 0.5 * prox**2 * float((z - x_ref) @ (z - x_ref))
 
-    def inequalities(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def inequalities(z: np.ndarray, near: tuple | None = None) -> tuple[np.ndarray, np.ndarray, tuple]:
         c, C = floor(z)
-        _, _, v, dv, Jz = touchdown_states(pf, z)
-        return np.concatenate([c, -(v + v_max)]), np.vstack([C, -dv]), Jz
+        if near is None:
+            _, _, v, dv, Jz = touchdown_states(pf, z)
+            near = (z, v, dv, Jz)
+        zj, vj, dv, _ = near
+        v = vj + dv @ (z - zj)
+        return np.concatenate([c, -(v + v_max)]), np.vstack([C, -dv]), near
 
     f = objective(x)
-    c, C, J = inequalities(x)
+    c, C, lin = inequalities(x, lin)
+    J = lin[3]
     radius = radius0
     accepted = 0
     for _ in range(steps):
@@ -257,7 +266,7 @@ def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: 
         ok = ok and fs < f
         if ok:
             try:
-                cs, Cs, Js = inequalities(xs)
+                cs, Cs, lin_s = inequalities(xs)
             except FloatingPointError:
                 ok = False
             else:
@@ -265,16 +274,17 @@ def polish(pf, x: np.ndarray, r: np.ndarray, target: Sequence[float], duration: 
         if not ok:
             radius = 0.5 * min(radius, size)
             continue
-        x, r, f, c, C, J = xs, rs, fs, cs, Cs, Js
+        x, r, f, c, C, lin = xs, rs, fs, cs, Cs, lin_s
+        J = lin[3]
         accepted += 1
         if size >= radius:
             radius *= 1.5
-    return x, r, accepted
+    return x, r, accepted, lin
 
 
 def consistent_periodic(pf, target: Sequence[float], duration: float, *, tol: float, max_newton: int = 25,
                         swing_iterations: int = 4, polish_steps: int = 6, prox: float = 1e-3, v_max: float = 0.2,
-                        duty_floor: float = 0.5, lam: float = 1e-2) -> ConsistentResult:
+                        duty_floor: float = 0.5, lam: float = 1e-2, reuse: bool = True) -> ConsistentResult:
     """The three steps of the module doc from ``pf.x0``; ``tol`` bounds ``|R|`` (the Newton steps
     aim at ``0.3 tol``); ``v_max``: the touchdowns' least downward foot speed (model units);
     ``polish_steps=0`` stops after Newton."""
@@ -285,16 +295,17 @@ def consistent_periodic(pf, target: Sequence[float], duration: float, *, tol: fl
     history = [float(np.linalg.norm(r))]
     x, r = consistent_swing(pf, x0, r, swing_iterations)
     history.append(float(np.linalg.norm(r)))
-    x, r, ok, message = transversal_newton(pf, x, r, tol=0.3 * tol, v_max=v_max, max_iter=max_newton)
+    x, r, ok, message, lin = transversal_newton(pf, x, r, tol=0.3 * tol, v_max=v_max, max_iter=max_newton)
     history.append(float(np.linalg.norm(r)))
     t0 = float(np.linalg.norm(pf.template_terms(x, 1.0)))
     done = 0
     if ok and polish_steps > 0:
-        xp, rp, done = polish(pf, x, r, target, duration, x_ref=x0, prox=prox, steps=polish_steps, v_max=v_max,
-                              duty_floor=duty_floor, lam=lam)
+        xp, rp, done, lin = polish(pf, x, r, target, duration, x_ref=x0, prox=prox, steps=polish_steps, v_max=v_max,
+                                   duty_floor=duty_floor, lam=lam, lin=lin if reuse else None)
         fin = True
-        if np.linalg.norm(rp) > 0.3 * tol:  # Newton with fresh Jacobians (touchdowns held transversal)
-            xp, rp, fin, _ = transversal_newton(pf, xp, rp, tol=0.3 * tol, v_max=v_max, max_iter=max_newton)
+        if np.linalg.norm(rp) > 0.3 * tol:  # Newton (touchdowns held transversal), from the polish's Jacobian
+            xp, rp, fin, _, _ = transversal_newton(pf, xp, rp, tol=0.3 * tol, v_max=v_max, max_iter=max_newton,
+                                                   lin=lin if reuse else None)
         if fin:
             x, r = xp, rp
         else:  # Newton's point (the polish's did not get back onto R = 0)
