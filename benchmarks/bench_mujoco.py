@@ -4,6 +4,8 @@
     python benchmarks/bench_mujoco.py --convergence [--case NAME ...]   (the README's table)
     python benchmarks/bench_mujoco.py --profile [--repeat 7] [--preset fast]   (where a stride's CPU time goes)
     python benchmarks/bench_mujoco.py --convergence --preset fast   (the table with a preset's other settings)
+    python benchmarks/bench_mujoco.py --convergence --before   (with the settings before dt 1.6e-3)
+    python benchmarks/bench_mujoco.py --checks   (the default's gates for the settings tried)
     python benchmarks/bench_mujoco.py --fd-jacobian [--repeat 3]   (a fit's differences, batched or not)
 
 Each configuration simulates each case (a pinned gallop over two strides, or a committed result
@@ -43,23 +45,27 @@ from sledmj.engines.mujoco import PRESETS, MujocoEngine
 from sledmj.validation import compare, pinned_gallop
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The defaults until issue 15's last step (dt 1e-3, contact time constant 2 steps = 2e-3, 8 PGS sweeps).
+BEFORE = dict(timestep=1e-3, contact_steps=2.0, iterations=8)
 #: The settings of the engine before events were applied inside steps (README, 3aa38f0).
-EARLIER = dict(timestep=5e-4, solver="newton", contact_dampratio=4.0, leg_stop="limit", adaptive_blocks=False,
-               block_steps=40)
+EARLIER = dict(timestep=5e-4, solver="newton", contact_steps=2.0, iterations=8, contact_dampratio=4.0, leg_stop="limit",
+               adaptive_blocks=False, block_steps=40)
 VARIANTS: list[tuple[str, dict]] = [
-    ("defaults (dt 1e-3, PGS, ratio 2, spring stop, cut blocks)", {}),
+    ("defaults (dt 1.5e-3, contact tc 2e-3 = 4/3 steps, 20 PGS sweeps)", {}),
+    ("defaults before (dt 1e-3, contact 2 steps, 8 PGS sweeps)", BEFORE),
     ("earlier settings (dt 5e-4, Newton, ratio 4, limit, blocks 40)", EARLIER),
-    ("dt 5e-4", {"timestep": 5e-4}),
-    ("dt 2e-3", {"timestep": 2e-3}),
-    ("preset 'fast' (dt 2e-3, 20 PGS sweeps, liftoff arm 1e-3 l)", PRESETS["fast"]),
-    ("dt 1.5e-3", {"timestep": 1.5e-3}),
+    ("dt 5e-4, contact 2 steps, 8 sweeps", {**BEFORE, "timestep": 5e-4}),
+    ("dt 2e-3, contact 2 steps, 8 sweeps", {**BEFORE, "timestep": 2e-3}),
+    ("preset 'fast' (dt 2e-3, contact 2 steps, 20 PGS sweeps, liftoff arm 1e-3 l)", PRESETS["fast"]),
+    ("dt 1.5e-3, contact 2 steps, 8 sweeps", {**BEFORE, "timestep": 1.5e-3}),
+    ("dt 1.6e-3, contact tc 2e-3 (5/4 steps), 20 PGS sweeps", dict(timestep=1.6e-3, contact_steps=1.25)),
     ("solver Newton", {"solver": "newton"}),
     ("leg stop: limit row", {"leg_stop": "limit"}),
     ("fixed blocks of 40", {"adaptive_blocks": False, "block_steps": 40}),
     ("damping ratio 4", {"contact_dampratio": 4.0}),
     ("integrator rk4", {"integrator": "rk4"}),
 ]
-QUICK = {VARIANTS[0][0], VARIANTS[1][0]}
+QUICK = {VARIANTS[0][0], VARIANTS[1][0], VARIANTS[2][0]}
 DEFAULT_CASES = ("individual_2_RotL", "ind1-rotl-tranr")
 
 
@@ -106,10 +112,10 @@ class Counter:
 
 CONVERGENCE_CASES = ("ind1-rotl", "ind2-rotl", "ind1-rotl-tranr", "ind1-tranr-rotl", "individual_2_RotL",
                      "individual_2_TranR")
-CONVERGENCE_DTS = (2e-3, 1e-3, 5e-4, 2.5e-4, 1e-4)
+CONVERGENCE_DTS = (2e-3, 1.6e-3, 1e-3, 5e-4, 2.5e-4, 1e-4)
 
 
-def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, rough_dt=1e-3, **kw) -> str:
+def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, rough_dt=1.6e-3, **kw) -> str:
     """Markdown: per case and timestep, the largest event error against the analytic engine (% of
     its stride, over every stride) / tugline R^2; and the events' roughness in the step: the
     largest second difference of any event time over six timesteps dt (1 ... 1.01), % of a stride
@@ -132,6 +138,55 @@ def convergence_table(names, dts=CONVERGENCE_DTS, engine_class=MujocoEngine, rou
         rough = np.abs(np.diff(ev, 2, axis=0)).max() / ref.events[0, -1]
         lines.append(f"| {name}{'' if (ROOT / 'fitting' / 'results' / f'{name}.json').is_file() else ' (gallop)'}, {k} "
                      f"stride{'s' if k > 1 else ''} | " + " | ".join(cells) + f" | {100 * rough:.4f} % |")
+    return "\n".join(lines)
+
+
+#: Settings tried for the default (``--checks``): the defaults before, timesteps with the contacts'
+#: time constant in steps (2) or held at 2e-3, and the fast preset.
+CANDIDATES: list[tuple[str, dict]] = [
+    ("defaults", {}),
+    ("before: dt 1e-3, contact 2 steps, 8 sweeps", BEFORE),
+    *[(f"dt {dt:g}, contact 2 steps, 20 sweeps", dict(timestep=dt, contact_steps=2.0, iterations=20))
+      for dt in (1.25e-3, 1.5e-3, 1.75e-3, 2e-3)],
+    *[(f"dt {dt:g}, contact tc 2e-3 ({2e-3 / dt:.3g} steps), 20 sweeps", dict(timestep=dt, contact_steps=2e-3 / dt,
+                                                                                  iterations=20))
+      for dt in (1.5e-3, 1.6e-3, 1.75e-3)],
+    ("dt 1.6e-3, contact tc 2e-3, 8 sweeps", dict(iterations=8)),
+    ("preset 'fast'", PRESETS["fast"]),
+    ("preset 'fast', integrator implicitfast", {**PRESETS["fast"], "integrator": "implicitfast"}),
+]
+
+
+def checks_table(candidates=CANDIDATES) -> str:
+    """Markdown: per setting, the gates a default must pass besides ``validate``: the pinned two-stride
+    gallops of the convergence table (< 0.5 % of a stride), three committed results, and the authors'
+    Octave run of P3_Individual_2_TR with their swing option (largest event error over its stride, < 1e-3)."""
+    from sledmj.config import folder
+    from sledmj.io.anchor import load_anchor
+    from sledmj.model.layout import N_EVENT_COLUMNS, T_STRIDE
+
+    names = ["individual_2_RotL", "individual_2_TranR", "ind1-rotl-tranr", "ind2-rotl", "ind1-tranr-rotl"]
+    cases = [(n, *load_case(n)) for n in names]
+    refs = [AnalyticEngine().simulate(m, s0, k) for _, m, s0, k in cases]
+    ref_dir = folder("reference")
+    octave = None
+    if (ref_dir / "octave-runs" / "P3_Individual_2_TR.npz").is_file():
+        sol = load_anchor(ref_dir / "anchor-solutions" / "P3_Individual_2_TR.mat")
+        p = np.load(ref_dir / "octave-runs" / "P3_Individual_2_TR.npz")["P"][0, :N_EVENT_COLUMNS]
+        octave = (sol.model, sol.state0, p, T_STRIDE)
+    lines = ["| setting | " + " | ".join(names) + " | Octave run |", "|---|" + "---|" * (len(names) + 1)]
+    for label, kw in candidates:
+        eng, cells = MujocoEngine(**kw), []
+        for (name, m, s0, k), ref in zip(cases, refs):
+            tr = eng.simulate(m, s0, k)
+            cells.append(f"{100 * compare(ref, tr, m).event_error_max:.3f} %" if tr.success else "failed")
+        if octave is None:
+            cells.append("(no reference)")
+        else:
+            m, s0, p, t = octave
+            tr = eng.simulate(m, s0, 1)
+            cells.append(f"{np.abs((tr.events[0] - p) / p[t]).max():.2e}" if tr.success else "failed")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -228,6 +283,8 @@ def main(argv=None) -> int:
     p.add_argument("--convergence", action="store_true", help="print the convergence-with-dt table instead")
     p.add_argument("--profile", action="store_true", help="print where the defaults' CPU time goes instead")
     p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="--profile/--convergence: that preset's settings")
+    p.add_argument("--checks", action="store_true", help="print the default's gates for the CANDIDATES settings instead")
+    p.add_argument("--before", action="store_true", help="--convergence: the settings before dt 1.6e-3 (BEFORE)")
     p.add_argument("--fd-jacobian", action="store_true", help="time a MuJoCo fit's differences, batched or not")
     args = p.parse_args(argv)
     if args.fd_jacobian:
@@ -235,6 +292,10 @@ def main(argv=None) -> int:
         for name in args.case or ["ind1-tranr-rotl-mujoco"]:
             print(fd_jacobian_timing(name, args.repeat))
         print(f"load average at the end {os.getloadavg()[0]:.2f}")
+        return 0
+    if args.checks:
+        print(f"event error (max over strides, % of a stride) against the analytic engine; mujoco {mujoco.__version__}")
+        print(checks_table())
         return 0
     if args.profile:
         names = args.case or list(DEFAULT_CASES)
@@ -248,11 +309,16 @@ def main(argv=None) -> int:
         if args.preset:
             print(f"preset {args.preset!r}: {PRESETS[args.preset]}")
         kw = {k: v for k, v in PRESETS[args.preset].items() if k != "timestep"} if args.preset else {}
-        print(convergence_table(names, rough_dt=PRESETS[args.preset]["timestep"] if args.preset else 1e-3, **kw))
+        if args.before:
+            print(f"the settings before: {BEFORE}")
+            kw = {k: v for k, v in BEFORE.items() if k != "timestep"}
+        print(convergence_table(names, rough_dt=PRESETS[args.preset]["timestep"] if args.preset else 1e-3 if args.before
+                                else 1.6e-3, **kw))
         if args.baseline_rev:
             print(f"\nthe engine at {args.baseline_rev} (its settings but the timestep):")
             Old = baseline_engine_class(args.baseline_rev)
-            print(convergence_table(names, engine_class=Old, solver="newton", contact_dampratio=4.0, leg_stop="limit"))
+            print(convergence_table(names, engine_class=Old, rough_dt=1e-3, solver="newton", contact_steps=2.0,
+                                    contact_dampratio=4.0, leg_stop="limit"))
         return 0
 
     names = args.case or list(DEFAULT_CASES)
@@ -303,13 +369,14 @@ def main(argv=None) -> int:
                 run.simulate(None, s0.vector, k)
             r["wall_r"].append((time.perf_counter() - w0) / strides)
             r["cpu_r"].append((time.process_time() - c0) / strides)
-    head = (f"{'configuration':62s} {'wall':>6s} {'CPU':>6s} {'runner':>7s} {'r. CPU':>7s} {'steps':>6s} {'rolled':>6s}"
+    lw = max(62, *(len(r["label"]) for r in rows))
+    head = (f"{'configuration':{lw}s} {'wall':>6s} {'CPU':>6s} {'runner':>7s} {'r. CPU':>7s} {'steps':>6s} {'rolled':>6s}"
             f" {'events':>8s}")
     print(head + "\n" + "-" * len(head))
     for r in rows:
         med = {k: 1e3 * float(np.median(r[k])) for k in ("wall", "cpu", "wall_r", "cpu_r")}
         acc = f"{100 * r['events']:7.3f}%" if r["ok"] else "  FAILED"
-        print(f"{r['label']:62s} {med['wall']:6.1f} {med['cpu']:6.1f} {med['wall_r']:7.1f} {med['cpu_r']:7.1f}"
+        print(f"{r['label']:{lw}s} {med['wall']:6.1f} {med['cpu']:6.1f} {med['wall_r']:7.1f} {med['cpu_r']:7.1f}"
               f" {r['steps']:6.0f} {r['rolled']:6.0f} {acc}")
     load1 = os.getloadavg()
     print(f"ms per stride (medians); runner: compiled model reused; load average at the end {load1[0]:.2f} "

@@ -18,21 +18,24 @@
 
   <!--
     gravity = (sin theta_s, 0, -cos theta_s) with theta_s = 0.1 (Table I).
-    timestep 1e-3: the engine locates touchdowns, liftoffs and apexes inside a step (a sub-step to
-    the instant), so the step is set by the contacts' softness, not by where events fall. Contact
-    and leg-stop time constants are 2 steps (MuJoCo's floor) with damping ratio 2. Euler: nothing
-    is damped except by constraints, so semi-implicit Euler equals implicitfast. Elliptic cones
-    with a large impratio make friction nearly rigid (the model's feet do not slip). PGS: a few
-    sweeps solve these few rows (Newton spends ~28 line-search evaluations a step on them).
-    The engine's "fast" preset (MujocoEngine.preset("fast")) runs timestep 2e-3 with 20 sweeps and
-    arms a stance leg for liftoff only past 1e-3 l of compression: 8.8 against 12.9 ms a stride,
-    within 0.27 % of a stride on every validation case, but not the default (it misses a pinned
-    two-stride gallop and the MuJoCo fits made at 1e-3). Measurements: docs/mujoco-model.md,
-    sections 3-4.
+    timestep 1.6e-3: the engine locates touchdowns, liftoffs and apexes inside a step (a sub-step
+    to the instant), so the step is set by the integrator's error and the contacts' softness, not
+    by where events fall. Contacts (and the leg stop) have the time constant 2e-3 (1.25 steps; the
+    refsafe flag, which would clamp it to 2 steps, is off) with damping ratio 2: the same contact as
+    at the earlier default timestep 1e-3 (2 steps), so a foot sinks as deep at its liftoff. Euler:
+    nothing is damped except by constraints, so semi-implicit Euler equals implicitfast. Elliptic
+    cones with a large impratio make friction nearly rigid (the model's feet do not slip). PGS, 20
+    sweeps: friction at the edge of the cone converges (it stops at its tolerance where it has).
+    The engine's "fast" preset (MujocoEngine.preset("fast")) runs timestep 2e-3, 2 steps to the
+    contact's time constant, 20 sweeps, and arms a stance leg for liftoff only past 1e-3 l of
+    compression: faster still, but it misses a pinned two-stride gallop and the authors' Octave
+    run. Measurements: docs/mujoco-model.md, sections 3-4.
   -->
-  <option timestep="1e-3" integrator="Euler" gravity="0.0998334 0 -0.9950042"
-          cone="elliptic" impratio="100" solver="PGS" iterations="8" ls_iterations="50"
-          tolerance="1e-8"/>
+  <option timestep="1.6e-3" integrator="Euler" gravity="0.0998334 0 -0.9950042"
+          cone="elliptic" impratio="100" solver="PGS" iterations="20" ls_iterations="50"
+          tolerance="1e-8">
+    <flag refsafe="disable"/>
+  </option>
 
   <visual>
     <global offwidth="1920" offheight="1080"/>

@@ -84,6 +84,8 @@ class TestStandaloneXML:
             np.testing.assert_allclose(getattr(m_py, field), getattr(m_xml, field), atol=1e-7, err_msg=field)
         np.testing.assert_allclose(m_py.opt.gravity, m_xml.opt.gravity, atol=1e-7)
         assert m_py.opt.timestep == m_xml.opt.timestep
+        assert m_py.opt.iterations == m_xml.opt.iterations
+        assert m_py.opt.disableflags == m_xml.opt.disableflags  # refsafe off: contacts at 1.25 steps
         np.testing.assert_allclose(m_py.actuator_biasprm, m_xml.actuator_biasprm, atol=1e-7)
 
 
@@ -109,13 +111,24 @@ class TestParametersFromModel:
         assert m.tendon_stiffness[m.tendon("tugline").id] == pytest.approx(7.0)
         np.testing.assert_allclose(m.tendon_lengthspring[m.tendon("tugline").id], [0.0, 2.5])
         assert m.actuator_biasprm[0][0] == pytest.approx(-0.2 * math.cos(0.05))
-        assert m.geom_solref[m.geom("BL_foot").id][0] == pytest.approx(2 * 2.5e-4)
+        assert m.geom_solref[m.geom("BL_foot").id][0] == pytest.approx(s.contact_steps * 2.5e-4)  # in steps
         assert m.body_mass[m.body("BL_foot").id] == pytest.approx(2e-4)
 
-    @pytest.mark.parametrize("bad", [dict(foot_mass=0.0), dict(timestep=-1e-3), dict(solver="magic"), dict(contact_steps=1)])
+    @pytest.mark.parametrize("bad", [dict(foot_mass=0.0), dict(timestep=-1e-3), dict(solver="magic"), dict(contact_steps=0.5)])
     def test_bad_settings_are_refused(self, bad):
         with pytest.raises(ValueError):
             PhysicsSettings(**bad)
+
+    def test_a_contact_under_two_steps_switches_refsafe_off(self):
+        """MuJoCo clamps a time constant to 2 steps unless refsafe is off: the default 1.25 steps at
+        dt 1.6e-3 is the time constant 2e-3 itself, and 2 steps or more keep refsafe on."""
+        refsafe = int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
+        m = compile_model(Model.default())
+        assert m.opt.disableflags & refsafe
+        np.testing.assert_allclose(m.geom_solref[m.geom("BL_foot").id], [2e-3, 2.0], rtol=1e-12)
+        m2 = compile_model(Model.default(), PhysicsSettings(timestep=1e-3, contact_steps=2.0))
+        assert not m2.opt.disableflags & refsafe
+        np.testing.assert_allclose(m2.geom_solref[m2.geom("BL_foot").id], [2e-3, 2.0], rtol=1e-12)
 
 
 class TestTugline:

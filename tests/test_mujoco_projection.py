@@ -36,18 +36,23 @@ def test_the_mujoco_event_rows_are_the_liftoff_penetration():
     td = np.array([n.endswith("_TD") for n in names])
     # every foot lifts off below the ground (sunk into the soft contact), every touchdown is located
     assert np.all(r[:, lo] < -5e-5) and np.all(r[:, lo] > -5e-4)
-    assert np.abs(r[:, td]).max() < 2e-5
+    # (a touchdown's row is the located crossing's error after one secant step, ~dt^2: < 8e-6 at
+    # dt 1e-3, 2.7e-5 at the default 1.6e-3, a tenth of a liftoff's sink)
+    assert np.abs(r[:, td]).max() < 4e-5
     assert np.linalg.norm(r[:, lo]) > 0.95 * np.linalg.norm(r)  # the liftoff rows are the whole |R|
 
 
 @pytest.mark.slow
-def test_the_projection_on_mujoco_trades_the_fit_for_the_floor():
+def test_the_projection_on_mujoco_stops_at_the_engines_floor():
     p = _problem("ind1-tranr-rotl-mujoco", "transition")
     x = p.x0()
-    # the projection lowers |R| only by moving far from the fit: three steps take 9 % off |R| and
-    # put R2_w from 0.985 below 0 (its runs succeed: a reused model no longer loses its contacts)
+    # |R| is the feet's sink at liftoff: the linearised step cannot take it far below itself, so the
+    # projection names the engine's floor and stops near the fit (the fit at dt 1e-3 was moved by
+    # three steps to 9 % less |R| at R2_w below 0; the refit at dt 1.6e-3 stops after two, |R|
+    # 5.015e-4 -> 5.015e-4, R2_w 0.98744 -> 0.98727, its runs succeed)
     before = p.evaluate(x)
     res = project(p, x, max_iter=3)
     after = p.evaluate(res.x)
-    assert res.norm_after < res.norm_before and after.success
-    assert after.scores.R2_w < before.scores.R2_w - 0.5
+    assert "the engine's floor" in res.message and after.success
+    assert 0.99 * res.norm_before < res.norm_after <= res.norm_before
+    assert abs(after.scores.R2_w - before.scores.R2_w) < 1e-3

@@ -53,10 +53,11 @@ from sledmj.model import Model, Schedule, State, Trajectory
 from sledmj.model.schedule import legs_in_stance_at_start
 
 #: Named settings (keywords of :class:`MujocoEngine`, :meth:`MujocoEngine.preset`). ``"fast"``: dt 2e-3
-#: (half the steps), 20 PGS sweeps (the friction of feet at the edge of the cone converges) and a
-#: stance leg armed for liftoff only past 1e-3 l of compression (a light foot's rebound in the
-#: softer contact is no liftoff). Measured speed and the cases it fails: docs/mujoco-model.md section 4.
-PRESETS: dict[str, dict] = {"fast": dict(timestep=2e-3, iterations=20, liftoff_arm=1e-3)}
+#: with the contact's time constant 2 steps (4e-3), 20 PGS sweeps (the friction of feet at the edge
+#: of the cone converges) and a stance leg armed for liftoff only past 1e-3 l of compression (a light
+#: foot's rebound in the softer contact is no liftoff). Measured speed and the cases it fails:
+#: docs/mujoco-model.md sections 3.1 and 4.
+PRESETS: dict[str, dict] = {"fast": dict(timestep=2e-3, contact_steps=2.0, iterations=20, liftoff_arm=1e-3)}
 
 #: Parameters the compiled model does not depend on (the swing stiffnesses are set at each run's start).
 _RUNTIME_PARAMETERS = ("k_pre_", "k_swing_")
@@ -90,9 +91,10 @@ class MujocoEngine:
     foot_mass: mass of each foot; the analytic model is the limit ``foot_mass -> 0``; 1e-4 puts
         the events within 0.035-0.09 % of a stride of the analytic engine at dt 1e-4, about
         linear in the foot mass (``docs/mujoco-model.md``).
-    timestep: MuJoCo step; 1e-3 keeps every committed result within 0.17 % of a stride of the
-        analytic engine and the sensitive two-stride gallops within 0.36 %
-        (``python benchmarks/bench_mujoco.py --convergence``).
+    timestep: MuJoCo step; 1.6e-3 (with the contacts' time constant 2e-3, ``contact_steps`` 1.25,
+        and 20 PGS sweeps) keeps every committed result within 0.19 % of a stride of the analytic
+        engine, the sensitive two-stride gallops within 0.44 % and the authors' Octave run within
+        8.1e-4 (``python benchmarks/bench_mujoco.py --convergence``, ``python -m sledmj.validate``).
     sample_interval: spacing of the regular output samples (events, twice, and stride ends are
         always samples).
     block_steps: the most steps of one native rollout call.
@@ -100,8 +102,8 @@ class MujocoEngine:
         has ``block_steps`` steps): fewer steps computed and thrown away after an event.
     max_stride_time: a stride that has not ended after this long fails.
     Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact, resets).
-    :meth:`preset` gives the named settings of :data:`PRESETS` (``"fast"``: dt 2e-3, ~30 % less CPU
-    a stride, within 0.27 % of a stride on the validation cases; not the default, see there).
+    :meth:`preset` gives the named settings of :data:`PRESETS` (``"fast"``: dt 2e-3, ~15 % less CPU
+    a stride than the defaults, within 0.27 % of a stride on the validation cases; not the default, see there).
 
     Only the forward mode exists (:attr:`capabilities`): with a ``schedule``, :meth:`simulate`
     raises :class:`~sledmj.errors.UnsupportedError` (a physics engine cannot put a foot on the
@@ -112,7 +114,7 @@ class MujocoEngine:
     capabilities: ClassVar[Capabilities] = Capabilities(modes=("forward",), derivatives=False, dense_output=False,
                                                         tolerance=False, stance_at_start=False)
 
-    def __init__(self, *, foot_mass: float = 1e-4, timestep: float = 1e-3, sample_interval: float = 1e-2,
+    def __init__(self, *, foot_mass: float = 1e-4, timestep: float = 1.6e-3, sample_interval: float = 1e-2,
                  block_steps: int = 100, adaptive_blocks: bool = True, max_stride_time: float = 5.0, **physics):
         self.settings = PhysicsSettings(foot_mass=foot_mass, timestep=timestep, **physics)
         if not sample_interval > 0:

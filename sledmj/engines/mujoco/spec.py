@@ -50,13 +50,22 @@ def mjcf_candidates(module_file: Path | str = __file__) -> list[Path]:
     """Where :func:`mjcf_path` looks, in order: ``$SLEDMJ_MJCF``; ``models/`` of the source tree;
     ``share/sledmj/models/`` under each directory above the installed package (the install
     prefix of a venv, ``--prefix`` or ``--user`` install); under ``sysconfig``'s data paths."""
-    import sysconfig
-
     env = os.environ.get(MJCF_ENV)
     out = [Path(env)] if env else []
-    module_file = Path(module_file).resolve()
-    out.append(module_file.parents[3] / "models" / "quad_load.xml")
-    package = module_file.parents[2]  # .../site-packages/sledmj
+    out += _install_candidates(str(module_file))
+    seen: set[Path] = set()
+    return [p for p in out if not (p in seen or seen.add(p))]
+
+
+@lru_cache(maxsize=8)
+def _install_candidates(module_file: str) -> tuple[Path, ...]:
+    """The candidates that do not depend on the environment (resolved once: ``sysconfig`` and
+    ``Path.resolve`` cost ~1 ms, a tenth of a MuJoCo stride, on every model build)."""
+    import sysconfig
+
+    path = Path(module_file).resolve()
+    out = [path.parents[3] / "models" / "quad_load.xml"]
+    package = path.parents[2]  # .../site-packages/sledmj
     out += [up / INSTALLED_MJCF for up in list(package.parents)[:5]]
     for scheme in (None, f"{os.name}_user"):
         try:
@@ -64,8 +73,7 @@ def mjcf_candidates(module_file: Path | str = __file__) -> list[Path]:
         except KeyError:
             continue
         out.append(Path(data) / INSTALLED_MJCF)
-    seen: set[Path] = set()
-    return [p for p in out if not (p in seen or seen.add(p))]
+    return tuple(out)
 
 
 def mjcf_path() -> Path:
@@ -87,8 +95,9 @@ class PhysicsSettings:
     foot_mass: mass of each foot [m]; the model's massless leg is the limit ``foot_mass -> 0``.
     timestep: integration step [sqrt(l0/g)].
     integrator, cone, solver, iterations, ls_iterations, tolerance, impratio: ``mjOption`` fields.
-    contact_steps: time constant of foot contacts and leg stops, in timesteps (MuJoCo's
-        ``refsafe`` floor is 2).
+    contact_steps: time constant of foot contacts and leg stops, in timesteps; below 2 (MuJoCo's
+        ``refsafe`` floor) the refsafe flag is switched off. The default 1.25 at dt 1.6e-3 is the
+        time constant 2e-3, as 2 steps at the earlier default dt 1e-3 (docs/mujoco-model.md section 3).
     contact_dampratio: their damping ratio (2: a foot stopped at its touchdown instant does not
         bounce, and sinks a quarter as deep as at 4, since the reference stiffness goes as 1/ratio^2).
     solimp: impedance (d0, dwidth, width) of contacts and leg stops.
@@ -108,15 +117,15 @@ class PhysicsSettings:
     """
 
     foot_mass: float = 1e-4
-    timestep: float = 1e-3
+    timestep: float = 1.6e-3
     integrator: str = "euler"
     cone: str = "elliptic"
     solver: str = "pgs"
-    iterations: int = 8
+    iterations: int = 20
     ls_iterations: int = 50
     tolerance: float = 1e-8
     impratio: float = 100.0
-    contact_steps: float = 2.0
+    contact_steps: float = 1.25
     contact_dampratio: float = 2.0
     solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     friction: float = 2.0
@@ -135,8 +144,8 @@ class PhysicsSettings:
         for name, table in (("integrator", _INTEGRATORS), ("cone", _CONES), ("solver", _SOLVERS)):
             if getattr(self, name) not in table:
                 raise ParameterError(f"{name} must be one of {', '.join(table)}, got {getattr(self, name)!r}")
-        if self.contact_steps < 2:
-            raise ParameterError(f"contact_steps must be >= 2 (MuJoCo clamps time constants to 2 steps), got {self.contact_steps}")
+        if not self.contact_steps >= 1:
+            raise ParameterError(f"contact_steps must be >= 1 (below 2 MuJoCo's refsafe clamp is switched off), got {self.contact_steps}")
         if self.leg_stop not in ("spring", "limit"):
             raise ParameterError(f"leg_stop must be 'spring' or 'limit', got {self.leg_stop!r}")
         if not self.stop_steps >= 0.5:
@@ -186,6 +195,9 @@ def build_spec(model: Model, settings: PhysicsSettings = PhysicsSettings(), *, p
     opt.ls_iterations = settings.ls_iterations
     opt.tolerance = settings.tolerance
     opt.impratio = settings.impratio
+    # below 2 steps MuJoCo's refsafe would clamp the contacts' time constant to 2 steps
+    refsafe = int(mujoco.mjtDisableBit.mjDSBL_REFSAFE)
+    opt.disableflags = opt.disableflags | refsafe if settings.contact_steps < 2 else opt.disableflags & ~refsafe
 
     solref = [settings.contact_steps * dt, settings.contact_dampratio]
     solimp = [*settings.solimp, 0.5, 2.0]
