@@ -79,6 +79,7 @@ VARIANTS: dict[str, dict] = {
     "direct": {},
     "sqp": {"method": "sqp"},  # the default's homotopy, then the orbit nearest the template (sledmj.solvers.nearest)
     "consistent": {"method": "consistent"},  # no homotopy: consistent swing, transversal Newton, polish (solvers.consistent)
+    "consistent-10": {"method": "consistent", "polish_steps": 10},  # the same, 10 polish steps instead of 6
 }
 
 BUILT_GUESS = ("'from the built guess': Table-I default parameters (Model.default()), the apex state and event\n"
@@ -121,7 +122,7 @@ def periodic_section(variants) -> None:
           " cold start; direct: exact Newton on R alone, no template pull; sqp: the default, then from its orbit the\n"
           " constrained least squares min |timing - template|^2 + 0.01^2 |x - guess|^2 s.t. R = 0 (the SQP's CPU\n"
           " in the last run); consistent: no homotopy, the guess's swing legs made consistent, exact Newton with\n"
-          " transversal touchdowns, 6 polish steps towards the nearest orbit; timing rms: distance of the orbit's\n"
+          " transversal touchdowns, 6 polish steps towards the nearest orbit (consistent-10: 10); timing rms: distance of the orbit's\n"
           " events to the template's, stride fractions; strides: simulated; jac: exact Jacobians; runs: attempts;\n"
           " failed: CPU s of attempts that did not converge: a schedule retried, or a refinement given up;\n"
           " adm: admissible as sledmj.validation.inadmissible says, checked after the timing)")
@@ -191,7 +192,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=50)
     ap.add_argument("--jitter", type=int, default=6, metavar="N",
                     help="periodic solves from N starts: the built guess with its state scaled by 1 + 1e-6 N(0, 1)")
-    ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp,consistent", metavar="V,V",
+    ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp,consistent,consistent-10", metavar="V,V",
                     help=f"periodic-solve variants, in the same run (of {', '.join(VARIANTS)}; empty: none)")
     ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
     ap.add_argument("--compare-sqp", action="store_true",

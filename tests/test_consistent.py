@@ -98,3 +98,14 @@ def test_consistent_method_needs_exact_jacobians():
     g = TEMPLATES[1].gaits["RotR"]
     with pytest.raises(ValueError, match="consistent"):
         solve_periodic_once(Model.default(), g.timing_mean, g.duration_mean, method="consistent", jacobian="fd")
+
+
+def test_the_polish_moves_the_orbit_towards_the_template():
+    """The polish lowers the timing distance (both orbits periodic, admissible, same gallop)."""
+    g = TEMPLATES[1].gaits["RotR"]
+    kw = dict(force_mean=float(np.mean(g.force_mean)), method="consistent")
+    raw = solve_periodic_once(Model.default(), g.timing_mean, g.duration_mean, polish_steps=0, **kw)
+    done = solve_periodic_once(Model.default(), g.timing_mean, g.duration_mean, **kw)
+    assert raw.success and done.success and raw.gait == done.gait == "RotR"
+    assert done.timing_rms < 0.6 * raw.timing_rms
+    assert inadmissible(raw.solution) == "" and inadmissible(done.solution) == ""

@@ -351,6 +351,7 @@ def solve_periodic_once(
     engine: Engine | None = None,
     name: str = "",
     sqp_start: np.ndarray | None = None,
+    polish_steps: int = 6,
 ) -> PeriodicResult:
     """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
 
@@ -387,7 +388,8 @@ def solve_periodic_once(
     "Periodic solve"). ``method="consistent"``: no homotopy; the built guess's swing legs made
     consistent, exact Newton, a short polish towards the orbit nearest the template
     (:mod:`sledmj.solvers.consistent`; exact Jacobians only; with :func:`solve_periodic`, one
-    level with every parameter of ``free_params`` free, the default's levels if it fails).
+    level with every parameter of ``free_params`` free, the default's levels if it fails);
+    ``polish_steps``: its polish's steps (more: nearer the template, slower).
     """
     if free_params is None:
         free_params = DEFAULT_FREE
@@ -407,7 +409,7 @@ def solve_periodic_once(
     elif method == "sqp" and sqp_start is not None:
         x, history = np.clip(np.asarray(sqp_start, dtype=float), lo, hi), []
     elif method == "consistent":
-        cs = consistent_periodic(pf, target, duration, tol=tol, max_newton=max_newton)
+        cs = consistent_periodic(pf, target, duration, tol=tol, max_newton=max_newton, polish_steps=polish_steps)
         x, history = cs.x, cs.history
     elif method in ("broyden", "sqp"):
         x, J, r = x0, None, None
