@@ -110,8 +110,10 @@ def direct_newton(g, fm: float):
     return rn, rms, gait_of_timing(tv), pf.count[0], pf.jac_count[0], msg
 
 
-def periodic_section(variants) -> None:
-    """Every gallop of both dogs' committed templates, each variant in turn, CPU and wall time."""
+def periodic_section(variants, radius: bool = False) -> None:
+    """Every gallop of both dogs' committed templates, each variant in turn, CPU and wall time
+    (``radius``: also each orbit's spectral radius, :func:`sledmj.stability.floquet.floquet`,
+    computed outside the timed call)."""
     g0 = load_templates(ROOT / "fitting" / "templates" / "individual_1.json").gaits["RotR"]
     for kw in ({}, {"jacobian": "fd"}):  # warm-up: compile/load every kernel the solves call
         solve_periodic(Model.default(), g0.timing_mean, g0.duration_mean, free_params=("mu",), max_newton=1,
@@ -147,6 +149,10 @@ def periodic_section(variants) -> None:
                         msg += f" (SQP {r.runs[-1]['cpu_s']:.2f} s)"
                 cpu, wall = time.process_time() - c0, time.perf_counter() - w0
                 adm = "-" if sol is None else ("yes" if not inadmissible(sol) else "no")
+                if radius and sol is not None:
+                    from sledmj.stability.floquet import floquet
+
+                    msg = f"rho {floquet(sol.model, sol.state0).spectral_radius:.2f}; {msg}"
                 print(f"  ind{ind} {gait:6s} {label:11s} {cpu:6.2f} {wall:6.2f} {rn:8.1e} {got:5s} {rms:10.4f} "
                       f"{nsim:7d} {njac:4d} {runs:4d} {lost:6.2f} {adm:>3s}  {msg}", flush=True)
 
@@ -195,6 +201,8 @@ def main() -> None:
     ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp,consistent,consistent-10", metavar="V,V",
                     help=f"periodic-solve variants, in the same run (of {', '.join(VARIANTS)}; empty: none)")
     ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
+    ap.add_argument("--radius", action="store_true",
+                    help="print each periodic orbit's spectral radius (sledmj.stability.floquet, not timed)")
     ap.add_argument("--compare-sqp", action="store_true",
                     help="also compare the default's orbits with method='sqp''s (timing, parameters, spectral radius)")
     args = ap.parse_args()
@@ -221,7 +229,7 @@ def main() -> None:
     if per:
         print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
     if args.periodic:
-        periodic_section(args.periodic)
+        periodic_section(args.periodic, args.radius)
     if args.compare_sqp:
         sqp_comparison()
     tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
