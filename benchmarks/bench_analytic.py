@@ -201,6 +201,8 @@ def main() -> None:
     ap.add_argument("--periodic", default="exact,fd,trf,direct,sqp,consistent,consistent-10", metavar="V,V",
                     help=f"periodic-solve variants, in the same run (of {', '.join(VARIANTS)}; empty: none)")
     ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
+    ap.add_argument("--jitter-variant", default="exact", metavar="V",
+                    help="the periodic-solve variant of the jittered starts (default: exact, the default method)")
     ap.add_argument("--radius", action="store_true",
                     help="print each periodic orbit's spectral radius (sledmj.stability.floquet, not timed)")
     ap.add_argument("--compare-sqp", action="store_true",
@@ -208,6 +210,8 @@ def main() -> None:
     args = ap.parse_args()
     args.periodic = [v for v in args.periodic.split(",") if v]
     bad = [v for v in args.periodic if v not in VARIANTS]
+    if args.jitter_variant not in VARIANTS or args.jitter_variant == "direct":
+        bad.append(args.jitter_variant)
     if bad:
         ap.error(f"--periodic: unknown variant(s) {', '.join(bad)} (choose from {', '.join(VARIANTS)})")
     eng = AnalyticEngine(rtol=1e-10, atol=1e-10)
@@ -234,21 +238,25 @@ def main() -> None:
         sqp_comparison()
     tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
     if args.jitter:
-        print(f"\nperiodic solve (default method) from {args.jitter} jittered starts per Individual 1 gallop "
+        print(f"\nperiodic solve ({args.jitter_variant}) from {args.jitter} jittered starts per Individual 1 gallop "
               f"(the built guess's state times 1 + 1e-6 N(0, 1), seeds 0..{args.jitter - 1}; CPU s):")
         for gait, g in tp.gaits.items():
             fm = float(np.mean(g.force_mean))
             model = Model.default()
             state, sched = initial_guess(model, g.timing_mean, g.duration_mean, force_mean=fm)
-            times, ok = [], 0
-            for seed in range(args.jitter):  # default method (exact Jacobians)
+            times, ok, fell = [], 0, 0
+            if not args.periodic:  # numba kernels loaded before timing (the periodic section's warm-up)
+                solve_periodic(model, g.timing_mean, g.duration_mean, force_mean=fm, **VARIANTS[args.jitter_variant])
+            for seed in range(args.jitter):
                 noise = 1.0 + 1e-6 * np.random.default_rng(seed).standard_normal(16)
                 c0 = time.process_time()
                 r = solve_periodic(model, g.timing_mean, g.duration_mean, force_mean=fm,
-                                   guess=(State(np.asarray(state.vector) * noise), sched))
+                                   guess=(State(np.asarray(state.vector) * noise), sched), **VARIANTS[args.jitter_variant])
                 times.append(time.process_time() - c0)
                 ok += r.success
-            print(f"  {gait:6s} converged {ok}/{args.jitter}  median {statistics.median(times):.2f} s  "
+                fell += "method='consistent' did not" in r.message
+            print(f"  {gait:6s} converged {ok}/{args.jitter} (default's levels after consistent failed: {fell})  "
+                  f"median {statistics.median(times):.2f} s  "
                   f"max {max(times):.2f} s  over 2 s: {sum(t > 2.0 for t in times)}")
 
 
