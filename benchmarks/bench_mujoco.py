@@ -51,14 +51,14 @@ BEFORE = dict(timestep=1e-3, contact_steps=2.0, iterations=8)
 EARLIER = dict(timestep=5e-4, solver="newton", contact_steps=2.0, iterations=8, contact_dampratio=4.0, leg_stop="limit",
                adaptive_blocks=False, block_steps=40)
 VARIANTS: list[tuple[str, dict]] = [
-    ("defaults (dt 1.5e-3, contact tc 2e-3 = 4/3 steps, 20 PGS sweeps)", {}),
+    ("defaults (dt 1.6e-3, contact tc 2e-3 = 1.25 steps, 20 PGS sweeps)", {}),
     ("defaults before (dt 1e-3, contact 2 steps, 8 PGS sweeps)", BEFORE),
     ("earlier settings (dt 5e-4, Newton, ratio 4, limit, blocks 40)", EARLIER),
     ("dt 5e-4, contact 2 steps, 8 sweeps", {**BEFORE, "timestep": 5e-4}),
     ("dt 2e-3, contact 2 steps, 8 sweeps", {**BEFORE, "timestep": 2e-3}),
     ("preset 'fast' (dt 2e-3, contact 2 steps, 20 PGS sweeps, liftoff arm 1e-3 l)", PRESETS["fast"]),
     ("dt 1.5e-3, contact 2 steps, 8 sweeps", {**BEFORE, "timestep": 1.5e-3}),
-    ("dt 1.6e-3, contact tc 2e-3 (5/4 steps), 20 PGS sweeps", dict(timestep=1.6e-3, contact_steps=1.25)),
+    ("dt 1.5e-3, contact tc 2e-3 (4/3 steps), 20 PGS sweeps", dict(timestep=1.5e-3, contact_steps=4 / 3)),
     ("solver Newton", {"solver": "newton"}),
     ("leg stop: limit row", {"leg_stop": "limit"}),
     ("fixed blocks of 40", {"adaptive_blocks": False, "block_steps": 40}),
