@@ -109,3 +109,21 @@ def test_the_polish_moves_the_orbit_towards_the_template():
     assert raw.success and done.success and raw.gait == done.gait == "RotR"
     assert done.timing_rms < 0.6 * raw.timing_rms
     assert inadmissible(raw.solution) == "" and inadmissible(done.solution) == ""
+
+
+def test_solve_periodic_falls_back_to_the_default_levels(monkeypatch):
+    """When the consistent solve fails, solve_periodic runs the default's levels and says so."""
+    import sledmj.solvers.periodic as periodic
+    from sledmj.solvers.consistent import ConsistentResult
+
+    def failing(pf, target, duration, **kw):  # stays at the built guess, |R| ~4
+        return ConsistentResult(x=pf.x0, fun=pf.resid(pf.x0), history=[], message="forced failure", polish_steps=0,
+                                timing=(0.0, 0.0))
+
+    monkeypatch.setattr(periodic, "consistent_periodic", failing)
+    g = TEMPLATES[1].gaits["RotR"]
+    res = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=float(np.mean(g.force_mean)),
+                         method="consistent")
+    assert res.success and res.gait == "RotR"
+    assert "method='consistent' did not" in res.message and "forced failure" in res.message
+    assert res.attempts >= 3 and res.runs[0]["success"] is False
