@@ -1,4 +1,4 @@
-"""Continuation of a committed gallop: every point periodic, a fold confirmed by brute force."""
+"""Continuation of a fitted gallop: every point periodic, a fold confirmed by brute force."""
 
 from __future__ import annotations
 
@@ -23,10 +23,17 @@ def _engine():
     return AnalyticEngine(dense=False, rtol=1e-12, atol=1e-12)
 
 
+#: A gallop whose k_swing_hind_diff branch folds within 14 points (at lam 0.0828, 0.004 from its
+#: start): fitting/results/ind1-rotl.json as committed at a93316a. The fold test checks the
+#: continuation against brute force and needs a fold; the refitted ind1-rotl's branch has none
+#: (ds 0.1, 60 points: it ends after 28 at a footfall-order change, lam 1.25; docs/continuation.md).
+FOLDING = Path(__file__).resolve().parent / "data" / "ind1-rotl-a93316a.json"
+
+
 @pytest.fixture(scope="module")
 def hind_branch(tmp_path_factory):
     out = tmp_path_factory.mktemp("branch")
-    sol = load_solution(RESULTS / "ind1-rotl.json")
+    sol = load_solution(FOLDING)
     doc = run_branch(sol, "k_swing_hind_diff", (-40.0, 40.0), out, settings=Settings(ds=0.1, max_points=14))
     return sol, doc, out
 
@@ -98,13 +105,15 @@ def test_a_finished_branch_is_not_recomputed(hind_branch, capsys):
 def test_an_interrupted_branch_resumes_from_its_last_point(tmp_path):
     sol = load_solution(RESULTS / "ind1-rotl.json")
     st = Settings(ds=0.1, max_points=4)
-    first = run_branch(sol, "M_L", (0.0, 2.0), tmp_path, settings=st)
+    # down in M_L: the fit sits at its case's bound 2.0, which its solution file keeps, and the
+    # model refuses a value beyond it (the first step up ends in "solver failure")
+    first = run_branch(sol, "M_L", (0.0, 2.0), tmp_path, settings=st, direction=-1.0)
     doc = json.loads((tmp_path / "branch.json").read_text())
     doc["reason"] = ""  # as a run stopped after its last checkpoint
     doc["points"] = doc["points"][:2]
     (tmp_path / "branch.json").write_text(json.dumps(doc))
     said = []
-    resumed = run_branch(sol, "M_L", (0.0, 2.0), tmp_path, settings=st, log=said.append)
+    resumed = run_branch(sol, "M_L", (0.0, 2.0), tmp_path, settings=st, direction=-1.0, log=said.append)
     assert any("resuming from point 1" in s for s in said)
     np.testing.assert_allclose([p["value"] for p in resumed["points"]], [p["value"] for p in first["points"]], atol=1e-9)
 
@@ -125,7 +134,8 @@ def test_command_line_json(tmp_path):
     import sys
 
     r = subprocess.run([sys.executable, "-m", "sledmj.continuation", "--solution", str(RESULTS / "ind1-tranr.json"),
-                        "--param", "M_L", "--range", "1.5", "2.5", "--max-points", "3", "--out", str(tmp_path), "--json"],
+                        "--param", "M_L", "--range", "1.5", "2.5", "--max-points", "3", "--direction", "down",
+                        "--out", str(tmp_path), "--json"],  # (down: the fit's M_L is at its bound 2.0)
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)

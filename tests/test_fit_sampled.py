@@ -31,22 +31,42 @@ ANALYTIC_RESULTS = ("ind1-rotl", "ind1-rotr", "ind1-tranl", "ind1-tranr", "ind2-
                     "ind1-rotl-tranr", "ind1-rotl-tranl", "ind1-tranr-rotl")
 
 
-def _problem(name: str, **weights) -> FitProblem:
+#: Solutions of the step study (a derivative check, not a check of a result): the ind1-rotl fit as
+#: committed at a93316a, where the study reaches 1e-8. On the refitted result (J at its upper
+#: bound, M_L and l_t within 4e-5 of theirs) the admissibility rows bottom out at 1.2e-6 (steps
+#: 1e-4, 1e-5, 1e-6: 5.9e-5, 1.2e-6, 1.5e-5: truncation as h^2, then rounding).
+STUDY = {"ind1-rotl": Path(__file__).resolve().parent / "data" / "ind1-rotl-a93316a.json"}
+
+
+def _problem(name: str, solution: Path | None = None, **weights) -> FitProblem:
     case = load_case(name)
-    sol = load_solution(RESULTS_DIR / f"{name}.json")
+    sol = load_solution(solution or RESULTS_DIR / f"{name}.json")
     return FitProblem.from_solution(sol, build_target(case), replace(case.weights, **weights), kind=case.kind,
                                     engine=AnalyticEngine(dense=True, rtol=1e-12, atol=1e-12),
                                     free_state=case.free_state, ties=dict(case_ties(case)))
 
 
 def _central(problem: FitProblem, x: np.ndarray, sl: slice, h: float) -> np.ndarray:
-    """Central differences of ``residuals[sl]`` (one-sided, inwards, at a bound: clipping holds x there)."""
+    """Central differences of ``residuals[sl]``; within ``h`` of a bound (clipping holds x there) the
+    second-order one-sided difference inwards, ``(-3 r(x) + 4 r(x + h) - r(x + 2h)) / 2h``, so that
+    every column's truncation falls as ``h^2`` (the refitted ind1-rotl has J, M_L and l_t at or
+    within 4e-5 of their bounds: a first-order one-sided column stopped the study at 2e-5)."""
     cols = []
+    r0 = problem.residuals(x)[sl]
+
+    def at(j: int, step: float) -> np.ndarray:
+        xs = x.copy()
+        xs[j] += step
+        return problem.residuals(xs)[sl]
+
     for j in range(x.size):
-        xp, xm = x.copy(), x.copy()
-        xp[j] += h if x[j] + h <= problem.upper[j] else 0.0
-        xm[j] -= h if x[j] - h >= problem.lower[j] else 0.0
-        cols.append((problem.residuals(xp)[sl] - problem.residuals(xm)[sl]) / (xp[j] - xm[j]))
+        up, down = x[j] + 2 * h <= problem.upper[j], x[j] - 2 * h >= problem.lower[j]
+        if up and down:
+            cols.append((at(j, h) - at(j, -h)) / (2 * h))
+        elif up:
+            cols.append((-3 * r0 + 4 * at(j, h) - at(j, 2 * h)) / (2 * h))
+        else:
+            cols.append((3 * r0 - 4 * at(j, -h) + at(j, -2 * h)) / (2 * h))
     return np.array(cols).T
 
 
@@ -82,7 +102,7 @@ def test_sample_states_are_the_engines_states_and_give_its_tension_derivative():
 def test_sampled_jacobian_matches_central_differences_with_a_step_study(name, limit, best):
     """Perturbed off the committed point so that feet dip and legs lean past a lowered limit
     (``pytest -s`` prints the study: docs/derivatives.md section 7 quotes it)."""
-    p = _problem(name, residual=1e4, admissibility=1e4)
+    p = _problem(name, STUDY.get(name), residual=1e4, admissibility=1e4)
     p.friction_limit = limit
     x = np.clip(p.x0() + 0.02 * np.random.default_rng(1).normal(size=p.n), p.lower, p.upper)
     sim = p._simulate(x)

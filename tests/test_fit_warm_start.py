@@ -19,6 +19,8 @@ from sledmj.io.solution import load_solution
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULT = ROOT / "fitting/results/ind1-rotl.json"
+#: fitting/results/ind1-rotl.json as committed at a93316a (before its refit)
+STUDY = Path(__file__).resolve().parent / "data" / "ind1-rotl-a93316a.json"
 TRANSITION = ROOT / "fitting/results/ind1-rotl-tranr.json"
 
 
@@ -124,14 +126,18 @@ def _problem():
     from sledmj.fit.problem import FitProblem
 
     case = load_case("ind1-rotl")
-    return FitProblem.from_solution(warm_start(case, RESULT), build_target(case),
+    return FitProblem.from_solution(warm_start(case, STUDY), build_target(case),
                                     replace(case.weights, residual=case.optimizer.penalties[-1]), kind=case.kind,
                                     engine=AnalyticEngine(dense=True), free_state=case.free_state, ties=case_ties(case))
 
 
 def test_the_starts_gradient_matches_differences_of_the_cost():
     """``start_gradient``'s norm is the cost's slope along the gradient: central differences of the
-    cost along it (steps 1e-7, 1e-8; larger ones cross the kinks of the one-sided terms)."""
+    cost along it (steps 1e-7, 1e-8; larger ones cross the kinks of the one-sided terms).
+
+    A derivative check, on a start of its own (:data:`STUDY`, no bound active): the refitted
+    ind1-rotl has J at its upper bound and a stiff direction (the first-order slope along the
+    gradient -25 at a step of 1e-6, 0.92 at 1e-9, against 0.94), where no difference reaches 2 %."""
     import numpy as np
 
     from sledmj.fit.coldstart import start_gradient
