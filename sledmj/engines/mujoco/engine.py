@@ -89,7 +89,7 @@ class MujocoEngine:
     Keyword settings (model units):
 
     foot_mass: mass of each foot; the analytic model is the limit ``foot_mass -> 0``; 1e-4 puts
-        the events within 0.035-0.09 % of a stride of the analytic engine at dt 1e-4, about
+        the events within 0.06-0.09 % of a stride of the analytic engine at dt 1e-4, about
         linear in the foot mass (``docs/mujoco-model.md``).
     timestep: MuJoCo step; 1.6e-3 (with the contacts' time constant 2e-3, ``contact_steps`` 1.25,
         and 20 PGS sweeps) keeps every committed result within 0.19 % of a stride of the analytic
