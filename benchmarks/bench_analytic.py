@@ -7,13 +7,14 @@ median wall time per stride and the RHS evaluations per stride; the same stride 
 ``scipy.integrate.solve_ivp(method="DOP853")`` calling the same compiled right-hand side (the
 Python-loop baseline); forward (event-driven) mode; and the periodic-orbit solve of each
 gallop of both dogs' committed templates from the built guess (:data:`BUILT_GUESS` says what that
-means), with exact Jacobians (the default) beside finite differences (``jacobian="fd"``, the path
-of before), ``method="trf"``, the direct exact Newton solve, ``method="sqp"`` (the orbit nearest the template
-by constrained Gauss-Newton) and ``method="consistent"`` (no homotopy: the guess's swing made
-consistent, Newton with transversal touchdowns, a short polish), in the same run, CPU and wall time,
+means), the default ``method="consistent"`` (no homotopy: the guess's swing made consistent,
+Newton with transversal touchdowns, a short polish) beside the homotopy with exact Jacobians
+(``method="broyden"``, the default before), finite differences (``jacobian="fd"``, the path of
+before that), ``method="trf"``, the direct exact Newton solve and ``method="sqp"`` (the orbit nearest
+the template by constrained Gauss-Newton), in the same run, CPU and wall time,
 and whether each orbit is admissible (:func:`sledmj.validation.inadmissible`)
 (``--periodic exact,fd`` picks variants; ``--periodic-only`` skips the anchors; ``--compare-sqp`` compares
-the default's orbits with ``method="sqp"``'s: timing, parameters, spectral radii).
+the homotopy's orbits with ``method="sqp"``'s: timing, parameters, spectral radii).
 """
 
 from __future__ import annotations
@@ -71,14 +72,14 @@ def scipy_stride(sol, rtol: float) -> None:
 
 #: periodic-solve variants: ``solve_periodic`` keyword arguments (``direct``: see :func:`direct_newton`)
 VARIANTS: dict[str, dict] = {
-    "exact": {},  # the default: exact Jacobians, Broyden-updated between exact rebuilds
-    "exact-fresh": {"refresh": True},  # a fresh exact Jacobian at every iterate
+    "exact": {"method": "broyden"},  # the homotopy with exact Jacobians, Broyden-updated between rebuilds
+    "exact-fresh": {"method": "broyden", "refresh": True},  # a fresh exact Jacobian at every iterate
     "fd": {"jacobian": "fd"},  # finite differences (the path of before; sledmj.validate's)
     "trf": {"method": "trf"},  # scipy's trust-region homotopy, exact Jacobians (the fits' cold start)
     "trf-fd": {"method": "trf", "jacobian": "fd"},
     "direct": {},
-    "sqp": {"method": "sqp"},  # the default's homotopy, then the orbit nearest the template (sledmj.solvers.nearest)
-    "consistent": {"method": "consistent"},  # no homotopy: consistent swing, transversal Newton, polish (solvers.consistent)
+    "sqp": {"method": "sqp"},  # the homotopy, then the orbit nearest the template (sledmj.solvers.nearest)
+    "consistent": {},  # the default (method="consistent"): no homotopy: consistent swing, transversal Newton, polish (solvers.consistent)
     "consistent-10": {"method": "consistent", "polish_steps": 10},  # the same, 10 polish steps instead of 6
 }
 
@@ -120,10 +121,10 @@ def periodic_section(variants, radius: bool = False) -> None:
                        stage_iterations=2, **kw)
     print("\nperiodic-orbit solve of every gallop from the built guess, variants in the same run:")
     print(BUILT_GUESS)
-    print("(exact: the default, exact Jacobians Broyden-updated in between; fd: finite differences; trf: the fits'\n"
-          " cold start; direct: exact Newton on R alone, no template pull; sqp: the default, then from its orbit the\n"
+    print("(exact: the homotopy (method='broyden'), exact Jacobians Broyden-updated in between; fd: the same with finite\n"
+          " differences; trf: the fits' cold start; direct: exact Newton on R alone, no template pull; sqp: the homotopy, then from its orbit the\n"
           " constrained least squares min |timing - template|^2 + 0.01^2 |x - guess|^2 s.t. R = 0 (the SQP's CPU\n"
-          " in the last run); consistent: no homotopy, the guess's swing legs made consistent, exact Newton with\n"
+          " in the last run); consistent: the default, no homotopy, the guess's swing legs made consistent, exact Newton with\n"
           " transversal touchdowns, 6 polish steps towards the nearest orbit (consistent-10: 10); timing rms: distance of the orbit's\n"
           " events to the template's, stride fractions; strides: simulated; jac: exact Jacobians; runs: attempts;\n"
           " failed: CPU s of attempts that did not converge: a schedule retried, or a refinement given up;\n"
@@ -168,12 +169,12 @@ def sqp_comparison() -> None:
     from sledmj.solvers.periodic import DEFAULT_FREE, periodic_functions
     from sledmj.stability.floquet import floquet
 
-    print("\ndefault (homotopy) orbit -> method='sqp' orbit, every gallop from the built guess:")
+    print("\nhomotopy orbit -> method='sqp' orbit, every gallop from the built guess:")
     for ind in (1, 2):
         tpi = load_templates(ROOT / "fitting" / "templates" / f"individual_{ind}.json")
         for gait, g in tpi.gaits.items():
             fm = float(np.mean(g.force_mean))
-            a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm)
+            a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, method="broyden")
             b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, method="sqp")
             rho = [floquet(r.solution.model, r.solution.state0).spectral_radius for r in (a, b)]
             pa, pb = a.solution.model.params, b.solution.model.params

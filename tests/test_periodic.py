@@ -5,7 +5,7 @@ import pytest
 
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.model import Model
-from sledmj.solvers.periodic import SOLVER_RESIDUALS, gait_of_timing, initial_guess, solve_periodic
+from sledmj.solvers.periodic import SOLVER_RESIDUALS, default_method, gait_of_timing, initial_guess, solve_periodic
 from sledmj.data.templates import load_templates
 
 from conftest import ROOT
@@ -101,8 +101,9 @@ def test_exact_jacobian_of_the_solver_residual_matches_finite_differences():
 def test_finite_difference_path_is_kept_and_finds_the_same_gallop():
     g = TEMPLATES.gaits["TranR"]
     kw = dict(force_mean=float(np.mean(g.force_mean)))
-    a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="fd", **kw)
-    b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, **kw)
+    a = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="fd", **kw)  # the homotopy (default_method)
+    b = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, method="broyden", **kw)
+    assert default_method("fd") == "broyden" and default_method() == "consistent"
     assert a.success and b.success and a.gait == b.gait == "TranR"
     assert a.residual_norm <= 1e-9 and b.residual_norm <= 1e-9
     # the counters the benchmark prints: exact Jacobians only on the exact path, differences as strides
@@ -113,6 +114,9 @@ def test_finite_difference_path_is_kept_and_finds_the_same_gallop():
         assert sum(run["jacobians"] for run in r.runs) == r.jacobians and r.runs[-1]["success"]
     with pytest.raises(ValueError, match="jacobian"):
         solve_periodic(Model.default(), g.timing_mean, g.duration_mean, jacobian="broyden")
+    c = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, **kw)  # the default: one consistent solve
+    assert c.success and c.gait == "TranR" and c.attempts == 1 and c.runs[0]["weights"] == ()
+    assert c.evaluations < b.evaluations
 
 
 

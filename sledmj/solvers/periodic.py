@@ -1,21 +1,28 @@
 """Periodic gallops: the residual function and a periodic-orbit solver that builds its own guess.
 
 A single periodic stride is a zero of the 27 residuals of docs/model.md section 6 (two of which,
-the load height and its rate, are identically 0 here and are left out). The solver
+the load height and its rate, are identically 0 here and are left out). The solver builds an
+initial apex state and event times from the template's timing vector and duration and the
+model's parameters alone (:func:`initial_guess`; physics, not hand-tuning), then, by default
+(exact Jacobians, :func:`default_method`), ``method="consistent"`` (:mod:`sledmj.solvers.consistent`):
 
-1. builds an initial apex state and event times from the template's timing vector and
-   duration and the model's parameters alone (:func:`initial_guess`; physics, not hand-tuning);
-2. minimises ``|R|^2 + w^2 |timing - template|^2`` with bounds for a decreasing sequence of
+1. the guess's swing legs made consistent (a few Gauss-Newton steps on the leg-periodicity rows);
+2. exact Newton steps on ``R`` with every touchdown held transversal (the foot moving down);
+3. a short feasible polish towards the orbit nearest the template, closed by Newton steps.
+
+If that fails, or with finite-difference Jacobians (``method="broyden"``, the path of before):
+
+1. minimise ``|R|^2 + w^2 |timing - template|^2`` with bounds for a decreasing sequence of
    weights ``w`` (a homotopy; bounded Levenberg-Marquardt with Broyden-updated Jacobians,
    :func:`sledmj.solvers.levenberg_marquardt`), so the orbit it lands on keeps the template's
    footfall order and timing;
-3. drives ``R`` to zero by minimum-norm Gauss-Newton steps (the system is underdetermined once
+2. drive ``R`` to zero by minimum-norm Gauss-Newton steps (the system is underdetermined once
    parameters are freed, so each step moves to the nearest point of the solution set;
    :func:`sledmj.solvers.newton_min_norm`), with damped steps as the fallback.
 
-When the swing stiffnesses are free (the default), :func:`solve_periodic` first finds a steady
-orbit with them held, then frees them from it: two smaller problems converge where the large
-one, from the built guess, often does not (RotL of Individual 1).
+When the swing stiffnesses are free (the default), the homotopy first finds a steady orbit with
+them held, then frees them from it: two smaller problems converge where the large one, from the
+built guess, often does not (RotL of Individual 1).
 
 Periodic orbits need ``mu cos(theta_s) = sin(theta_s)`` when every foot residual is zero
 (energy), so ``mu`` is freed, and quadruped parameters as well (:data:`DEFAULT_FREE`; docs/model.md
@@ -141,6 +148,14 @@ def _is_swing_stiffness(name: str) -> bool:
     return name.startswith("k_pre_") or name.startswith("k_swing_")
 
 
+def default_method(jacobian: str = "exact", engine: Engine | None = None) -> str:
+    """The periodic solve's default method: ``"consistent"`` with exact Jacobians (``jacobian="exact"``
+    and an engine with derivatives; 0.07-0.09 s CPU a gallop from the built guess, docs/performance.md
+    "Periodic solve"), ``"broyden"`` (the homotopy) otherwise."""
+    exact = jacobian == "exact" and (engine is None or engine.capabilities.derivatives)
+    return "consistent" if exact else "broyden"
+
+
 def solve_periodic(
     model: Model,
     timing: Sequence[float],
@@ -153,8 +168,11 @@ def solve_periodic(
 ) -> PeriodicResult:
     """A periodic stride near the template ``timing`` (anatomical, stride fractions) and ``duration``.
 
-    When ``free_params`` (default :data:`DEFAULT_FREE`) includes swing stiffnesses, the solve
-    has two levels: a steady orbit first, with the swing stiffnesses held at the model's values
+    The method is ``options["method"]``, by default :func:`default_method`'s (``"consistent"`` with
+    exact Jacobians: one level with every parameter of ``free_params`` free; if it fails, the
+    homotopy's levels below from the built guess, and ``message`` says so). With the homotopy
+    (``"broyden"``, ``"trf"``, ``"sqp"``), when ``free_params`` (default :data:`DEFAULT_FREE`)
+    includes swing stiffnesses, the solve has two levels: a steady orbit first, with the swing stiffnesses held at the model's values
     (fewer unknowns: it converges from the physics-built guess for every gallop), then the
     swing stiffnesses freed from that orbit with a light template pull (:data:`REFINE_SCHEDULES`).
     Each level runs :func:`solve_periodic_once` with its homotopy schedules in turn until one
@@ -167,6 +185,8 @@ def solve_periodic(
     """
     t0 = time.perf_counter()
     free = tuple(DEFAULT_FREE if free_params is None else free_params)
+    if options.get("method") is None:
+        options = {**options, "method": default_method(options.get("jacobian", "exact"), options.get("engine"))}
     nearest = options.get("method") == "sqp"  # the levels as "broyden", then one SQP from the orbit
     if nearest:
         options = {**options, "method": "broyden"}
@@ -343,7 +363,7 @@ def solve_periodic_once(
     stage_jacobians: int = 6,
     newton_jacobians: int = 12,
     stage_ftol: float = 1e-10,
-    method: str = "broyden",
+    method: str | None = None,
     jacobian: str = "exact",
     jacobian_tol: float = 1e-10,
     refresh: bool = False,
@@ -360,7 +380,8 @@ def solve_periodic_once(
     parameter is held. Success means ``|R| <= tol`` and a touchdown order of the same gallop as
     the template.
 
-    ``method="broyden"`` (default): the homotopy stages and Newton steps of :mod:`sledmj.solvers`,
+    ``method=None`` (default): :func:`default_method` (``"consistent"`` with exact Jacobians, else
+    ``"broyden"``). ``method="broyden"``: the homotopy stages and Newton steps of :mod:`sledmj.solvers`,
     Jacobians rebuilt only when a step fails. ``method="trf"``: each stage by
     ``scipy.optimize.least_squares`` (trust-region reflective, a fresh finite-difference Jacobian
     every iteration, at most ``stage_iterations`` evaluations per stage), then Newton steps with a
@@ -393,6 +414,8 @@ def solve_periodic_once(
     """
     if free_params is None:
         free_params = DEFAULT_FREE
+    if method is None:
+        method = default_method(jacobian, engine)
     t0 = time.perf_counter()
     if jacobian not in ("exact", "fd"):
         raise ValueError(f"jacobian must be 'exact' or 'fd', got {jacobian!r}")
