@@ -82,3 +82,47 @@ def test_figures_never_import_pyplot():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "False"
+
+
+def _summary_start(d: dict) -> str:
+    """The start's sentence of a case's paragraph (between the algorithm's and the projection's)."""
+    text = report.case_summary(d)
+    return text.split(f"algorithm {d['algorithm']}. ", 1)[1].split(". Projection:", 1)[0]
+
+
+def test_a_warm_started_fit_says_what_it_started_from():
+    """A result fitted with ``--start FILE`` has no cold start: its paragraph names the file and the
+    start's cost and projected gradient norm as the meta records them (it read "Cold start:  (|R| -)")."""
+    path = RESULTS / f"{TRANSITION}.json"
+    if not path.is_file():
+        pytest.skip(f"no committed result {path.name}")
+    d = json.loads(path.read_text(encoding="utf-8"))
+    start = d["cold_start"]
+    if "cost" not in start:
+        pytest.skip(f"{path.name} is not a warm-started result")
+    said = _summary_start(d)
+    assert said == (f"Warm start from {start['from']} (cost {start['cost']:.4g}, projected gradient norm "
+                    f"{start['gradient_norm']:.3g} (largest along {start['gradient_largest']}))")
+    assert "Cold start" not in report.case_summary(d) and "–" not in said
+
+
+def test_the_start_sentence_of_each_kind_of_start():
+    base = json.loads((RESULTS / "ind1-rotl.json").read_text(encoding="utf-8"))
+    assert _summary_start(base) == f"Cold start: converged (|R| {base['cold_start']['residual_norm']:.1e})"
+    # a MuJoCo fit from a file: no exact Jacobian, so no cost or gradient recorded
+    mujoco = dict(base, cold_start={"from": "fitting/results/ind1-rotl.json"})
+    assert _summary_start(mujoco) == "Warm start from fitting/results/ind1-rotl.json (its cost and gradient not recorded)"
+    assert _summary_start(dict(base, cold_start={})) == "Start: not recorded"
+
+
+@pytest.mark.slow
+def test_the_report_of_a_fit_run_with_start(tmp_path):
+    """End to end: ``python -m sledmj.fit ind1-rotl --start FILE`` (about 4 s of CPU), then its paragraph."""
+    src = RESULTS / "ind1-rotl.json"
+    done = subprocess.run([sys.executable, "-m", "sledmj.fit", "ind1-rotl", "--start", str(src),
+                           "--results-dir", str(tmp_path)], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    d = json.loads((tmp_path / "ind1-rotl.json").read_text(encoding="utf-8"))
+    said = _summary_start(d)
+    assert said.startswith("Warm start from ") and "ind1-rotl.json (cost " in said, said
+    assert f"projected gradient norm {d['cold_start']['gradient_norm']:.3g}" in said

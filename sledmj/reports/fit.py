@@ -302,13 +302,27 @@ def per_case_section(inp: ReportInputs) -> list[str]:
 def case_summary(d: Result) -> str:
     """The paragraph under a case's heading: scores, cost, budget, cold start, projection."""
     proj = d.get("projection") or {}
-    cold = d["cold_start"]
     return (f"Scores {_scores_line(d['scores'])}; cost {d['cost']:.4g} "
             f"({', '.join(f'{k} {v:.3g}' for k, v in d['cost_terms'].items())}); "
             f"{d['evaluations']} simulations, {d['seconds']:.0f} s, stop: {d['stop']}, seed {d['seed']}, "
-            f"algorithm {d['algorithm']}. Cold start: {cold.get('periodic_solver', '')} "
-            f"(|R| {_e(cold.get('residual_norm'))}). Projection: {proj.get('message', 'none')} "
+            f"algorithm {d['algorithm']}. {start_summary(d.get('cold_start') or {})}. "
+            f"Projection: {proj.get('message', 'none')} "
             f"(|R| {_e(proj.get('norm_before'))} -> {_e(proj.get('norm_after'))}).")
+
+
+def start_summary(start: dict[str, Any]) -> str:
+    """What the fit started from, as the result's ``cold_start`` meta records it: the cold start's
+    periodic-orbit solve (its message and |R|), or the file of a warm start (``--start FILE``, or a
+    MuJoCo fit's analytic result) with the start's cost and projected gradient norm where recorded."""
+    if start.get("from"):
+        got = [f"cost {start['cost']:.4g}"] if start.get("cost") is not None else []
+        if start.get("gradient_norm") is not None:
+            got.append(f"projected gradient norm {start['gradient_norm']:.3g}"
+                       + (f" (largest along {start['gradient_largest']})" if start.get("gradient_largest") else ""))
+        return f"Warm start from {start['from']} ({', '.join(got) if got else 'its cost and gradient not recorded'})"
+    if start.get("periodic_solver"):
+        return f"Cold start: {start['periodic_solver']} (|R| {_e(start.get('residual_norm'))})"
+    return "Start: not recorded"
 
 
 def case_figures(inp: ReportInputs, c: FitCase) -> list[str]:
@@ -474,6 +488,6 @@ def _render_strip(case: FitCase, result: Path, out: Path) -> str:
         return f"(no MuJoCo render strip: {type(exc).__name__}: {exc})"
 
 
-__all__ = ["ReportInputs", "case_figures", "case_summary", "delta_k_section", "engines_section",
+__all__ = ["ReportInputs", "case_figures", "case_summary", "start_summary", "delta_k_section", "engines_section",
            "floors_not_met_section", "hops_table", "intro_section", "mujoco_fits_section", "per_case_section",
            "scores_section", "sensitivity_section", "sensitivity_table", "write_fit_report"]
