@@ -106,7 +106,7 @@ def test_an_interrupted_branch_resumes_from_its_last_point(tmp_path):
     sol = load_solution(RESULTS / "ind1-rotl.json")
     st = Settings(ds=0.1, max_points=4)
     # down in M_L: the fit sits at its case's bound 2.0, which its solution file keeps, and the
-    # model refuses a value beyond it (the first step up ends in "solver failure")
+    # model refuses a value beyond it (up, the branch ends at once: "M_L reached its upper bound 2.0")
     first = run_branch(sol, "M_L", (0.0, 2.0), tmp_path, settings=st, direction=-1.0)
     doc = json.loads((tmp_path / "branch.json").read_text())
     doc["reason"] = ""  # as a run stopped after its last checkpoint

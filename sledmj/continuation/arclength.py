@@ -10,6 +10,11 @@ tangent, the arclength step that reached it, and whatever the caller's ``inspect
   iterations (chord method) and a fresh one each iteration only if that fails;
 * adaptive step: grows after an easy correction, halves on a failed one (backtracking) down to
   ``ds_min``, where the branch ends with the reason ``"solver failure"``;
+* hard bounds on ``lam`` (:class:`Bound`: values the problem is not defined beyond, e.g. a model
+  parameter's bounds): a step whose predictor would cross one is shortened to land on it, the
+  corrector holding ``lam`` at the bound (the arclength row replaced by ``lam = bound``), and the
+  branch ends there with the bound's reason; a point already within ``ds_min`` of the bound, moving
+  towards it, ends the branch before any step is tried;
 * folds: a sign change of the tangent's ``lam`` component between consecutive points, refined by
   the secant method on that component along the arclength;
 * special points of the caller's test functions (e.g. Floquet multipliers crossing +1, -1 or the
@@ -55,6 +60,16 @@ class Inspection:
     tests: Mapping[str, float] = field(default_factory=dict)
     info: Mapping[str, object] = field(default_factory=dict)
     stop: str = ""  # a non-empty reason ends the branch at the previous point
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A value of ``lam`` (scaled like ``u[-1]``) the problem is not defined beyond, and the reason a
+    branch that reaches it ends with (e.g. ``"M_L reached its upper bound 2.0"``)."""
+
+    lam: float
+    side: int  # +1: an upper bound (lam <= bound), -1: a lower bound
+    reason: str
 
 
 @dataclass(frozen=True)
@@ -140,6 +155,19 @@ def _sign_changes(a: Inspection, b: Inspection) -> list[str]:
     return [k for k in a.tests if k in b.tests and np.sign(a.tests[k]) * np.sign(b.tests[k]) < 0]
 
 
+def _bound_ahead(p: Point, ds: float, bounds: tuple[Bound, ...]) -> tuple[Bound, float] | None:
+    """(the first bound a step ``ds`` along ``p``'s tangent would reach, the arclength to it), or None."""
+    tl = float(p.tangent[-1])
+    hit = None
+    for b in bounds:
+        if b.side * tl <= 0.0:  # moving away from it, or along it
+            continue
+        s_b = max((b.lam - p.lam) / tl, 0.0)
+        if s_b <= ds and (hit is None or s_b < hit[1]):
+            hit = (b, s_b)
+    return hit
+
+
 def _refine(F, J, p: Point, q_t: float, value: Callable[[Vector, Vector], float], s: Settings,
             Jp: np.ndarray | None = None) -> Vector:
     """Root of ``value(u, t)`` along the arclength from ``p`` (value changes sign by ``q_t``)."""
@@ -174,13 +202,15 @@ def continue_branch(
     inspect: Callable[[Vector], Inspection] | None = None,
     on_point: Callable[[Point, Branch], None] | None = None,
     start: Branch | None = None,
+    bounds: tuple[Bound, ...] = (),
 ) -> Branch:
     """Follow the branch through ``u0`` (a zero of ``F``) until ``lam`` leaves ``lam_range``.
 
     ``direction`` (+1/-1) picks the initial sense along ``lam``. ``start`` resumes a branch (its
     last point and tangent). ``on_point`` is called after each accepted point (checkpoints).
+    ``bounds``: values of ``lam`` the problem is not defined beyond (landed on, then the branch ends).
     Ends with ``reason``: ``"boundary"``, ``"max_points"``, ``"solver failure"``, ``"closed"``
-    (the branch came back to its first point) or the reason an inspection gave.
+    (the branch came back to its first point), a bound's reason, or the reason an inspection gave.
     """
     s = settings
     inspect = inspect or (lambda u: Inspection())
@@ -200,9 +230,23 @@ def continue_branch(
         if on_point:
             on_point(p, branch)
         ds = s.ds
+    e_lam = np.zeros_like(p.u)
+    e_lam[-1] = 1.0
     while len(branch.points) < s.max_points:
-        u_new = None
+        u_new, reached = None, None
         while ds >= s.ds_min:
+            ahead = _bound_ahead(p, ds, bounds)
+            if ahead is not None and ahead[1] < s.ds_min:  # at the bound already, moving towards it
+                branch.reason = ahead[0].reason
+                return branch
+            if ahead is not None:  # land on the bound: lam held there, the step shortened
+                b, step = ahead
+                u_new, it, fn = correct(F, J, p.u + step * p.tangent, e_lam, s, J0=Jp)
+                if u_new is not None and np.linalg.norm(u_new - p.u) <= 3.0 * step:
+                    u_new[-1], reached, ds = b.lam, b, step
+                    break
+                u_new, ds = None, 0.5 * step  # a shorter ordinary step towards it
+                continue
             u_new, it, fn = correct(F, J, p.u + ds * p.tangent, p.tangent, s, J0=Jp)
             if u_new is not None and np.linalg.norm(u_new - p.u) <= 3.0 * ds:
                 break
@@ -230,6 +274,9 @@ def continue_branch(
             on_point(q, branch)
         if not (lo_lam <= q.lam <= hi_lam):
             branch.reason = "boundary"
+            return branch
+        if reached is not None:
+            branch.reason = reached.reason
             return branch
         if len(branch.points) > 3 and np.linalg.norm(q.u - branch.points[0].u) < 0.5 * ds:
             branch.reason = "closed"

@@ -21,8 +21,9 @@ from typing import Any, Callable
 import numpy as np
 
 from sledmj.atomic import atomic_write_json
-from sledmj.continuation.arclength import Branch, Inspection, Point, Settings, SpecialPoint, continue_branch
+from sledmj.continuation.arclength import Bound, Branch, Inspection, Point, Settings, SpecialPoint, continue_branch
 from sledmj.continuation.gallop import GallopSystem, admissibility, continuation_parameter, gait_of
+from sledmj.errors import ParameterError
 from sledmj.io.solution import Solution
 from sledmj.stability.floquet import ReturnMapError, floquet
 
@@ -77,9 +78,11 @@ class Inspector:
                                 "multipliers": f.multipliers, "neutral": f.neutral})
 
 
-def fingerprint(solution: Solution, param: str, lam_range, settings: Settings) -> str:
-    doc = json.dumps([solution.to_json_dict(), param, list(map(float, lam_range)), settings.__dict__],
-                     sort_keys=True, default=str)
+def fingerprint(solution: Solution, param: str, lam_range, settings: Settings, bounds: tuple[Bound, ...] = ()) -> str:
+    """The inputs' hash; ``bounds`` (landed on since the bounds were honoured) keeps a branch that
+    ended as a "solver failure" at a bound before then from being returned as finished."""
+    doc = json.dumps([solution.to_json_dict(), param, list(map(float, lam_range)), settings.__dict__]
+                     + ([[b.lam, b.side, b.reason] for b in bounds] if bounds else []), sort_keys=True, default=str)
     return hashlib.sha256(doc.encode()).hexdigest()[:16]
 
 
@@ -93,6 +96,27 @@ def make_system(solution: Solution, param: str, pin: str = "t_stride", method: s
     cp = continuation_parameter(param, solution.model)
     return GallopSystem(solution, cp, engine, energy="theta_s" if "mu" in cp.coefficients else "mu", pin=pin,
                         method=method)
+
+
+def parameter_bounds(system: GallopSystem) -> tuple[Bound, ...]:
+    """The bounds of ``system``'s continuation parameter (from its parameters' bounds in the model), in
+    the scaled ``lam`` of ``u``, each moved inward by 1e-12 (relative) so that the corrector's last
+    iterates, a few rounding steps off the bound, stay inside it, and further if the model needs it."""
+    cp, params = system.param, system.solution.model.params
+    out = []
+    for lam, side, why in cp.limits(system.solution.model):
+        x = lam / cp.scale
+        x -= side * 1e-12 * max(abs(x), 1.0)
+        for k in range(60):
+            try:
+                params.with_values(cp.values(x * cp.scale))
+                break
+            except ParameterError:
+                x -= side * 2.0 ** k * np.spacing(max(abs(x), 1.0))
+        else:
+            continue  # not reachable: no bound to land on
+        out.append(Bound(float(x), side, why))
+    return tuple(out)
 
 
 def load_checkpoint(path: Path, fp: str, inspector: Callable[[np.ndarray], Inspection],
@@ -143,7 +167,8 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
     system = make_system(solution, param, pin, method, engine)
     gait = gait_of(solution.schedule)
     inspector = Inspector(system, gait, method)
-    fp = fingerprint(solution, f"{param}|{pin}|{direction}|{method}", lam_range, settings)
+    bounds = parameter_bounds(system)
+    fp = fingerprint(solution, f"{param}|{pin}|{direction}|{method}", lam_range, settings, bounds)
     path = out / "branch.json"
     old, start = load_checkpoint(path, fp, inspector, log)
     if old is not None:
@@ -155,7 +180,8 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
         n = max(len(branch.points), 1)
         return {"format": FORMAT, "fingerprint": fp, "source": solution.name, "param": param,
                 "range": list(lam_range), "gait": gait, "energy_parameter": system.energy,
-                "pinned": pin, "points": [_point_doc(k, p, system) for k, p in enumerate(branch.points)],
+                "pinned": pin, "bounds": {("upper" if b.side > 0 else "lower"): b.lam * cp.scale for b in bounds},
+                "points": [_point_doc(k, p, system) for k, p in enumerate(branch.points)],
                 "events": [_special_doc(sp, system, inspector) for sp in branch.special], "reason": reason,
                 "seconds_per_point": (time.perf_counter() - t0) / n, "evaluations": system.evaluations}
 
@@ -167,7 +193,8 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
 
     scaled_range = (lam_range[0] / cp.scale, lam_range[1] / cp.scale)
     branch = continue_branch(system.residual, system.jacobian, system.start(), lam_range=scaled_range,
-                             direction=direction, settings=settings, inspect=inspector, on_point=on_point, start=start)
+                             direction=direction, settings=settings, inspect=inspector, on_point=on_point, start=start,
+                             bounds=bounds)
     final = doc(branch, branch.reason)
     atomic_write_json(path, final)
     return final

@@ -59,6 +59,28 @@ class ContinuationParameter:
     def values(self, lam: float) -> dict[str, float]:
         return {n: self.origin[n] + c * (lam - self.lam0) for n, c in self.coefficients.items()}
 
+    def limits(self, model: Model) -> list[tuple[float, int, str]]:
+        """``(lam, side, reason)`` of the lowest (side -1) and highest (side +1) ``lam`` at which every
+        parameter it moves stays within its bounds in ``model`` (none where they are infinite); the
+        reason names the bound, e.g. ``"M_L reached its upper bound 2.0"``."""
+        out: dict[int, tuple[float, int, str]] = {}
+        for n, c in self.coefficients.items():
+            p = model.params[n]
+            for edge, word in ((p.min, "lower"), (p.max, "upper")):
+                if not np.isfinite(edge) or c == 0.0:
+                    continue
+                lam = self.lam0 + (edge - self.origin[n]) / c
+                side = 1 if (c > 0) == (word == "upper") else -1
+                if side in out and side * (lam - out[side][0]) >= 0:
+                    continue
+                if n == self.name:
+                    why = f"{n} reached its {word} bound {float(edge)!r}"
+                else:
+                    why = (f"{self.name} reached its {'upper' if side > 0 else 'lower'} bound {lam:.6g} "
+                           f"({n} at its {word} bound {float(edge)!r})")
+                out[side] = (lam, side, why)
+        return sorted(out.values(), key=lambda b: b[1])
+
 
 def _leg_names(limb_or_leg: str) -> tuple[str, str]:
     leg = LIMB_TO_LEG.get(limb_or_leg, limb_or_leg)
