@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import hashlib
 import json
 import subprocess
 import sys
@@ -113,6 +114,11 @@ def test_the_start_sentence_of_each_kind_of_start():
     mujoco = dict(base, cold_start={"from": "fitting/results/ind1-rotl.json"})
     assert _summary_start(mujoco) == "Warm start from fitting/results/ind1-rotl.json (its cost and gradient not recorded)"
     assert _summary_start(dict(base, cold_start={})) == "Start: not recorded"
+    # a warm start made by today's fitter also records what identifies its file once it is overwritten
+    ident = dict(start_file="x", sha256="0123456789abcdef" * 4, git_commit="abcdef0123456789", residual_norm=2.5e-11)
+    said = _summary_start(dict(base, cold_start={"from": "fitting/results/ind1-rotl.json", "cost": 0.0176, **ident}))
+    assert said == ("Warm start from fitting/results/ind1-rotl.json (made at abcdef0) (|R| 2.5e-11, cost 0.0176, "
+                    "sha256 0123456789ab)")
 
 
 @pytest.mark.slow
@@ -124,5 +130,8 @@ def test_the_report_of_a_fit_run_with_start(tmp_path):
     assert done.returncode == 0, done.stderr
     d = json.loads((tmp_path / "ind1-rotl.json").read_text(encoding="utf-8"))
     said = _summary_start(d)
-    assert said.startswith("Warm start from ") and "ind1-rotl.json (cost " in said, said
+    start = d["cold_start"]
+    assert start["sha256"] == hashlib.sha256(src.read_bytes()).hexdigest()  # the start file as it was read
+    assert start["git_commit"] == json.loads(src.read_text(encoding="utf-8"))["git_commit"]
+    assert said.startswith("Warm start from ") and "ind1-rotl.json (made at " in said and "cost " in said, said
     assert f"projected gradient norm {d['cold_start']['gradient_norm']:.3g}" in said

@@ -30,6 +30,7 @@ refused; a resumed checkpoint is announced (``note``).
 
 from __future__ import annotations
 
+import hashlib
 import sys
 import time
 from contextlib import nullcontext
@@ -144,16 +145,31 @@ def fit_case(case: FitCase, *, results_dir: str | Path = RUNS_DIR, max_time: flo
         if write and Path(start).resolve() == path.resolve():
             raise SolutionFileError(f"{start}: the fit's start is the result it would write; give another --results-dir")
         warm = warm_start(case, start, note)  # checked before the lock is taken and any work done
+        warm_info = {"from": _shown(Path(start)), **start_identity(Path(start))}
     with (ResultLock(path, note=note) if write else nullcontext()), _Interrupts() as intr:
         return _fit_case(case, path, intr, results_dir=results_dir, max_time=max_time, progress=progress,
                          resume=resume, seed=seed, write=write, settings=settings, cross_check=cross_check, note=note,
-                         warm=None if warm is None else (warm, _shown(Path(start))))
+                         warm=None if warm is None else (warm, warm_info))
+
+
+def start_identity(path: Path) -> dict[str, Any]:
+    """What identifies a warm start's file after it is overwritten (a result refitted from itself):
+    the SHA-256 of its bytes, and the ``git_commit`` and ``|R|`` its meta records, where it has them
+    (the file was read and checked by :func:`warm_start` already)."""
+    ident: dict[str, Any] = {"sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    meta = load_solution(path).meta
+    if meta.get("git_commit"):
+        ident["git_commit"] = meta["git_commit"]
+    rn = (meta.get("scores") or {}).get("residual_norm")
+    if rn is not None:
+        ident["residual_norm"] = rn
+    return ident
 
 
 def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str | Path, max_time: float | None,
               progress: bool, resume: bool, seed: int | None, write: bool, settings: OptimizerSettings | None,
               cross_check: bool, note: Callable[[str], None],
-              warm: tuple[Solution, str] | None = None) -> CaseResult:
+              warm: tuple[Solution, dict[str, Any]] | None = None) -> CaseResult:
     t0 = time.perf_counter()
     commit = git_commit()  # the code this fit runs, read before it starts (the tree may change meanwhile)
     target = build_target(case)
@@ -167,8 +183,8 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
 
     start_info: dict[str, Any]
     if warm is not None:
-        phase(f"warm start from {warm[1]} (no cold start, no pre-fit)")
-        start, start_info = warm[0], {"from": warm[1]}
+        phase(f"warm start from {warm[1]['from']} (no cold start, no pre-fit)")
+        start, start_info = warm[0], dict(warm[1])
         engine = get_engine(case.engine, **case.engine_settings) if case.engine == "mujoco" else AnalyticEngine(dense=True)
     elif case.engine == "analytic" and case.mode == "prescribed":
         phase("cold start (Table-I defaults, periodic-orbit solve on the template's timing)")

@@ -315,11 +315,15 @@ def start_summary(start: dict[str, Any]) -> str:
     periodic-orbit solve (its message and |R|), or the file of a warm start (``--start FILE``, or a
     MuJoCo fit's analytic result) with the start's cost and projected gradient norm where recorded."""
     if start.get("from"):
-        got = [f"cost {start['cost']:.4g}"] if start.get("cost") is not None else []
+        got = [f"|R| {_e(start['residual_norm'])}"] if start.get("residual_norm") is not None else []
+        got += [f"cost {start['cost']:.4g}"] if start.get("cost") is not None else []
         if start.get("gradient_norm") is not None:
             got.append(f"projected gradient norm {start['gradient_norm']:.3g}"
                        + (f" (largest along {start['gradient_largest']})" if start.get("gradient_largest") else ""))
-        return f"Warm start from {start['from']} ({', '.join(got) if got else 'its cost and gradient not recorded'})"
+        made = f" (made at {start['git_commit'][:7]})" if start.get("git_commit") else ""
+        digest = f", sha256 {start['sha256'][:12]}" if start.get("sha256") else ""
+        return (f"Warm start from {start['from']}{made} ({', '.join(got) if got else 'its cost and gradient not recorded'}"
+                f"{digest})")
     if start.get("periodic_solver"):
         return f"Cold start: {start['periodic_solver']} (|R| {_e(start.get('residual_norm'))})"
     return "Start: not recorded"
