@@ -301,3 +301,33 @@ def test_a_reused_model_whose_last_run_ended_with_a_foot_off_gives_the_fresh_tra
     again = runner.simulate(None, s0.vector, 2)
     assert again.success, again.message
     np.testing.assert_array_equal(again.events, fresh.events)
+
+
+def _fields(tr):
+    return [tr.t, tr.states, tr.tug_force, tr.leg_force, tr.stance, tr.stride, tr.events, tr.residuals, tr.stride_start]
+
+
+def test_simulate_reuses_a_compiled_model_and_gives_a_fresh_models_trajectory(gallop):
+    """engine.simulate keeps compiled models (engine.take_model): a run after runs of other models
+    and parameters on the cached model equals the run on a freshly compiled one, number for number;
+    a runtime parameter (a swing stiffness) reuses the model, a geometric one (k) does not."""
+    from sledmj.engines.mujoco import engine as E
+
+    model = gallop.model_for(2)
+    stiffer = model.with_params(model.params.with_values({"k_swing_BL_0": 25.0}))
+    other = model.with_params(model.params.with_values({"k": model.params.value("k") * 1.01}))
+    E._MODELS.clear()
+    eng = MujocoEngine()
+    first = eng.simulate(model, gallop.state0, 2)
+    assert len(E._MODELS) == 1
+    eng.simulate(stiffer, gallop.state0, 2)
+    assert len(E._MODELS) == 1  # the swing stiffness is set at the run's start: the same compiled model
+    eng.simulate(other, gallop.state0, 2)
+    assert len(E._MODELS) == 2
+    again = eng.simulate(model, gallop.state0, 2)
+    fresh = eng._simulate(model, gallop.state0, 2, None)  # compiled for this run alone
+    for a, b, c in zip(_fields(first), _fields(again), _fields(fresh)):
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a, c)
+    assert MujocoEngine(timestep=1e-3).simulate(model, gallop.state0, 1).success
+    assert len(E._MODELS) == 3  # other settings: another compiled model

@@ -38,6 +38,7 @@ force along the leg (exact for a massless foot, O(m_foot) here).
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import asdict
 from typing import ClassVar, Sequence
 
@@ -47,7 +48,7 @@ from mujoco import rollout
 
 from sledmj.engines.base import Capabilities, Values, require, values_dict
 from sledmj.engines.mujoco.run import _XFRC, _Run
-from sledmj.engines.mujoco.spec import ModelIndex, PhysicsSettings, compile_model
+from sledmj.engines.mujoco.spec import ModelIndex, PhysicsSettings, compile_model, mjcf_path
 from sledmj.errors import ParameterError, SledmjError
 from sledmj.model import Model, Schedule, State, Trajectory
 from sledmj.model.schedule import legs_in_stance_at_start
@@ -61,6 +62,43 @@ PRESETS: dict[str, dict] = {"fast": dict(timestep=2e-3, contact_steps=2.0, itera
 
 #: Parameters the compiled model does not depend on (the swing stiffnesses are set at each run's start).
 _RUNTIME_PARAMETERS = ("k_pre_", "k_swing_")
+
+
+#: Compiled models kept for :meth:`MujocoEngine.simulate` (least recently used dropped first).
+MODEL_CACHE_SIZE = 8
+#: key -> (MjModel, MjData, ModelIndex); an entry is taken out while a run uses it.
+_MODELS: "OrderedDict[tuple, tuple[mujoco.MjModel, mujoco.MjData, ModelIndex]]" = OrderedDict()
+
+
+def _model_key(model: Model, settings: PhysicsSettings) -> tuple:
+    """What a compiled engine model depends on: every parameter but the runtime ones (bit for bit:
+    ``float.hex``), the options, the settings and the MJCF file's version."""
+    path = mjcf_path()
+    values = tuple((n, float(v).hex()) for n, v in model.params.valuesdict().items() if not n.startswith(_RUNTIME_PARAMETERS))
+    return values, model.options, settings, str(path), path.stat().st_mtime_ns
+
+
+def take_model(model: Model, settings: PhysicsSettings) -> tuple[tuple, tuple[mujoco.MjModel, mujoco.MjData, ModelIndex]]:
+    """``(key, (m, d, index))``: the compiled model of ``model`` with its MjData and index, from the
+    cache (taken out of it: give it back with :func:`give_model` when the run is over) or compiled.
+
+    A run sets everything it changes in the model (contacts, swing stiffnesses, leg slides) at its
+    start (:meth:`_Run.start`), so a reused model gives the trajectory of a fresh one, number for
+    number (as :class:`MujocoRunner`'s reuse); the compile (~1 ms a stride) is saved."""
+    key = _model_key(model, settings)
+    entry = _MODELS.pop(key, None)
+    if entry is None:
+        m = compile_model(model, settings, visual=False)
+        entry = (m, mujoco.MjData(m), ModelIndex(m))
+    return key, entry
+
+
+def give_model(key: tuple, entry: tuple) -> None:
+    """Put a model taken by :func:`take_model` back (after a run that ended normally)."""
+    _MODELS[key] = entry
+    _MODELS.move_to_end(key)
+    while len(_MODELS) > MODEL_CACHE_SIZE:
+        _MODELS.popitem(last=False)
 
 
 class StanceAtStartError(SledmjError, ValueError):
@@ -104,6 +142,10 @@ class MujocoEngine:
     Any other keyword is a :class:`PhysicsSettings` field (integrator, solver, contact, resets).
     :meth:`preset` gives the named settings of :data:`PRESETS` (``"fast"``: dt 2e-3, ~15 % less CPU
     a stride than the defaults, within 0.27 % of a stride on the validation cases; not the default, see there).
+
+    :meth:`simulate` keeps the last :data:`MODEL_CACHE_SIZE` compiled models (with their MjData),
+    keyed by everything but the runtime parameters (:func:`take_model`): the same trajectory as a
+    fresh compile, number for number, without its ~1 ms a stride.
 
     Only the forward mode exists (:attr:`capabilities`): with a ``schedule``, :meth:`simulate`
     raises :class:`~sledmj.errors.UnsupportedError` (a physics engine cannot put a foot on the
@@ -156,7 +198,14 @@ class MujocoEngine:
         """
         require(self, mode="forward" if schedule is None else "prescribed")
         model.validate()
-        return self._simulate(model, state0, strides, None)
+        if strides < 1:
+            raise ValueError(f"strides must be >= 1, got {strides}")
+        if model.n_strides < strides:
+            model.swing_stiffness(strides)  # raises a ParameterError naming the missing stiffness
+        key, (m, d, index) = take_model(model, self.settings)
+        tr = self._simulate(model, state0, strides, m, d, index)
+        give_model(key, (m, d, index))
+        return tr
 
     def prepare(self, model: Model) -> "MujocoRunner":
         """A :class:`MujocoRunner` for ``model``'s layout (see :class:`sledmj.engines.base.Runner`)."""

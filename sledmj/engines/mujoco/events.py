@@ -112,7 +112,7 @@ class GaitTracker:
 
     def stride_complete(self) -> bool:
         """Every leg touched down and lifted off in this stride, and all feet are off the ground."""
-        return bool(self.touchdowns.all() and self.liftoffs.all() and not (self.phase == STANCE).any())
+        return bool(stride_complete(self.touchdowns, self.liftoffs, self.phase))
 
     def scan(self, prev: Signals, block: Signals) -> list[Event]:
         """The events at the first row of ``block`` where anything happens (empty if none).
@@ -190,6 +190,27 @@ class GaitTracker:
 
 
 # -- the compiled scan of a block of state rows ---------------------------------------------------
+
+@njit(cache=True)
+def stride_complete(touchdowns, liftoffs, phase):
+    """:meth:`GaitTracker.stride_complete` of its arrays, compiled (a few numpy reductions per block
+    cost ~4 us; this ~0.6 us)."""
+    for i in range(4):
+        if touchdowns[i] == 0 or liftoffs[i] == 0 or phase[i] == STANCE:
+            return False
+    return True
+
+
+@njit(cache=True)
+def observe_first(phase, lo_armed, blocked, first_compressed, first_left, last):
+    """:meth:`GaitTracker.observe` from the first rows :func:`scan_rows` found (``first_compressed``,
+    ``first_left``) over rows ``0..last``: arm the stance legs compressed by then, unblock the
+    gated legs that left the "ahead and above" region by then."""
+    for i in range(4):
+        if phase[i] == STANCE and first_compressed[i] <= last:
+            lo_armed[i] = True
+        if first_left[i] <= last:
+            blocked[i] = False
 
 #: Event kinds of :func:`scan_rows` (``kinds`` entries).
 K_NONE, K_ON, K_TD, K_LO, K_APEX = 0, 1, 2, 3, 4

@@ -12,11 +12,12 @@ import numpy as np
 from mujoco import rollout
 
 from sledmj.model import LEGS, Model, State, Trajectory
+from sledmj.model import kinematics as K
 from sledmj.model.kinematics import Geometry
-from sledmj.model.layout import DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, T_STRIDE, TD, X, X_LOAD, Z
-from sledmj.engines.mujoco.events import K_NONE, KIND_NAMES, STANCE, Event, GaitTracker, Signals, scan_rows, steps_to_event
+from sledmj.model.layout import DZ, LO, N_EVENT_COLUMNS, N_RESIDUALS, N_STATE, T_STRIDE, TD
+from sledmj.engines.mujoco.events import (K_NONE, KIND_NAMES, Event, GaitTracker, Signals, observe_first, scan_rows,
+                                         steps_to_event)
 from sledmj.engines.mujoco.kernels import CHECK_FELL, CHECK_LIMIT, CHECK_NONFINITE, check_rows, foot_pull, row_signals, sample_rows
-from sledmj.engines.mujoco.measures import attach_offsets, stride_residuals
 from sledmj.engines.mujoco.output import trajectory_of
 from sledmj.engines.mujoco.spec import LEG_TRAVEL, ModelIndex, PhysicsSettings
 
@@ -50,7 +51,7 @@ class _Run:
         self.geom = Geometry.of(model)
         k_h, k_f = model.leg_stiffness()
         self.k_leg = np.array([k_h, k_f, k_h, k_f])
-        self.offsets = attach_offsets(model)
+        self.offsets = self.geom.arms()  # attach_offsets(model), without building the geometry again
         self.k_table = model.swing_stiffness(strides)  # (strides x 2 x 4)
         self.gait = GaitTracker()
         self.reset_feet = settings.reset_feet
@@ -82,9 +83,11 @@ class _Run:
         self._v_spring = (self.v0 + self.idx.v_spring).astype(np.int64)
         self._spring_cols = self.spring_cols.astype(np.int64)
         self._sample_idx = np.empty(block_steps, dtype=np.int64)
+        self._sample_cols = np.concatenate([[0], self.state_cols, self.spring_cols]).astype(np.int64)
         #: the event signals of the current row (:meth:`set_prev`): foot heights, slides / l, dz
         self.prev_h, self.prev_s, self.prev_dz = np.zeros(4), np.zeros(4), 0.0
         self.g_normal = math.cos(model.params.value("theta_s"))
+        self._contact_on = [False] * 4
         self.adaptive = adaptive
         self.min_block = 2
         #: the compiled scan's outputs: kinds, fractions, first compressed row, first row out of "ahead"
@@ -93,7 +96,8 @@ class _Run:
         self.events: list[np.ndarray] = []
         self.residuals: list[np.ndarray] = []
         self.stride_start: list[float] = []
-        self.samples: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, int]] = []
+        #: samples, one or a block of ``count`` at a time: (t, states, slides, stance, stride, count)
+        self.samples: list[tuple] = []
         self.n = 0
         self.failure = ""
         self.done = False
@@ -119,7 +123,8 @@ class _Run:
         switched off (the ``contact`` disable flag: the same steps, number for number, ~15 % cheaper)."""
         m = self.m
         m.geom_contype[self.idx.g_foot[leg]] = self.idx.foot_contype if on else 0
-        if m.geom_contype[self.idx.g_foot].any():
+        self._contact_on[leg] = bool(on and self.idx.foot_contype)  # whether its contype is now nonzero (start() sets all four)
+        if any(self._contact_on):
             m.opt.disableflags &= ~_NO_CONTACT
         else:
             m.opt.disableflags |= _NO_CONTACT
@@ -139,16 +144,6 @@ class _Run:
             self.m.jnt_stiffness[j], self.m.dof_damping[v] = self.stop_k, self.stop_b
 
     # -- the authors' swing option ---------------------------------------------------------
-    def pull(self, row: np.ndarray) -> np.ndarray:
-        """(2) the tugline's acceleration of the torso (x, z) at a state row (unit body mass)."""
-        s = row[self.state_cols]
-        rx, rz = s[X] - s[X_LOAD], s[Z] - self.geom.H_L
-        d = math.hypot(rx, rz)
-        if d <= self.geom.l_t:
-            return np.zeros(2)
-        f = self.geom.k_t * (d - self.geom.l_t) / d
-        return np.array([-f * rx, -f * rz])
-
     def feed_forward(self, row: np.ndarray, nstep: int) -> None:
         """Fill the per-step foot forces of the next ``nstep`` steps from ``row`` (authors' swing).
 
@@ -197,17 +192,24 @@ class _Run:
             return base.copy()
         m, d = self.m, self.d
         mujoco.mj_setState(m, d, base, _SPEC)
-        d.xfrc_applied[:] = 0.0
+        xfrc = d.xfrc_applied
+        xfrc[:] = 0.0
         d.qacc_warmstart[:] = 0.0
-        if self.authors_swing:
-            a = self.settings.foot_mass * self.pull(base)
-            for b in self.idx.b_feet:
-                d.xfrc_applied[b, 0], d.xfrc_applied[b, 2] = a[0], a[1]
-        m.opt.timestep = h
+        if self.authors_swing:  # each foot: m_foot times the tugline's acceleration of the torso at ``base``
+            q0 = self.q0
+            rx, rz = base[q0 + self.idx.q_x] - base[q0 + self.idx.q_load], base[q0 + self.idx.q_z] - self.geom.H_L
+            dist = math.hypot(rx, rz)
+            if dist > self.geom.l_t:
+                f = self.geom.k_t * (dist - self.geom.l_t) / dist
+                fm = self.settings.foot_mass
+                xfrc[self.idx.b_feet, 0] = fm * (-f * rx)
+                xfrc[self.idx.b_feet, 2] = fm * (-f * rz)
+        opt = m.opt
+        opt.timestep = h
         try:
             mujoco.mj_step(m, d)
         finally:
-            m.opt.timestep = self.dt
+            opt.timestep = self.dt
         out = np.empty(self.nstate)
         mujoco.mj_getState(m, d, out, _SPEC)
         return out
@@ -250,12 +252,12 @@ class _Run:
             g.enable(leg)
             self.set_contact(leg, True)
             return
-        t, state = float(row[0]), self.model_state(row).copy()
+        t, state = float(row[0]), self.model_state(row)  # (fancy indexing: copies)
         if ev.kind == "APEX":
             self.end_stride(t, state, row)
             return
-        before = g.stance().copy()
-        spring = row[self.spring_cols].copy()
+        before = g.stance()
+        spring = row[self.spring_cols]
         # A stride reports each leg's first touchdown and liftoff (a leg may step twice in a
         # stride that is waiting for its apex; the analytic engine does the same).
         if ev.kind == "TD":
@@ -281,7 +283,7 @@ class _Run:
                                 "the torso is already descending")
         # the event is a sample twice: the stance before it and after it
         self.record(t, state, spring, before)
-        self.record(t, state, spring, g.stance().copy())
+        self.record(t, state, spring, g.stance())
 
     def stop_foot(self, leg: int, row: np.ndarray) -> None:
         """Touchdown reset: give the foot zero velocity by setting its leg's rates, as the model does.
@@ -313,7 +315,9 @@ class _Run:
         ev[_LO] = self.lo_time - start
         ev[T_STRIDE] = t - start
         self.events.append(ev)
-        self.residuals.append(stride_residuals(self.model, self.stride_state0, state, self.event_states))
+        # measures.stride_residuals on this run's geometry
+        self.residuals.append(K.stride_residuals(self.stride_state0, state, K.event_foot_heights(self.event_states, self.geom),
+                                                 self.geom))
         none = np.zeros(4, dtype=bool)
         spring = row[self.spring_cols].copy()
         self.record(t, state, spring, none)
@@ -334,11 +338,12 @@ class _Run:
 
     # -- output ----------------------------------------------------------------------------
     def record(self, t: float, state: np.ndarray, spring: np.ndarray, stance: np.ndarray) -> None:
-        self.samples.append((t, state, spring, stance, self.n))
+        """One sample: ``t``, the model state (16), the slides (4) and the stance flags (4)."""
+        self.samples.append((np.array((t,)), state[None], spring[None], stance, self.n, 1))
 
     def record_rows(self, rows: np.ndarray, t_before: float) -> None:
         """Regular samples: the rows of ``rows`` (consecutive, after ``t_before``) that are the first
-        at or past a multiple of ``sample_interval``."""
+        at or past a multiple of ``sample_interval`` (kept as one block of samples)."""
         n = rows.shape[0]
         if n == 0:
             return
@@ -346,10 +351,8 @@ class _Run:
         count = sample_rows(rows, n, t_before, self.sample_interval, idx)
         if count == 0:
             return
-        stance = self.gait.stance()
-        for k in idx[:count]:
-            r = rows[k]
-            self.record(float(r[0]), r[self.state_cols], r[self.spring_cols], stance)
+        sel = rows.take(idx[:count], axis=0).take(self._sample_cols, axis=1)  # t, state (16), slides (4)
+        self.samples.append((sel[:, 0], sel[:, 1:1 + N_STATE], sel[:, 1 + N_STATE:], self.gait.stance(), self.n, count))
 
     # -- the run ---------------------------------------------------------------------------
     def start(self, state0: State) -> np.ndarray:
@@ -415,8 +418,7 @@ class _Run:
     def observe(self, last: int) -> None:
         """:meth:`GaitTracker.observe` over rows ``0..last`` of the block just scanned."""
         g, sc = self.gait, self._scan
-        g.lo_armed |= (g.phase == STANCE) & (sc[2] <= last)
-        g.blocked &= ~(sc[3] <= last)
+        observe_first(g.phase, g.lo_armed, g.blocked, sc[2], sc[3], last)
 
     def begin(self, state0: State) -> None:
         """Set up the run at its start apex (:meth:`advance` then takes the blocks)."""
