@@ -20,9 +20,12 @@ stride (a block is cut at an event; the rest is thrown away); ``events``: the la
 the cases. The load average at the start and end is printed: on a shared 2-core machine it
 says how far the times are from an idle machine's.
 
-``--baseline-rev REV`` adds the engine module of a git revision (``sledmj/engines/mujoco/engine.py``
-at REV, run on today's spec and event modules with that revision's settings): e.g. 3aa38f0, the
-engine that switched the model at step boundaries (dt 5e-4, Newton, damping ratio 4, hard leg stop).
+``--baseline-rev REV`` adds the engine package of a git revision (``sledmj/engines/mujoco/`` and
+``models/quad_load.xml`` at REV, imported beside today's, on today's model code) with that
+revision's defaults: e.g. 0810148, the engine before the bit-for-bit cuts of docs/mujoco-model.md
+section 4 ("Where the time goes"); 3aa38f0, the engine that switched the model at step boundaries
+(dt 5e-4, Newton, damping ratio 4, hard leg stop: its defaults; its package falls back to its
+``engine.py`` on today's package if it no longer imports).
 """
 
 from __future__ import annotations
@@ -81,13 +84,51 @@ def load_case(name: str):
     return case.model_for(2), case.state0, 2
 
 
+#: Where ``--baseline-rev`` keeps the engine package of a revision (written once, so that its
+#: compiled kernels' numba cache stays valid between runs).
+BASELINE_DIR = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "sledmj-bench"
+
+
+def _git_show(rev: str, path: str) -> str:
+    return subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True, capture_output=True,
+                          text=True).stdout
+
+
 def baseline_engine_class(rev: str):
-    """``MujocoEngine`` of ``sledmj/engines/mujoco/engine.py`` at git revision ``rev``."""
-    src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:sledmj/engines/mujoco/engine.py"],
-                         check=True, capture_output=True, text=True).stdout
-    tmp = Path(tempfile.mkdtemp()) / f"engine_{rev}.py"
+    """``MujocoEngine`` of the whole engine package ``sledmj/engines/mujoco`` at git revision ``rev``
+    (with that revision's ``models/quad_load.xml``), imported as its own package beside today's:
+    the engine, its run, events, kernels and spec as they were, on today's model code. A revision
+    whose package does not import on today's tree falls back to its ``engine.py`` alone on today's
+    package (how this option worked before; said on stdout)."""
+    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", rev], check=True, capture_output=True,
+                         text=True).stdout.strip()
+    name = f"_sledmj_mujoco_{sha}"
+    base = BASELINE_DIR / sha
+    pkg = base / "sledmj" / "engines" / name  # spec.py finds ../../../models/quad_load.xml from here
+    if not (pkg / "engine.py").is_file():
+        files = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "--name-only", rev, "sledmj/engines/mujoco/"],
+                               check=True, capture_output=True, text=True).stdout.split()
+        BASELINE_DIR.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(dir=BASELINE_DIR))
+        (tmp / "pkg").mkdir()
+        for f in files:
+            if f.endswith(".py"):
+                text = _git_show(rev, f).replace("sledmj.engines.mujoco", name)
+                (tmp / "pkg" / Path(f).name).write_text(text)
+        (base / "models").mkdir(parents=True, exist_ok=True)
+        (base / "models" / "quad_load.xml").write_text(_git_show(rev, "models/quad_load.xml"))
+        pkg.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp / "pkg", pkg)  # whole, or not at all
+    if str(pkg.parent) not in sys.path:
+        sys.path.insert(0, str(pkg.parent))
+    try:
+        return importlib.import_module(f"{name}.engine").MujocoEngine
+    except ImportError as e:
+        print(f"(the engine package at {rev} does not import on today's tree: {e}; its engine.py alone, on today's package)")
+    src = _git_show(rev, "sledmj/engines/mujoco/engine.py")
+    tmp = Path(tempfile.mkdtemp()) / f"engine_{sha}.py"
     tmp.write_text(src)
-    spec = importlib.util.spec_from_file_location(f"sledmj_mujoco_engine_{rev}", tmp)
+    spec = importlib.util.spec_from_file_location(f"sledmj_mujoco_engine_{sha}", tmp)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod
     spec.loader.exec_module(mod)
@@ -95,19 +136,23 @@ def baseline_engine_class(rev: str):
 
 
 class Counter:
-    """Counts the steps computed by the engine's native blocks (``rolled``)."""
+    """Counts the steps computed by the engine's native blocks (``rolled``), today's and a baseline
+    package's (:meth:`patch` its ``_Run``)."""
 
     def __init__(self):
-        from sledmj.engines.mujoco import engine as E
+        from sledmj.engines.mujoco import run as R
 
-        self.E, self.steps, self.orig = E, 0, E._Run.roll
-        counter = self
+        self.steps = 0
+        self.patch(R._Run)
+
+    def patch(self, run_class) -> None:
+        counter, orig = self, run_class.roll
 
         def roll(run, cur, n):
             counter.steps += n
-            return counter.orig(run, cur, n)
+            return orig(run, cur, n)
 
-        E._Run.roll = roll
+        run_class.roll = roll
 
 
 CONVERGENCE_CASES = ("ind1-rotl", "ind2-rotl", "ind1-rotl-tranr", "ind1-tranr-rotl", "individual_2_RotL",
@@ -339,8 +384,10 @@ def main(argv=None) -> int:
         configs.append([label, MujocoEngine(**kw)])
     if args.baseline_rev:
         Old = baseline_engine_class(args.baseline_rev)
-        configs.insert(1, [f"engine at {args.baseline_rev} (its settings)",
-                           Old(**{k: v for k, v in EARLIER.items() if k not in ("adaptive_blocks",)})])
+        run_mod = sys.modules.get(Old.__module__.rsplit(".", 1)[0] + ".run")
+        if run_mod is not None and run_mod.__name__ != "sledmj.engines.mujoco.run":
+            counter.patch(run_mod._Run)
+        configs.insert(1, [f"engine at {args.baseline_rev} (its defaults)", Old()])
     rows = []
     for label, engine in configs:
         errs, steps, ok = [], 0, True
