@@ -238,6 +238,10 @@ def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, arm
         out_first_left[i] = nrows
     out_kind[4] = K_NONE
     out_frac[4] = 1.0
+    # the pitch's sine once per row (not once per leg and row: the same value)
+    sin_pitch = np.empty(nrows)
+    for r in range(nrows):
+        sin_pitch[r] = math.sin(rows[r, q_pitch])
     # per-row signals, leg by leg
     for i in range(4):
         ph = phase[i]
@@ -249,7 +253,7 @@ def scan_rows(rows, nrows, q_z, q_pitch, q_swing, q_spring, v_z, offsets, l, arm
             pitch = rows[r, q_pitch]
             psi = pitch + rows[r, q_swing[i]]
             q = rows[r, q_spring[i]]
-            h = rows[r, q_z] + offsets[i] * math.sin(pitch) - (l + q) * math.cos(psi)
+            h = rows[r, q_z] + offsets[i] * sin_pitch[r] - (l + q) * math.cos(psi)
             s = q / l
             ahead = psi > 0.0 and h > 0.0
             if not ahead and out_first_left[i] == nrows:
