@@ -1,7 +1,7 @@
 """Seconds per Floquet analysis and per continuation point, exact derivatives against finite
 differences (same run).
 
-    python benchmarks/bench_continuation.py [--points N] [--case ind1-rotl] [--param M_L --range 0 2]
+    python benchmarks/bench_continuation.py [--points N] [--case ind1-rotl] [--param k_swing_hind_diff --range -40 40]
 
 First the multipliers of the case's gallop (median of 5, after a warm-up that compiles the kernels),
 then the branch:
@@ -27,8 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="ind1-rotl")
-    ap.add_argument("--param", default="M_L")
-    ap.add_argument("--range", nargs=2, type=float, default=(0.0, 2.0))
+    # the hind-pair swing-stiffness difference: the committed RotL's M_L sits at its bound 2.0, so a
+    # branch in M_L up from the fit ends at its first point
+    ap.add_argument("--param", default="k_swing_hind_diff")
+    ap.add_argument("--range", nargs=2, type=float, default=(-40.0, 40.0))
     ap.add_argument("--points", type=int, default=20)
     args = ap.parse_args()
     sol = load_solution(ROOT / "fitting" / "results" / f"{args.case}.json")
