@@ -2,7 +2,8 @@
 
 A solution of the prescribed events can have ``R = 0`` and still not be what the forward mode
 (and a physics engine) would do. :func:`admissibility_violations` measures how far it is from
-admissible, :func:`friction_violations` how far its stance legs lean beyond the feet's friction
+admissible (the rules of :func:`sledmj.validation.results.foot_below_ground` among them: a swing
+foot must re-emerge above the ground ahead of its hip before its touchdown, and not dip again), :func:`friction_violations` how far its stance legs lean beyond the feet's friction
 cone; the fitting cost weights them (:class:`sledmj.fit.terms.CostWeights`: ``admissibility``,
 ``friction``). :func:`sampled_jacobian` differentiates both exactly, from the state and its
 sensitivity at the sample times (:mod:`sledmj.fit.sample_sens`; docs/derivatives.md, "the fit's
@@ -43,8 +44,14 @@ FRICTION_SAMPLES = 25
 #: lean at its own touchdown and liftoff (the ends of its stance).
 N_FRICTION = 4 * FRICTION_SAMPLES + N_EVENTS
 
+#: Height (model units) the foot of a swing run must reach, ahead of its hip, for the
+#: re-emergence rule to be met: the quadratic penalty lets a fit stop ~1/weight short of its
+#: threshold (the cold ``ind1-tranr-rotl`` fit stopped 7.3e-4 below the ground), and a forward run
+#: needs the foot strictly above it; the margin keeps a fit's foot above the ground there.
+REEMERGENCE_MARGIN = 1e-3
+
 # kinds of a sampled entry (what :func:`sampled_jacobian` differentiates)
-NONE, LENGTH, FOOT, SINK, LEAN = 0, 1, 2, 3, 4
+NONE, LENGTH, FOOT, SINK, LEAN, REEMERGE = 0, 1, 2, 3, 4, 5
 
 
 def _geometry(geometry: Model | Mapping[str, float] | np.ndarray) -> Geometry:
@@ -68,13 +75,15 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
     """Where a prescribed stride sequence breaks the event-driven (forward) mode's rules, per sample.
 
     Checked: a swing foot that has re-emerged ahead of the hip (docs/model.md section 5) and dips
-    below the ground again before its prescribed touchdown, a stance leg longer than its rest
-    length before its prescribed liftoff, or a torso already descending between the last liftoff
-    and the stride-ending apex. ``traj`` needs a dense output; ``geometry`` gives the leg length
-    and ``l_b`` (a :class:`Model`, ``{name: value}``, or the analytic engine's constants). Returns,
-    on ``samples`` instants per stride, ``(strides * samples) x 5`` violations (4 legs, then the
-    apex), raveled, 0 where admissible: the depth of the foot below ground, the stretch of the
-    stance leg, the downward speed.
+    below the ground again before its prescribed touchdown, a swing run (liftoff to touchdown)
+    whose foot is never ahead of the hip and above the ground at once (:func:`reemergence`), a
+    stance leg longer than its rest length before its prescribed liftoff, or a torso already
+    descending between the last liftoff and the stride-ending apex. ``traj`` needs a dense output;
+    ``geometry`` gives the leg length and ``l_b`` (a :class:`Model`, ``{name: value}``, or the
+    analytic engine's constants). Returns, on ``samples`` instants per stride,
+    ``(strides * samples) x 5`` violations (4 legs, then the apex), raveled, 0 where admissible:
+    the depth of the foot below ground, the re-emergence deficit (at one sample of the run), the
+    stretch of the stance leg, the downward speed.
     """
     return _admissibility(traj, geometry, n_strides, samples)[0]
 
@@ -91,7 +100,8 @@ def sample_times(traj: Trajectory, n_strides: int, samples: int = ADMISSIBILITY_
 
 
 def _admissibility(traj, geometry, n_strides, samples):
-    """(violations raveled, kinds of the same shape: :data:`LENGTH`, :data:`FOOT`, :data:`SINK` or :data:`NONE`)."""
+    """(violations raveled, kinds of the same shape: :data:`LENGTH`, :data:`FOOT`, :data:`REEMERGE`,
+    :data:`SINK` or :data:`NONE`)."""
     if traj.dense is None:
         raise ValueError("admissibility_violations needs a trajectory with dense output")
     n = n_strides
@@ -120,6 +130,9 @@ def _admissibility(traj, geometry, n_strides, samples):
         armed = swing & (armed_at >= run_start) & ~last
         out[:, i] += np.where(armed, np.maximum(-h, 0.0), 0.0)
         kinds[:, i] = np.where(armed & (h < 0), FOOT, kinds[:, i])
+        for j, v in reemergence(psi, h, l, swing):  # a free slot: swing, and never a dip (docs)
+            out[j, i] += v
+            kinds[j, i] = REEMERGE if v > 0 else kinds[j, i]
     for k in range(n):
         sl = slice(k * samples, (k + 1) * samples)
         T = traj.events[k, T_STRIDE]
@@ -132,6 +145,39 @@ def _admissibility(traj, geometry, n_strides, samples):
     out[bad] = 1.0
     kinds[bad] = NONE  # not differentiable: a constant 1
     return out.ravel(), kinds.ravel()
+
+
+def reemergence_distance(psi: np.ndarray, h: np.ndarray, l: float,
+                         margin: float = REEMERGENCE_MARGIN) -> np.ndarray:
+    """How far a swing foot is from being re-emerged: ``max(0, -l sin psi) + max(0, margin - h)``.
+
+    The foot at rest length sits ``l sin psi`` ahead of its hip and ``h`` above the ground; this is
+    the L1 distance of that point to the quadrant ahead of the hip and ``margin`` above the ground
+    (docs/derivatives.md section 7). Model units.
+    """
+    return np.maximum(-l * np.sin(psi), 0.0) + np.maximum(margin - h, 0.0)
+
+
+def reemergence(psi: np.ndarray, h: np.ndarray, l: float, swing: np.ndarray,
+                margin: float = REEMERGENCE_MARGIN) -> list[tuple[int, float]]:
+    """``(sample, violation)`` of each swing run of one leg that ends in a touchdown.
+
+    ``psi``, ``h``, ``swing`` are the leg's angle to the vertical, foot height and swing mask at
+    consecutive samples. A run is the samples from a liftoff (or the start) to the sample before
+    the next touchdown; the run after the last touchdown is not checked (as in
+    :func:`sledmj.validation.results.foot_below_ground`). The violation is the smallest
+    :func:`reemergence_distance` over the run, at the sample that has it: 0 exactly when some
+    sample of the run has ``psi > 0`` and ``h >= margin`` (with ``margin = 0``: up to the boundary
+    ``psi = 0`` or ``h = 0``, the validator's rule ``psi > 0 and h > 0`` at the samples).
+    """
+    d = reemergence_distance(psi, h, l, margin)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(swing, dtype=np.int8), [0]])))
+    out = []
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b < d.size:  # a touchdown follows
+            j = a + int(np.argmin(d[a:b]))
+            out.append((j, float(d[j])))
+    return out
 
 
 def friction_violations(traj: Trajectory, n_strides: int, samples: int = FRICTION_SAMPLES, *,
@@ -194,9 +240,17 @@ def entry_gradient(kind: int, leg: int, y: np.ndarray, c: np.ndarray) -> tuple[n
     jac.foot_height_grad(np.ascontiguousarray(y, dtype=float), c, leg, g)  # h_att - l cos psi
     if kind == FOOT:  # -(h_att - l cos psi)
         return -g[:N_STATE], -g[N_STATE:]
-    # LENGTH: h_att / cos psi - l, with grad h_att = grad foot height + grad (l cos psi)
     l = c[jac.I_L - N_STATE]
     cp, sp = math.cos(psi), math.sin(psi)
+    if kind == REEMERGE:  # max(0, -l sin psi) + max(0, margin - h), each part where it is positive
+        if sp < 0:
+            gy -= l * cp * dpsi
+            gc[jac.I_L - N_STATE] -= sp
+        if _attachment(y, c, leg) - l * cp < REEMERGENCE_MARGIN:
+            gy -= g[:N_STATE]
+            gc -= g[N_STATE:]
+        return gy, gc
+    # LENGTH: h_att / cos psi - l, with grad h_att = grad foot height + grad (l cos psi)
     gh = g.copy()
     gh[:N_STATE] -= l * sp * dpsi
     gh[jac.I_L] += cp
