@@ -21,6 +21,8 @@ are numpy-only and import without it.
 * :mod:`sledmj.imu.folds` -- validation folds inside a training block (how recipes are chosen).
 * :mod:`sledmj.imu.gaitfolds` -- gait-held-out validation folds (train on one gait family, score the
   other).
+* :mod:`sledmj.imu.pairs` -- pair-mirror augmentation (one limb pair's contacts mirrored: the other gait
+  family; ``TrainConfig(pair_mirror=True)``, off in the committed models; numpy only).
 
 Command line::
 
