@@ -6,7 +6,9 @@ are ``max(0, .)`` of functions of the state at sample times (``start_k + u T_k``
 the function at the state, through the state's exact sensitivity at those times
 (:func:`sledmj.fit.sample_sens.sample_states`), plus the function's rate times the derivative of
 the sample's time within its stride; 0 for an inactive entry (docs/derivatives.md, "the fit's
-sampled terms"). Forward differences remain for what the sensitivities cannot give.
+sampled terms"). A re-emergence row (the smallest distance over a swing run,
+:func:`sledmj.fit.admissibility.reemergence`) is its best sample's, that sample held fixed.
+Forward differences remain for what the sensitivities cannot give.
 """
 
 from __future__ import annotations
