@@ -111,7 +111,7 @@ def direct_newton(g, fm: float):
     return rn, rms, gait_of_timing(tv), pf.count[0], pf.jac_count[0], msg
 
 
-def periodic_section(variants, radius: bool = False) -> None:
+def periodic_section(variants, radius: bool = False, repeat: int = 1) -> None:
     """Every gallop of both dogs' committed templates, each variant in turn, CPU and wall time
     (``radius``: also each orbit's spectral radius, :func:`sledmj.stability.floquet.floquet`,
     computed outside the timed call)."""
@@ -136,11 +136,18 @@ def periodic_section(variants, radius: bool = False) -> None:
         for gait, g in tpi.gaits.items():
             fm = float(np.mean(g.force_mean))
             for label in variants:
+                cpus, walls = [], []
                 c0, w0 = time.process_time(), time.perf_counter()
                 if label == "direct":
                     rn, rms, got, nsim, njac, msg = direct_newton(g, fm)
                     runs, lost, sol = 1, 0.0, None
                 else:
+                    for _ in range(repeat - 1):  # timed repeats (the same deterministic solve); the last one is reported
+                        c1, w1 = time.process_time(), time.perf_counter()
+                        solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, **VARIANTS[label])
+                        cpus.append(time.process_time() - c1)
+                        walls.append(time.perf_counter() - w1)
+                    c0, w0 = time.process_time(), time.perf_counter()
                     r = solve_periodic(Model.default(), g.timing_mean, g.duration_mean, force_mean=fm, **VARIANTS[label])
                     rn, rms, got, nsim, njac, runs, msg = (r.residual_norm, r.timing_rms, r.gait, r.evaluations,
                                                            r.jacobians, r.attempts, r.message)
@@ -148,13 +155,15 @@ def periodic_section(variants, radius: bool = False) -> None:
                     sol = r.solution
                     if label == "sqp" and r.runs and r.runs[-1]["weights"] == ():
                         msg += f" (SQP {r.runs[-1]['cpu_s']:.2f} s)"
-                cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+                cpus.append(time.process_time() - c0)
+                walls.append(time.perf_counter() - w0)
+                cpu, wall = statistics.median(cpus), statistics.median(walls)
                 adm = "-" if sol is None else ("yes" if not inadmissible(sol) else "no")
                 if radius and sol is not None:
                     from sledmj.stability.floquet import floquet
 
                     msg = f"rho {floquet(sol.model, sol.state0).spectral_radius:.2f}; {msg}"
-                print(f"  ind{ind} {gait:6s} {label:11s} {cpu:6.2f} {wall:6.2f} {rn:8.1e} {got:5s} {rms:10.4f} "
+                print(f"  ind{ind} {gait:6s} {label:11s} {cpu:6.3f} {wall:6.3f} {rn:8.1e} {got:5s} {rms:10.4f} "
                       f"{nsim:7d} {njac:4d} {runs:4d} {lost:6.2f} {adm:>3s}  {msg}", flush=True)
 
 
@@ -204,6 +213,8 @@ def main() -> None:
     ap.add_argument("--periodic-only", action="store_true", help="skip the anchor strides")
     ap.add_argument("--jitter-variant", default="exact", metavar="V",
                     help="the periodic-solve variant of the jittered starts (default: exact, the default method)")
+    ap.add_argument("--periodic-repeat", type=int, default=1, metavar="N",
+                    help="solve each gallop N times per variant and print the median CPU and wall seconds")
     ap.add_argument("--radius", action="store_true",
                     help="print each periodic orbit's spectral radius (sledmj.stability.floquet, not timed)")
     ap.add_argument("--compare-sqp", action="store_true",
@@ -234,7 +245,7 @@ def main() -> None:
     if per:
         print(f"median over files: {1e3 * statistics.median(per):.3f} ms per stride (prescribed, rtol=atol=1e-10, dense output)")
     if args.periodic:
-        periodic_section(args.periodic, args.radius)
+        periodic_section(args.periodic, args.radius, max(1, args.periodic_repeat))
     if args.compare_sqp:
         sqp_comparison()
     tp = load_templates(ROOT / "fitting" / "templates" / "individual_1.json")
