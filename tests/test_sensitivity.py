@@ -436,3 +436,20 @@ def test_the_engine_applies_simultaneous_touchdowns_like_its_sensitivities():
     J = stride_jacobians(model, State(y0), 1, None)
     np.testing.assert_allclose(tr.states[-1], J.y_end, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(tr.events[0], J.events[0])
+
+
+def test_a_runners_jacobians_forward_states_on_grid():
+    """``Runner.jacobians(..., states_on_grid=True)`` (the engine interface) gives the same grid
+    states and derivatives as the module function at the engine's tolerances."""
+    sol = _read_anchor("P3_Individual_1_RR")
+    table = sol.schedule.as_array()[:1]
+    grid = np.linspace(0.05, 0.95, 5) * table[0, 8]
+    engine = AnalyticEngine()
+    runner = engine.prepare(sol.model)
+    got = runner.jacobians(None, np.array(sol.state0.vector), 1, table, grid=grid, states_on_grid=True)
+    ref = stride_jacobians(sol.model, sol.state0, 1, sol.schedule, grid=grid, states_on_grid=True, rtol=engine.rtol,
+                           atol=engine.atol, max_step=engine.max_step)
+    assert got.ok and got.grid_state is not None
+    np.testing.assert_array_equal(got.grid_state, ref.grid_state)
+    np.testing.assert_array_equal(got.dgrid_state_dp, ref.dgrid_state_dp)
+    assert runner.jacobians(None, np.array(sol.state0.vector), 1, table, grid=grid).grid_state is None

@@ -263,11 +263,12 @@ class AnalyticRunner:
         return self.engine.run(c, ksw, state0, strides, None if table is None else np.asarray(table)[:strides])
 
     def jacobians(self, values: Values | None, state0: np.ndarray, strides: int = 1,
-                  table: np.ndarray | None = None, *, grid: np.ndarray | None = None):
+                  table: np.ndarray | None = None, *, grid: np.ndarray | None = None, states_on_grid: bool = False):
         """The exact derivatives of :meth:`simulate`'s strides
         (:func:`sledmj.engines.analytic.sensitivity.stride_jacobians`, at this engine's
         tolerances): prescribed mode with a ``table``, forward mode without. ``grid``: absolute
-        times where the tugline tension and its derivatives are wanted. Returns a
+        times where the tugline tension and its derivatives are wanted; ``states_on_grid``: also
+        the state, its rate and its derivatives at those times (``grid_state`` ...). Returns a
         :class:`~sledmj.engines.analytic.sensitivity.Jacobians` whose ``param_names`` are the
         prepared model's parameters (``status`` != 0 says where a number is not a derivative).
         """
@@ -283,4 +284,4 @@ class AnalyticRunner:
         e = self.engine
         return stride_jacobians(model, State(np.asarray(state0, dtype=float)), strides, schedule, rtol=e.rtol,
                                 atol=e.atol, grid=grid, max_step=e.max_step, max_stride_time=e.max_stride_time,
-                                event_tol=e.event_tol)
+                                event_tol=e.event_tol, states_on_grid=states_on_grid)
