@@ -110,3 +110,18 @@ def test_command_line_text_names_the_bound(tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert f"ended: {UPPER};" in r.stdout and "solver failure" not in r.stdout
+
+
+def test_a_solved_parameter_at_its_bound_is_named_in_the_solver_failure(tmp_path):
+    """The energy parameter ``mu`` is solved, not continued (``mu cos(theta_s) = sin(theta_s)``), so a
+    branch in the slope moves it; with its bounds narrowed to +-2e-3 around the fit the corrector
+    fails at them, and the reason names ``mu`` (it read a bare "solver failure")."""
+    import dataclasses
+
+    sol = load_solution(AT_BOUND)
+    mu = sol.model.params.value("mu")
+    narrow = dataclasses.replace(sol, model=sol.model.with_params(sol.model.params.set("mu", min=mu - 2e-3, max=mu + 2e-3)))
+    doc = run_branch(narrow, "theta_s", (0.0, 0.5), tmp_path / "b", settings=Settings(max_points=30))
+    assert doc["reason"].startswith("solver failure (the predicted next point leaves a parameter's bounds: parameter 'mu'")
+    last = load_solution(tmp_path / "b" / doc["points"][-1]["solution"]).model.params.value("mu")
+    assert mu < last <= mu + 2e-3 and len(doc["points"]) < 30

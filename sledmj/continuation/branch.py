@@ -195,6 +195,22 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
     branch = continue_branch(system.residual, system.jacobian, system.start(), lam_range=scaled_range,
                              direction=direction, settings=settings, inspect=inspector, on_point=on_point, start=start,
                              bounds=bounds)
-    final = doc(branch, branch.reason)
+    final = doc(branch, branch.reason + (failure_cause(system, branch) if branch.reason == "solver failure" else ""))
     atomic_write_json(path, final)
     return final
+
+
+def failure_cause(system: GallopSystem, branch: Branch) -> str:
+    """Why a branch's corrector failed, where a parameter bound says it: the first of the last
+    point's predicted next points (its last step, halved down to 1/16) whose model is refused
+    (a solved parameter such as ``mu`` leaving its bounds: the continued one is landed on instead,
+    :func:`parameter_bounds`); ``""`` if every predicted point is a valid model."""
+    if not branch.points:
+        return ""
+    p = branch.points[-1]
+    for k in range(5):
+        try:
+            system.model_of(p.u + p.ds * 0.5 ** k * p.tangent)
+        except ParameterError as exc:
+            return f" (the predicted next point leaves a parameter's bounds: {exc})"
+    return ""
