@@ -5,7 +5,7 @@ the last 70 % and scores the first 30 % (0.5 s guard gaps). Nothing of the recor
 (by default its last 45 %) is read, and no other recording is scored::
 
     python -m sledmj.imu.folds Individual_1_GX010290_120_Hz.csv --fold A B [--members 1] [--steps 1200] \\
-        [--no-mirror] [--no-canonical] [--gait-balance] [--out DIR] [--json]
+        [--no-mirror] [--no-canonical] [--gait-balance] [--hind-decoder family] [--out DIR | --load DIR] [--json]
 
 Each fold prints the mean stance IoU with and without mirror test-time averaging
 (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
@@ -40,29 +40,53 @@ def training_block_only(recording, config) -> Any:
                                gyro_dps=cut(recording.gyro_dps), frame=cut(recording.frame))
 
 
-def run_fold(recording, fold: str, config, model_config, out: Path | None = None) -> dict[str, Any]:
+def run_fold(recording, fold: str, config, model_config, out: Path | None = None, *, hind_decoder: str = "none",
+             load: Path | None = None) -> dict[str, Any]:
+    """Train (or, with ``load``, reuse the network an earlier ``out`` saved) and score one time fold.
+
+    ``hind_decoder="family"`` also scores the plain prediction through :mod:`sledmj.imu.hinddecoder`, its
+    classifier fitted on the fold's training part only.
+    """
     from sledmj.imu.metrics import evaluate_stance
+    from sledmj.imu.model import StanceModel
     from sledmj.imu.predict import evaluation_block, predict
     from sledmj.imu.train import TrainConfig, train
 
     inner = training_block_only(recording, TrainConfig())
     cfg = dataclasses.replace(config, test_fraction=0.3, test_at="end" if fold == "A" else "start")
     t0 = time.perf_counter()
-    result = train([inner], cfg, model_config)
-    block, _ = evaluation_block(result.model, inner)
-    scores = {}
-    for tta in (False, True):
-        pred = predict(result.model, inner, block=block, mirror_tta=tta)
+    file = f"{recording.metadata.key}_fold_{fold}.pt"
+    if load is not None:
+        if not (load / file).is_file():
+            raise ValueError(f"{load / file}: no saved network of fold {fold} (save one with --out)")
+        model, steps_done, message = StanceModel.load(load / file), None, f"loaded {load / file}"
+        seed = model.settings.get("train", {}).get("seed")
+        if seed is not None and seed != cfg.seed:
+            raise ValueError(f"{load / file}: saved with seed {seed}, not --seed {cfg.seed}")
+    else:
+        result = train([inner], cfg, model_config)
+        model, steps_done, message = result.model, result.steps_done, result.message
+    block, _ = evaluation_block(model, inner)
+
+    def score(pred) -> dict[str, Any]:
         ev = evaluate_stance(inner.stance, pred.full_stance(inner.n_samples), rate_hz=inner.rate_hz, start=block.start,
                              stop=block.stop, epoch_ms=inner.epoch_ms)
-        scores["mirror_tta" if tta else "plain"] = {"iou_mean": ev.iou_mean, "footfalls": ev.footfalls_tested}
-    if out is not None:
+        return {"iou_mean": ev.iou_mean, "footfalls": ev.footfalls_tested}
+
+    scores = {"mirror_tta" if tta else "plain": score(predict(model, inner, block=block, mirror_tta=tta)) for tta in (False, True)}
+    if hind_decoder == "family":
+        from sledmj.imu.hinddecoder import model_classifier, predict_decoded
+
+        clf = model_classifier(model, [inner])
+        pred, dec = predict_decoded(model, inner, clf, block=block)
+        scores["hind_decoder"] = {**score(pred), "decoder": dec, "classifier": clf.counts, "pair_mirrored": clf.pair_mirrored}
+    if out is not None and load is None:
         out.mkdir(parents=True, exist_ok=True)
-        result.model.save(out / f"{recording.metadata.key}_fold_{fold}.pt")
+        model.save(out / file)
     return {"recording": recording.name, "fold": fold, "block": block.to_json(), "seconds": time.perf_counter() - t0,
             "members": cfg.members, "steps": cfg.steps, "mirror": cfg.mirror, "canonical": cfg.canonical,
-            "gait_balance": cfg.gait_balance,
-            "pair_mirror": cfg.pair_mirror, "hind_head": model_config.hind_head, "steps_done": result.steps_done, "message": result.message, **scores}
+            "gait_balance": cfg.gait_balance, "seed": cfg.seed,
+            "pair_mirror": cfg.pair_mirror, "hind_head": model_config.hind_head, "steps_done": steps_done, "message": message, **scores}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pair-mirror", action="store_true", help="pair-mirror augmentation (TrainConfig.pair_mirror)")
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
     p.add_argument("--out", default=None, help="also save each fold's model here")
+    p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
+    p.add_argument("--hind-decoder", choices=("none", "family"), default="none",
+                   help="also score through the structured hind decoder (sledmj.imu.hinddecoder)")
     common.add_json(p, "the fold scores")
     common.add_recording_arguments(p)
 
@@ -95,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)
             for fold in args.fold:
-                row = run_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head), Path(args.out) if args.out else None)
+                row = run_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head), Path(args.out) if args.out else None,
+                               hind_decoder=args.hind_decoder, load=Path(args.load) if args.load else None)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
         if args.json:
@@ -103,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         else:
             for r in rows:
                 print(f"{r['recording']} fold {r['fold']}: IoU {r['plain']['iou_mean']:.3f} (mirror TTA "
-                      f"{r['mirror_tta']['iou_mean']:.3f}) on {r['plain']['footfalls']} footfalls, {r['seconds']:.0f} s")
+                      f"{r['mirror_tta']['iou_mean']:.3f}) on {r['plain']['footfalls']} footfalls, {r['seconds']:.0f} s"
+                      + (f"; hind decoder {r['hind_decoder']['iou_mean']:.4f}" if "hind_decoder" in r else ""))
         return 0
 
     return common.run(lambda: p, argv, runner=run)

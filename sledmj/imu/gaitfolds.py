@@ -22,7 +22,7 @@ on an unseen dog: gallops the training dog does not run. A gait fold holds out a
 strides transverse) facing Individual 1; ``R->T`` is the other way round::
 
     python -m sledmj.imu.gaitfolds Individual_1_GX010290_120_Hz.csv --fold T-R R-T [--members 1] \\
-        [--steps 1200] [--seed 7] [--gait-balance] [--json]
+        [--steps 1200] [--seed 7] [--gait-balance] [--hind-decoder family] [--out DIR | --load DIR] [--json]
 
 Each fold prints the mean stance IoU of the held-out family with and without mirror test-time
 averaging (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
@@ -141,9 +141,27 @@ def fold_data(recording: Recording, fold: str) -> tuple[Recording, Recording, np
     return spliced, canon, score_mask, counts
 
 
-def run_gait_fold(recording: Recording, fold: str, config, model_config) -> dict[str, Any]:
-    """Train on one family's spliced strides (``config``, its split ignored) and score the other's (module docstring)."""
+def _score(video: np.ndarray, pred, canon: Recording, score_mask: np.ndarray) -> dict[str, Any]:
     from sledmj.imu.metrics import evaluate_stance
+
+    ev = evaluate_stance(video, masked_stance(pred.full_stance(canon.n_samples), score_mask),
+                         rate_hz=canon.rate_hz, epoch_ms=canon.epoch_ms)
+    js = ev.to_json()
+    return {"iou_mean": ev.iou_mean, "footfalls": ev.footfalls_tested, "iou_per_limb": js.get("iou_per_limb"),
+            "order_accuracy": js.get("order_accuracy"),
+            "stride_gait_accuracy": js.get("stride_gait_accuracy"), "gait_confusion": js.get("gait_confusion")}
+
+
+def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind_decoder: str = "none",
+                  out: Path | None = None, load: Path | None = None) -> dict[str, Any]:
+    """Train on one family's spliced strides (``config``, its split ignored) and score the other's (module docstring).
+
+    ``hind_decoder="family"`` also scores the network's plain prediction through the structured hind
+    decoder (:mod:`sledmj.imu.hinddecoder`), its classifier fitted on the spliced training strides only.
+    ``out``: save the fold's network there; ``load``: reuse a network saved there by an earlier run
+    of the same fold (nothing is trained; ``config`` is then only recorded).
+    """
+    from sledmj.imu.model import StanceModel
     from sledmj.imu.predict import predict
     from sledmj.imu.train import train
 
@@ -157,22 +175,32 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config) -> dict
     cfg = dataclasses.replace(config, test_fraction=0.0, canonical=False)  # the copies are canonical already
     t0 = time.perf_counter()
     c0 = time.process_time()
-    result = train([spliced], cfg, model_config)
+    file = f"{recording.metadata.key}_gaitfold_{fold}_seed{cfg.seed}.pt"
+    if load is not None:
+        if not (load / file).is_file():
+            raise ValueError(f"{load / file}: no saved network of gait fold {fold}, seed {cfg.seed} (save one with --out)")
+        model, steps_done, message = StanceModel.load(load / file), None, f"loaded {load / file}"
+    else:
+        result = train([spliced], cfg, model_config)
+        model, steps_done, message = result.model, result.steps_done, result.message
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            model.save(out / file)
     video = masked_stance(canon.stance, score_mask)
-    scores = {}
-    for tta in (False, True):
-        pred = predict(result.model, canon, mirror_tta=tta)
-        ev = evaluate_stance(video, masked_stance(pred.full_stance(canon.n_samples), score_mask),
-                             rate_hz=canon.rate_hz, epoch_ms=canon.epoch_ms)
-        js = ev.to_json()
-        scores["mirror_tta" if tta else "plain"] = {
-            "iou_mean": ev.iou_mean, "footfalls": ev.footfalls_tested, "iou_per_limb": js.get("iou_per_limb"),
-            "order_accuracy": js.get("order_accuracy"),
-            "stride_gait_accuracy": js.get("stride_gait_accuracy"), "gait_confusion": js.get("gait_confusion")}
+    scores = {"mirror_tta" if tta else "plain": _score(video, predict(model, canon, mirror_tta=tta), canon, score_mask)
+              for tta in (False, True)}
+    if hind_decoder == "family":
+        from sledmj.imu.hinddecoder import fit_family, predict_decoded
+        from sledmj.imu.windows import features
+
+        clf = fit_family(features(spliced), spliced.stance, spliced.measured_rate_hz, source=str(spliced.path))
+        pred, dec = predict_decoded(model, canon, clf)
+        scores["hind_decoder"] = {**_score(video, pred, canon, score_mask), "decoder": dec, "classifier": clf.counts,
+                                  "pair_mirrored": clf.pair_mirrored}
     return {"recording": recording.name, "fold": fold, **counts, "seconds": time.perf_counter() - t0,
             "cpu_seconds_parent": time.process_time() - c0, "members": cfg.members, "seed": cfg.seed,
             "steps": cfg.steps, "mirror": cfg.mirror, "gait_balance": cfg.gait_balance, "pair_mirror": cfg.pair_mirror, "hind_head": model_config.hind_head,
-            "steps_done": result.steps_done, "message": result.message, **scores}
+            "steps_done": steps_done, "message": message, **scores}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -188,6 +216,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gait-balance", action="store_true", help="gait-balanced window sampling (TrainConfig.gait_balance)")
     p.add_argument("--pair-mirror", action="store_true", help="pair-mirror augmentation (TrainConfig.pair_mirror)")
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
+    p.add_argument("--hind-decoder", choices=("none", "family"), default="none",
+                   help="also score through the structured hind decoder (sledmj.imu.hinddecoder)")
+    p.add_argument("--out", default=None, help="save each fold's network here")
+    p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
     common.add_json(p, "the fold scores")
     common.add_recording_arguments(p)
 
@@ -202,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)
             for fold in args.fold:
-                row = run_gait_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head))
+                row = run_gait_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head), hind_decoder=args.hind_decoder,
+                                    out=Path(args.out) if args.out else None, load=Path(args.load) if args.load else None)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
         if args.json:
@@ -211,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
             for r in rows:
                 print(f"{r['recording']} gait fold {r['fold']}: IoU {r['plain']['iou_mean']:.4f} (mirror TTA "
                       f"{r['mirror_tta']['iou_mean']:.4f}) on {r['plain']['footfalls']} {r['score_family']} footfalls, "
-                      f"{r['seconds']:.0f} s")
+                      f"{r['seconds']:.0f} s" + (f"; hind decoder {r['hind_decoder']['iou_mean']:.4f}" if "hind_decoder" in r else ""))
         return 0
 
     return common.run(lambda: p, argv, runner=run)

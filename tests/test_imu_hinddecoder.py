@@ -1,0 +1,114 @@
+"""The structured hind decoder (sledmj.imu.hinddecoder) on synthetic strides with a planted family cue."""
+
+import numpy as np
+import pytest
+
+from sledmj.imu import hinddecoder as hd
+
+RATE = 100.0  # 10 ms a sample: the 100 ms window is 10 samples
+STRIDE = 40
+ORDERS = {"TranR": ("LH", "RH", "LF", "RF"), "TranL": ("RH", "LH", "RF", "LF"),
+          "RotL": ("RH", "LH", "LF", "RF"), "RotR": ("LH", "RH", "RF", "LF")}
+COL = {"LH": hd.LH, "LF": hd.LF, "RF": hd.RF, "RH": hd.RH}
+
+
+def make(gaits, *, seed=0, cue=1.0, noise=0.2, overlap=False):
+    """Stance and canonical features of consecutive strides: hind pair at 4/8 (8 samples each), fore pair at 22/26.
+
+    Planted: gz over 10 samples after the first hind touchdown is +cue (rotary) or -cue (transverse) in the
+    lead-normalised frame, so negated for an RF-first stride; gy carries the fore lead at the fore impacts.
+    """
+    rng = np.random.default_rng(seed)
+    n = STRIDE * len(gaits) + 10
+    y = np.zeros((n, 4), dtype=np.int8)
+    x = noise * rng.standard_normal((n, 6)).astype(np.float32)
+    for k, g in enumerate(gaits):
+        s = 5 + k * STRIDE
+        h1, h2, f1, f2 = ORDERS[g]
+        fore_end = 22 if not overlap else 14
+        for foot, t0, d in ((h1, 4, 8), (h2, 8, 8), (f1, fore_end, 7), (f2, fore_end + 4, 7)):
+            y[s + t0 : s + t0 + d, COL[foot]] = 1
+        fore_sign = 1.0 if f1 == "LF" else -1.0
+        fam = 1.0 if g.startswith("Rot") else -1.0
+        x[s + 4 : s + 14, 5] += cue * fam * fore_sign
+        x[s + 22 : s + 30, 4] += fore_sign
+    return x, y
+
+
+def swap_hind(y, strides):
+    out = y.copy()
+    for k in strides:
+        sl = slice(5 + k * STRIDE, 5 + (k + 1) * STRIDE)
+        out[sl, hd.LH], out[sl, hd.RH] = y[sl, hd.RH], y[sl, hd.LH]
+    return out
+
+
+MIXED = ["TranR", "RotL", "RotR", "TranL"] * 8
+
+
+def test_stride_table_reads_families_and_leads():
+    _, y = make(["TranR", "RotL", "TranL", "RotR", "TranR"])
+    rows = hd.stride_table(y, RATE)
+    assert [r["gait"] for r in rows] == ["RotL", "TranL", "RotR"]  # the first and last strides are cut by the flights
+    assert [r["rotary"] for r in rows] == [True, False, True]
+    assert [r["fore_left"] for r in rows] == [True, False, False]
+    assert hd.stride_table(np.zeros((50, 4), dtype=np.int8), RATE) == []
+
+
+def test_classifier_on_two_families_needs_no_pair_mirror():
+    x, y = make(MIXED, seed=1)
+    clf = hd.fit_family(x, y, RATE)
+    assert not clf.pair_mirrored
+    xt, yt = make(MIXED, seed=2)
+    rows = hd.stride_table(yt, RATE)
+    f = np.array([hd.stride_features(xt, RATE, r["h1"], r["fore_left"]) for r in rows])
+    assert np.array_equal(clf.p_rotary(f) > 0.5, np.array([r["rotary"] for r in rows]))
+    back = hd.FamilyClassifier.from_json(clf.to_json())
+    assert np.allclose(back.p_rotary(f), clf.p_rotary(f))
+
+
+def test_one_family_split_gets_the_other_from_the_pair_mirror():
+    x, y = make(["TranR", "TranL"] * 12, seed=3)
+    clf = hd.fit_family(x, y, RATE)
+    assert clf.pair_mirrored
+    assert clf.counts["original_rotary"] == 0 and clf.counts["pair_mirrored_rotary"] > 10
+    xt, yt = make(["RotL", "RotR"] * 6, seed=4)  # a family the split never ran
+    rows = hd.stride_table(yt, RATE)
+    f = np.array([hd.stride_features(xt, RATE, r["h1"], r["fore_left"]) for r in rows])
+    assert (clf.p_rotary(f) > 0.5).all()
+
+
+def test_one_family_with_overlapping_pairs_is_refused():
+    x, y = make(["TranR", "TranL"] * 12, seed=3, overlap=True)  # pair mirror leaves overlapping strides alone
+    with pytest.raises(ValueError, match="both families"):
+        hd.fit_family(x, y, RATE, source="ovl.csv")
+
+
+def test_decode_swaps_exactly_the_strides_the_classifier_disagrees_with():
+    x, y = make(MIXED, seed=5)
+    clf = hd.fit_family(*make(MIXED, seed=6), RATE)
+    wrong = [3, 10, 17, 22]  # the network's hind lead reversed in these strides
+    prob = 0.1 + 0.8 * swap_hind(y, wrong).astype(float)
+    out, counts = hd.decode(prob, x, RATE, clf)
+    assert counts["swapped"] == len(wrong)
+    assert np.array_equal(out > 0.5, y.astype(bool))
+    assert np.array_equal(out[:, [hd.LF, hd.RF]], prob[:, [hd.LF, hd.RF]])  # the fore limbs are never touched
+    right, counts = hd.decode(0.1 + 0.8 * y.astype(float), x, RATE, clf)
+    assert counts["swapped"] == 0 and counts["decided"] == counts["strides"] > 20
+    assert np.array_equal(right, 0.1 + 0.8 * y.astype(float))
+
+
+def test_no_features_without_a_full_window():
+    x, _ = make(MIXED[:4])
+    n = x.shape[0]
+    assert hd.stride_features(x, RATE, n - 10, True) is not None  # exactly 100 ms left
+    assert hd.stride_features(x, RATE, n - 9, True) is None
+    f = hd.stride_features(x, RATE, 20, False)
+    assert f.shape == (hd.N_FEATURES,) and np.allclose(f, -hd.stride_features(x, RATE, 20, True))
+
+
+def test_decode_refuses_mismatched_rows():
+    x, y = make(MIXED[:8])
+    clf = hd.fit_family(*make(MIXED), RATE)
+    with pytest.raises(ValueError, match="feature rows"):
+        hd.decode(y.astype(float), x[:-1], RATE, clf)
