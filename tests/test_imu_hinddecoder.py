@@ -112,3 +112,22 @@ def test_decode_refuses_mismatched_rows():
     clf = hd.fit_family(*make(MIXED), RATE)
     with pytest.raises(ValueError, match="feature rows"):
         hd.decode(y.astype(float), x[:-1], RATE, clf)
+
+
+def test_a_short_gait_fold_scores_the_decoder_and_reuses_its_network(data_dir, tmp_path):
+    pytest.importorskip("torch")
+    from sledmj.data import load_recording
+    from sledmj.imu.gaitfolds import run_gait_fold
+    from sledmj.imu.model import ModelConfig
+    from sledmj.imu.train import TrainConfig
+
+    rec = load_recording(data_dir / "Individual_1_GX010290_120_Hz.csv")
+    cfg = TrainConfig(members=1, steps=3, seed=5)
+    row = run_gait_fold(rec, "T-R", cfg, ModelConfig(), hind_decoder="family", out=tmp_path)
+    dec = row["hind_decoder"]
+    assert dec["pair_mirrored"] and dec["classifier"]["original_rotary"] == 0 and dec["classifier"]["pair_mirrored_rotary"] > 20
+    assert dec["footfalls"] == row["plain"]["footfalls"] > 200
+    again = run_gait_fold(rec, "T-R", cfg, ModelConfig(), hind_decoder="family", load=tmp_path)
+    assert again["steps_done"] is None and again["plain"]["iou_mean"] == row["plain"]["iou_mean"]
+    with pytest.raises(ValueError, match="no saved network of gait fold R-T"):
+        run_gait_fold(rec, "R-T", cfg, ModelConfig(), load=tmp_path)
