@@ -9,7 +9,7 @@ import pytest
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.fit.cases import RESULTS_DIR, case_ties, load_case
 from sledmj.fit.fitter import Fitter, OptimizerSettings
-from sledmj.fit.hop import hop
+from sledmj.fit.hop import RELEASES, hop
 from sledmj.fit.pipeline import build_target, result_path
 from sledmj.fit.problem import FitProblem
 from sledmj.io.solution import load_solution
@@ -32,12 +32,17 @@ def test_hops_impose_the_grid_and_the_papers_pattern_and_choose_by_cost():
     out_problem, out_fit, info = hop(problem, fit, target, case, TINY, engine)
     assert [r["source"] for r in info["hops"]] == ["grid", "paper"]
     grid, paper = info["hops"]
-    assert grid["imposed"] == {"LH": 20.0, "RH": -20.0}
-    assert paper["imposed"] == case.paper["delta_k_swing"] == {"LH": 12.5, "RH": -17.7}
+    assert grid["pattern"] == {"LH": 20.0, "RH": -20.0}
+    assert paper["pattern"] == case.paper["delta_k_swing"] == {"LH": 12.5, "RH": -17.7}
+    for row in info["hops"]:  # the pattern, or half of it where the pattern's start does not simulate
+        assert row["imposed"] in (row["pattern"], {k: 0.5 * v for k, v in row["pattern"].items()})
     for row in info["hops"]:  # the imposed Delta k are held exactly (ties), the others move freely
         for limb, dk in row["imposed"].items():
             assert row["delta_k_swing"][limb] == pytest.approx(dk, abs=1e-9)
-    # the choice is by cost alone
+    # at most RELEASES hops released, the best first; the choice is by cost alone
+    assert 1 <= len(info["releases"]) <= RELEASES
+    assert all(0 <= r["from_hop"] < len(info["hops"]) and "skipped" not in info["hops"][r["from_hop"]]
+               for r in info["releases"])
     if info["chosen"] == "free":
         assert out_fit is fit and out_problem is problem
     else:

@@ -20,7 +20,7 @@ from typing import Any, Callable
 import numpy as np
 
 from sledmj.fit.cases import FitCase, case_parameters, case_ties
-from sledmj.fit.fitter import Fitter, OptimizerSettings
+from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings, standing
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.scores import Target
 from sledmj.errors import SolutionFileError
@@ -34,28 +34,32 @@ from sledmj.solvers.periodic import DEFAULT_FREE, solve_periodic
 STEADY_FREE: tuple[str, ...] = ("mu", "k", "k_r", "J", "l")
 
 
-def cold_start(case: FitCase, target: Target) -> tuple[Solution, dict[str, Any]]:
-    """Table-I defaults (case bounds) through the periodic-orbit solver on the (first) template stride."""
+def cold_start(case: FitCase, target: Target, stride: int = 0) -> tuple[Solution, dict[str, Any]]:
+    """Table-I defaults (case bounds) through the periodic-orbit solver on template stride ``stride``
+    (the first by default; a transition may start from its later stride's gait instead:
+    :func:`other_starts`)."""
     params = case_parameters(case)
     one = Parameters(p for n, p in params.items() if not n.endswith("_1") or not n.startswith("k_swing_"))
     # a transition starts from a steady orbit of its first gait (one swing stiffness per leg, the
     # Table-I value), repeated: a two-stride sequence that is consistent from the first evaluation
     steady = case.kind == "transition" or case.steady
     free = [n for n in (STEADY_FREE if steady else DEFAULT_FREE) if one[n].vary]
-    force_mean = float(np.mean(target.force[0]))
+    if not 0 <= stride < case.n_strides:
+        raise ValueError(f"{case.path}: cold start from stride {stride}, but case {case.name} fits {case.n_strides}")
+    force_mean = float(np.mean(target.force[stride]))
     t0 = time.perf_counter()
     # the trust-region homotopy (method="trf"): its stages end nearer their minima, and the
     # transition fits are sensitive to where their start lands; with the exact Jacobians (the
     # default) it is as fast as the Broyden homotopy (benchmarks/bench_analytic.py)
-    res = solve_periodic(Model(one), target.timing[0], float(target.durations[0]), free_params=free,
+    res = solve_periodic(Model(one), target.timing[stride], float(target.durations[stride]), free_params=free,
                          force_mean=force_mean, name=case.name, method="trf")
-    info = {"periodic_solver": res.message, "residual_norm": res.residual_norm, "gait": res.gait,
+    info = {"stride": stride, "periodic_solver": res.message, "residual_norm": res.residual_norm, "gait": res.gait,
             "evaluations": res.evaluations, "seconds": time.perf_counter() - t0}
     values = res.solution.model.params.valuesdict()
     if case.kind == "gait":
         p = params.with_values({n: values[n] for n in one})
         return Solution(Model(p), res.solution.state0, 1, res.solution.schedule, name=case.name), info
-    # transition: the steady first-gait stride twice; the fit moves the second towards the template
+    # transition: the steady stride twice; the fit moves the other stride towards the template
     vals = {n: values[n] for n in one}
     for leg in LEGS:
         n1 = k_swing_name(leg, 1)
@@ -94,6 +98,46 @@ def prefit(start: Solution, target: Target, case: FitCase, st: OptimizerSettings
     info = {"variables": list(prob.names), "evaluations": res.evaluations, "seconds": time.perf_counter() - t0,
             "scores": res.evaluation.scores.as_dict()}
     return out, info
+
+
+def other_starts(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings,
+                 engine) -> tuple[FitProblem, FitResult, dict[str, Any]]:
+    """A transition's free fit again from each later stride's cold start; the best fit kept.
+
+    :func:`cold_start` builds a transition's start from its first stride's gait (a steady orbit
+    of it, twice) and the fit moves the second stride to the new gait; the optimum it reaches
+    depends on that choice. Here the start is the steady orbit of stride 1's gait instead (twice;
+    the fit moves the first stride), pre-fitted and fitted with the same settings, and the better
+    of the fits is returned, ranked like every fit (``|R|`` within ``st.tol`` first, then the
+    cost: :func:`~sledmj.fit.fitter.standing`). The default cold transition fits of Individual 1
+    end 0.0005-0.015 higher in R2_w from their second gait's start (docs/performance.md, "Fits").
+    Returns the winning problem and fit and a record of each start.
+    """
+    t0 = time.perf_counter()
+    rows: list[dict[str, Any]] = [{"stride": 0, "cost": fit.evaluation.cost, "scores": fit.evaluation.scores.as_dict(),
+                                   "evaluations": fit.evaluations}]
+    out_problem, out_fit = problem, fit
+    for stride in range(1, case.n_strides):
+        start, info = cold_start(case, target, stride)
+        row: dict[str, Any] = {"stride": stride, "periodic_solver": info["periodic_solver"], "gait": info["gait"]}
+        evaluations = 0
+        if case.prefit:
+            start, pinfo = prefit(start, target, case, st, engine)
+            evaluations += pinfo["evaluations"]
+        prob = FitProblem.from_solution(start, target, replace(case.weights, residual=st.penalties[-1]), kind=case.kind,
+                                        mode=case.mode, engine=engine, free_state=case.free_state, ties=case_ties(case))
+        if not prob.evaluate(prob.x0()).success:
+            rows.append({**row, "skipped": "the start does not simulate", "evaluations": evaluations + 1})
+            continue
+        res = Fitter(prob, replace(st, max_time=None), progress=False, label=f"{case.name} start {stride}").run(
+            prob.x0(), resume=False)
+        rows.append({**row, "cost": res.evaluation.cost, "scores": res.evaluation.scores.as_dict(),
+                     "evaluations": evaluations + res.evaluations})
+        if standing(res.evaluation, st.tol) > standing(out_fit.evaluation, st.tol):
+            out_problem, out_fit = prob, res
+    chosen = 0 if out_fit is fit else next(r["stride"] for r in rows[1:] if r.get("cost") == out_fit.evaluation.cost)
+    return out_problem, out_fit, {"starts": rows, "chosen": chosen, "seconds": time.perf_counter() - t0,
+                                  "evaluations": int(sum(r["evaluations"] for r in rows[1:]))}
 
 
 def with_case_vary(params: Parameters, case: FitCase) -> Parameters:

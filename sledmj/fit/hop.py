@@ -48,8 +48,10 @@ def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[s
                                     engine=engine if engine is not None else AnalyticEngine(dense=True))
 
 
-#: Simulations the release of the best Delta k hop may use (every Delta free again).
+#: Simulations the release of a Delta k hop may use (every Delta free again).
 RELEASE_EVALUATIONS = 60000
+#: How many of the best hops are released (every Delta free again), each whether or not it beat the free optimum.
+RELEASES = 2
 
 
 def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings, engine, *,
@@ -63,12 +65,15 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     the same footing. With ``screen.paper_evaluations`` the study's reported pattern (``[paper]
     delta_k_swing``, its other limbs free) is one more start, with that budget: the generic grid
     can miss a narrow basin, and a fit that ignored a better optimum the paper points to would
-    misreport the data. A start that does not simulate is skipped where the local runs are
-    Levenberg-Marquardt (it cannot leave it; NLopt's derivative-free runs still try). The best
-    imposed optimum, if it beats the free one, is released and
-    fitted again with every Delta free (at most :data:`RELEASE_EVALUATIONS` simulations); the
-    choice ranks ``|R|`` within the target ``tol`` first, then the cost (the fitter's
-    :func:`~sledmj.fit.fitter.standing`). Returns the winning problem and fit, and a record of every hop.
+    misreport the data. Where the local runs are Levenberg-Marquardt, a start that does not
+    simulate is tried at half its pattern, and skipped if that does not simulate either (it
+    cannot leave it; NLopt's derivative-free runs still try the whole pattern). Each row records
+    the ``pattern`` asked for and the Delta ``imposed``. The best :data:`RELEASES` imposed optima,
+    whether or not they beat the free one, are released and fitted again with every Delta free (at
+    most :data:`RELEASE_EVALUATIONS` simulations each); the best of the free optimum and the
+    released fits is kept, ranked by ``|R|`` within the target ``tol`` first, then the cost (the
+    fitter's :func:`~sledmj.fit.fitter.standing`). Returns the winning problem and fit, and a
+    record of every hop (``releases``: each release; ``released``: the one kept, if any).
     Deterministic like the rest.
     """
     t0 = time.perf_counter()
@@ -77,7 +82,7 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     rows: list[dict[str, Any]] = []
     sub = replace(st, max_evaluations=case.screen_evaluations, max_run_evaluations=min(st.max_run_evaluations,
                   case.screen_evaluations // 3), restarts=2, max_time=None, project=True)
-    best: tuple[tuple[bool, float], FitProblem, FitResult] | None = None
+    ranked: list[tuple[tuple[bool, float], int, FitProblem, FitResult]] = []
     tol = st.tol  # the hops are projected (project=True below)
     starts: list[tuple[str, dict[str, float], OptimizerSettings]] = []
     for deltas in case.screen_starts:
@@ -88,45 +93,62 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
         # the study's reported pattern as one more start, with the budget of a full fit's stage
         paper_sub = replace(st, max_evaluations=case.screen_paper_evaluations, max_time=None, project=True)
         starts.append(("paper", {k: float(v) for k, v in case.paper["delta_k_swing"].items()}, paper_sub))
-    for k, (source, imposed, settings) in enumerate(starts):
+    for k, (source, pattern, settings) in enumerate(starts):
+        imposed = pattern
         prob = imposed_problem(free_sol, target, case, imposed, residual_weight=wr, engine=engine)
         fitter = Fitter(prob, settings, progress=False, label=f"{case.name} hop {k}")
         if fitter.local_method() == "lm":
             ev0 = prob.evaluate(prob.x0())
             if not ev0.success:
                 # Levenberg-Marquardt cannot leave a start that does not simulate (every residual is
-                # the failure constant, the Jacobian 0): it spent its whole budget there for nothing
-                rows.append({"source": source, "imposed": imposed, "cost": ev0.cost, "scores": ev0.scores.as_dict(),
-                             "delta_k_swing": delta_k_swing({**{n: q.value for n, q in prob.space.items()},
-                                                             **prob.decision_values(prob.x0())}),
-                             "evaluations": prob.evaluations, "skipped": f"the imposed start does not simulate ({ev0.message})"})
-                continue
+                # the failure constant, the Jacobian 0): the pattern at half its size instead, once
+                # (from an optimum whose Delta is already large, +-20 on top of it often puts a
+                # stance leg on the ground), and skipped if that does not simulate either
+                half = {limb: 0.5 * d for limb, d in imposed.items()}
+                prob_half = imposed_problem(free_sol, target, case, half, residual_weight=wr, engine=engine)
+                ev_half = prob_half.evaluate(prob_half.x0())
+                if ev_half.success:
+                    imposed, prob = half, prob_half
+                    fitter = Fitter(prob, settings, progress=False, label=f"{case.name} hop {k} (half)")
+                else:
+                    rows.append({"source": source, "pattern": pattern, "imposed": imposed, "cost": ev0.cost,
+                                 "scores": ev0.scores.as_dict(),
+                                 "delta_k_swing": delta_k_swing({**{n: q.value for n, q in prob.space.items()},
+                                                                 **prob.decision_values(prob.x0())}),
+                                 "evaluations": 2, "skipped": f"the imposed start does not simulate ({ev0.message}), "
+                                                              "nor at half the pattern"})
+                    continue
         res = fitter.run(prob.x0(), resume=False)
         full = {**{n: q.value for n, q in prob.space.items()}, **prob.decision_values(res.x)}
-        rows.append({"source": source, "imposed": imposed, "cost": res.evaluation.cost,
+        rows.append({"source": source, "pattern": pattern, "imposed": imposed, "cost": res.evaluation.cost,
                      "scores": res.evaluation.scores.as_dict(), "delta_k_swing": delta_k_swing(full),
                      "evaluations": res.evaluations})
-        c = standing(res.evaluation, tol)
-        if np.isfinite(res.evaluation.cost) and (best is None or c > best[0]):
-            best = (c, prob, res)
-    info: dict[str, Any] = {"free_cost": fit.evaluation.cost, "hops": rows, "released": None,
+        if np.isfinite(res.evaluation.cost):
+            ranked.append((standing(res.evaluation, tol), len(rows) - 1, prob, res))
+    info: dict[str, Any] = {"free_cost": fit.evaluation.cost, "hops": rows, "released": None, "releases": [],
                             "evaluations": int(sum(r["evaluations"] for r in rows))}
     out_problem, out_fit = problem, fit
-    if best is not None and best[0] > standing(fit.evaluation, tol):
-        hop_sol = best[1].to_solution(best[2].x, name=case.name)
-        # release: the same decision space as the free fit, started at the best imposed optimum
+    # release the best RELEASES hops, whether or not they beat the free optimum: an imposed
+    # pattern's optimum is held off its basin's floor by the imposed Delta, and the released fit
+    # can end below the free optimum from a hop that stood above it (ind1-tranr-rotl)
+    ranked.sort(key=lambda t: t[0], reverse=True)
+    for _, k, prob, hres in ranked[:RELEASES]:
+        hop_sol = prob.to_solution(hres.x, name=case.name)
+        # release: the same decision space as the free fit, started at the imposed optimum
         released = FitProblem.from_solution(
             Solution(Model(with_case_vary(hop_sol.model.params, case), hop_sol.model.options), hop_sol.state0,
                      hop_sol.n_strides, hop_sol.schedule, name=case.name),
             target, replace(case.weights, residual=wr), kind=case.kind, mode=case.mode, engine=engine,
             free_state=case.free_state, ties=case_ties(case))
         res = Fitter(released, replace(st, max_evaluations=min(st.max_evaluations, RELEASE_EVALUATIONS), max_time=None),
-                     progress=progress, label=f"{case.name} released").run(released.x0(), resume=False)
-        info["released"] = {"from_hop": int(np.argmin([r["cost"] for r in rows])), "cost": res.evaluation.cost,
-                            "scores": res.evaluation.scores.as_dict(), "evaluations": res.evaluations}
+                     progress=progress, label=f"{case.name} released {k}").run(released.x0(), resume=False)
+        rec = {"from_hop": k, "cost": res.evaluation.cost, "scores": res.evaluation.scores.as_dict(),
+               "evaluations": res.evaluations}
+        info["releases"].append(rec)
         info["evaluations"] += res.evaluations
-        if standing(res.evaluation, tol) > standing(fit.evaluation, tol):
+        if standing(res.evaluation, tol) > standing(out_fit.evaluation, tol):
             out_problem, out_fit = released, res
+            info["released"] = rec
     info["seconds"] = time.perf_counter() - t0
     info["chosen"] = "free" if out_fit is fit else "released"
     return out_problem, out_fit, info

@@ -11,7 +11,9 @@
    "gradient_largest"}`` in the result's meta: the start's cost and projected gradient,
    :func:`sledmj.fit.coldstart.start_gradient`);
 3. the fit (:class:`sledmj.fit.fitter.Fitter`) in the case's mode; a MuJoCo (forward-mode) fit
-   starts from the case's analytic result, fitting it first if there is none; a transition then
+   starts from the case's analytic result, fitting it first if there is none; a cold-started
+   transition is fitted again from its second stride's gait and keeps the better fit
+   (:func:`sledmj.fit.coldstart.other_starts`), then
    hops between Delta k_swing basins (:func:`sledmj.fit.hop.hop`) and keeps the best optimum,
    and gets its Delta k_swing scans (:mod:`sledmj.fit.sensitivity`);
 4. the result, written atomically to ``<results>/<case>.json`` (``<case>-mujoco.json`` for the
@@ -44,7 +46,8 @@ from sledmj.engines import get_engine
 from sledmj.engines.analytic import AnalyticEngine
 from sledmj.fit.cases import RESULTS_DIR, RUNS_DIR, FitCase, case_ties
 from sledmj.fit.checkpoint import Checkpoint, CheckpointError
-from sledmj.fit.coldstart import STEADY_FREE, cold_start, prefit, start_gradient, warm_start, with_case_vary
+from sledmj.fit.coldstart import (STEADY_FREE, cold_start, other_starts, prefit, start_gradient, warm_start,
+                                  with_case_vary)
 from sledmj.fit.crossengine import cross_engine
 from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings
 from sledmj.fit.hop import RELEASE_EVALUATIONS, hop, imposed_problem
@@ -244,6 +247,13 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
         fit = fitter.run(x0, resume=resume)
     finally:
         bar.close()
+    if (warm is None and case.kind == "transition" and case.engine == "analytic" and case.mode == "prescribed"
+            and fit.stop in FINISHED and not intr.seen):
+        phase("free fit again from the second stride's gait (its steady orbit, twice); the better kept")
+        try:
+            problem, fit, start_info["other_starts"] = other_starts(problem, fit, target, case, st, engine)
+        except KeyboardInterrupt:  # keep the first start's optimum: it is written as a partial result
+            intr.seen = True
     if case.mode == "prescribed" and case.screen_starts and fit.stop in FINISHED and not intr.seen:
         phase(f"basin hopping over {len(case.screen_starts) + bool(case.screen_paper_evaluations)} Delta k_swing "
               "patterns (no time limit)")
@@ -404,5 +414,6 @@ def rescan_sensitivity(case: FitCase, *, results_dir: str | Path = RESULTS_DIR) 
 
 
 def _extra_evaluations(info: dict[str, Any]) -> int:
-    """Simulations of the pre-fit and the Delta k hops (the cold start's periodic solve not counted)."""
-    return int((info.get("prefit") or {}).get("evaluations", 0) + (info.get("hops") or {}).get("evaluations", 0))
+    """Simulations of the pre-fit, the other starts' fits and the Delta k hops (the periodic solves not counted)."""
+    return int((info.get("prefit") or {}).get("evaluations", 0) + (info.get("hops") or {}).get("evaluations", 0)
+               + (info.get("other_starts") or {}).get("evaluations", 0))
