@@ -131,3 +131,20 @@ def test_a_short_gait_fold_scores_the_decoder_and_reuses_its_network(data_dir, t
     assert again["steps_done"] is None and again["plain"]["iou_mean"] == row["plain"]["iou_mean"]
     with pytest.raises(ValueError, match="no saved network of gait fold R-T"):
         run_gait_fold(rec, "R-T", cfg, ModelConfig(), load=tmp_path)
+
+
+def test_two_training_splits_fit_together_each_at_its_own_rate():
+    a = make(MIXED, seed=7)
+    b = make(["TranR", "TranL"] * 6, seed=8)
+    clf = hd.fit_family_parts([(*a, RATE), (*b, RATE)])
+    one = hd.fit_family(*a, RATE)
+    assert not clf.pair_mirrored
+    assert clf.counts["original_transverse"] == one.counts["original_transverse"] + 10  # b's 12 strides less its two cut ends
+    with pytest.raises(ValueError, match="label rows"):
+        hd.fit_family_parts([(a[0][:-1], a[1], RATE)])
+
+
+def test_the_cli_refuses_a_missing_model_in_one_line(tmp_path, capsys):
+    rc = hd.main(["Individual_1_GX010290_120_Hz.csv", "--model", str(tmp_path / "none.pt")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc != 0 and len(err) == 1 and "no such model file" in err[0] and "Traceback" not in err[0]

@@ -158,20 +158,36 @@ class FamilyClassifier:
 def fit_family(x: np.ndarray, stance: np.ndarray, rate_hz: float, *, min_family: int = 10, l2: float = 1.0,
                source: str = "training split") -> FamilyClassifier:
     """Train the family classifier on canonical features ``x`` ``(n, 6)`` and labels ``stance`` ``(n, 4)`` of a training split."""
-    x = np.asarray(x)
-    stance = np.asarray(stance)
-    if x.shape[0] != stance.shape[0]:
-        raise ValueError(f"{source}: {x.shape[0]} feature rows against {stance.shape[0]} label rows")
-    X, y = _table_features(x, rate_hz, stride_table(stance, rate_hz, source=source))
+    return fit_family_parts([(x, stance, rate_hz)], min_family=min_family, l2=l2, source=source)
+
+
+def fit_family_parts(parts: list[tuple[np.ndarray, np.ndarray, float]], *, min_family: int = 10, l2: float = 1.0,
+                     source: str = "training split") -> FamilyClassifier:
+    """:func:`fit_family` on several training splits ``(x, stance, rate_hz)`` at once (e.g. two dogs), each read at its own rate."""
+    Xs, ys = [], []
+    for x, stance, rate in parts:
+        x, stance = np.asarray(x), np.asarray(stance)
+        if x.shape[0] != stance.shape[0]:
+            raise ValueError(f"{source}: {x.shape[0]} feature rows against {stance.shape[0]} label rows")
+        X, y = _table_features(x, rate, stride_table(stance, rate, source=source))
+        Xs.append(X)
+        ys.append(y)
+    y = np.concatenate(ys)
     counts = {"original_rotary": int(y.sum()), "original_transverse": int((~y).sum())}
     pm = min(counts.values()) < min_family
     if pm:
         from sledmj.imu.pairs import pair_mirrored
 
-        xp, yp, _ = pair_mirrored(x, stance, rate_hz)
-        Xp, ypf = _table_features(xp, rate_hz, stride_table(yp, rate_hz, source=f"{source} (pair mirrored)"))
-        counts |= {"pair_mirrored_rotary": int(ypf.sum()), "pair_mirrored_transverse": int((~ypf).sum())}
-        X, y = np.vstack([X, Xp]), np.concatenate([y, ypf])
+        yps = []
+        for x, stance, rate in parts:
+            xp, yp, _ = pair_mirrored(np.asarray(x), np.asarray(stance), rate)
+            Xp, ypf = _table_features(xp, rate, stride_table(yp, rate, source=f"{source} (pair mirrored)"))
+            Xs.append(Xp)
+            yps.append(ypf)
+        yp = np.concatenate(yps)
+        counts |= {"pair_mirrored_rotary": int(yp.sum()), "pair_mirrored_transverse": int((~yp).sum())}
+        y = np.concatenate([y, yp])
+    X = np.vstack(Xs)
     n_rot, n_tra = int(y.sum()), int((~y).sum())
     if n_rot == 0 or n_tra == 0:
         raise ValueError(f"{source}: the family classifier needs strides of both families, got {n_rot} rotary, "
@@ -265,31 +281,73 @@ def model_classifier(model: StanceModel, recordings: list[Recording], **kw) -> F
     from pathlib import Path
 
     canonical = model.settings.get("frame") == "canonical"
-    xs, ys, rate = [], [], None
+    parts = []
     for rec in recordings:
         record = model.training_record(Path(rec.path).name, rec.n_samples)
-        if record is None:
-            continue
-        x, y = training_arrays(rec, record.train_block, canonical=canonical)
-        xs.append(x)
-        ys.append(y)
-        rate = rec.measured_rate_hz if rate is None else rate
-    if not xs:
-        raise ValueError("hind decoder: none of the recordings given is one the model was trained on")
-    if len(xs) > 1:  # separate dogs: fit on their strides together (rates within a few per cent; each read at its own)
-        return _fit_many(xs, ys, [r.measured_rate_hz for r in recordings
-                                  if model.training_record(Path(r.path).name, r.n_samples)], **kw)
-    return fit_family(xs[0], ys[0], rate, **kw)
+        if record is not None:
+            parts.append((*training_arrays(rec, record.train_block, canonical=canonical), rec.measured_rate_hz))
+    if not parts:
+        raise ValueError("hind decoder: none of the recordings given is one the model was trained on; "
+                         "the family classifier is fitted on the model's own training block(s)")
+    return fit_family_parts(parts, source="model training blocks", **kw)
 
 
-def _fit_many(xs, ys, rates, **kw) -> FamilyClassifier:
-    # stack with a two-second all-swing gap between recordings: segment_stance never joins strides across it
-    parts_x, parts_y = [], []
-    for x, y, r in zip(xs, ys, rates):
-        parts_x += [x, np.zeros((int(2 * r), x.shape[1]), dtype=x.dtype)]
-        parts_y += [y, np.zeros((int(2 * r), 4), dtype=np.int8)]
-    return fit_family(np.vstack(parts_x), np.vstack(parts_y), float(np.mean(rates)), **kw)
+def evaluate_decoded(model: StanceModel, recordings: list[Recording]) -> list[dict[str, Any]]:
+    """Score ``model`` through the decoder on each recording as ``python -m sledmj.imu evaluate`` does (held-out
+    block of a training recording, all of an unseen one), the classifier fitted on the model's training blocks."""
+    from sledmj.imu.metrics import evaluate_stance
+    from sledmj.imu.predict import evaluation_block
+
+    clf = model_classifier(model, recordings)
+    out = []
+    for rec in recordings:
+        block, why = evaluation_block(model, rec)
+        pred, counts = predict_decoded(model, rec, clf, block=block)
+        ev = evaluate_stance(rec.stance, pred.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
+                             stop=block.stop, epoch_ms=rec.epoch_ms).to_json()
+        ev.update({"recording": rec.name, "file": rec.path.name, "block_kind": why, "hind_decoder": counts,
+                   "classifier": clf.counts, "classifier_pair_mirrored": clf.pair_mirrored})
+        out.append(ev)
+    return out
 
 
-__all__ = ["BINS", "FamilyClassifier", "N_FEATURES", "WINDOW_MS", "decode", "fit_family", "model_classifier",
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    from sledmj.cli import common
+
+    p = common.parser("python -m sledmj.imu.hinddecoder",
+                      "Score a stance model through the structured hind decoder (docs/imu-experiments.md section 13).")
+    p.add_argument("recordings", nargs="+", help="recording CSV files; the model's training recordings among them give its classifier")
+    p.add_argument("--model", required=True, help="model file from `python -m sledmj.imu train`")
+    common.add_json(p, "the metrics of each recording")
+    common.add_recording_arguments(p)
+
+    def run(args: argparse.Namespace) -> int:
+        from pathlib import Path
+
+        from sledmj.imu.model import StanceModel
+
+        if not Path(args.model).is_file():
+            raise ValueError(f"{args.model}: no such model file")
+        model = StanceModel.load(args.model)
+        rows = evaluate_decoded(model, [common.load_recording_arg(r, args) for r in args.recordings])
+        if args.json:
+            from sledmj.atomic import json_safe
+
+            common.print_json({"recordings": json_safe(rows)})
+        else:
+            for r in rows:
+                print(f"{r['recording']} ({r['block_kind']}): IoU {r['iou_mean']:.4f} on {r['footfalls_tested']} footfalls, "
+                      f"order {r['order_accuracy']}, strides swapped {r['hind_decoder']['swapped']} of {r['hind_decoder']['decided']}")
+        return 0
+
+    return common.run(lambda: p, argv, runner=run)
+
+
+__all__ = ["BINS", "FamilyClassifier", "N_FEATURES", "WINDOW_MS", "decode", "evaluate_decoded", "fit_family", "fit_family_parts", "main", "model_classifier",
            "predict_decoded", "stride_features", "stride_table", "training_arrays"]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
