@@ -148,3 +148,21 @@ def test_the_cli_refuses_a_missing_model_in_one_line(tmp_path, capsys):
     rc = hd.main(["Individual_1_GX010290_120_Hz.csv", "--model", str(tmp_path / "none.pt")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc != 0 and len(err) == 1 and "no such model file" in err[0] and "Traceback" not in err[0]
+
+
+def test_a_short_time_fold_scores_the_decoder_and_refuses_a_network_of_another_seed(data_dir, tmp_path):
+    pytest.importorskip("torch")
+    from sledmj.data import load_recording
+    from sledmj.imu.folds import run_fold
+    from sledmj.imu.model import ModelConfig
+    from sledmj.imu.train import TrainConfig
+
+    rec = load_recording(data_dir / "Individual_1_GX010290_120_Hz.csv")
+    row = run_fold(rec, "A", TrainConfig(members=1, steps=3, seed=5), ModelConfig(), tmp_path, hind_decoder="family")
+    dec = row["hind_decoder"]
+    assert not dec["pair_mirrored"] and dec["classifier"]["original_rotary"] > 10 and dec["classifier"]["original_transverse"] > 10
+    assert dec["footfalls"] == row["plain"]["footfalls"] > 100
+    again = run_fold(rec, "A", TrainConfig(members=1, steps=3, seed=5), ModelConfig(), load=tmp_path)
+    assert again["plain"]["iou_mean"] == row["plain"]["iou_mean"] and again["steps_done"] is None
+    with pytest.raises(ValueError, match="saved with seed 5"):
+        run_fold(rec, "A", TrainConfig(members=1, steps=3, seed=6), ModelConfig(), load=tmp_path)

@@ -23,6 +23,9 @@ are numpy-only and import without it.
   other).
 * :mod:`sledmj.imu.pairs` -- pair-mirror augmentation (one limb pair's contacts mirrored: the other gait
   family; ``TrainConfig(pair_mirror=True)``, off in the committed models; numpy only).
+* :mod:`sledmj.imu.hinddecoder` -- structured hind decoder: each stride's hind pair from the network's fore
+  lead and a gait-family classifier at the hind impacts (a post-processor; not adopted, ``docs/imu-experiments.md``
+  section 13; ``python -m sledmj.imu.hinddecoder RECORDING... --model MODEL``).
 
 Command line::
 
