@@ -230,32 +230,18 @@ def decode(prob: np.ndarray, x: np.ndarray, rate_hz: float, clf: FamilyClassifie
 def predict_decoded(model: StanceModel, recording: Recording, clf: FamilyClassifier, *, block: Block | None = None,
                     alignment=None) -> tuple[Any, dict[str, int]]:
     """:func:`sledmj.imu.predict.predict` (plain, no mirror TTA) with :func:`decode` on the canonical clock."""
-    import time
+    from sledmj.imu.predict import predict
 
-    import torch
+    st = model.settings
+    kw = {"threshold": st["threshold"], "min_stance": st["min_stance"], "min_swing": st["min_swing"]}
+    counts: dict[str, int] = {}
 
-    from sledmj.imu.frame import from_canonical_clock, recording_alignment
-    from sledmj.imu.labels import binarise
-    from sledmj.imu.predict import Prediction
-    from sledmj.imu.train import canonical_features
-    from sledmj.imu.windows import Block
+    def post(prob, x, rate_hz):
+        out, c = decode(prob, x, rate_hz, clf, **kw)
+        counts.update(c)
+        return out
 
-    t0 = time.perf_counter()
-    torch.set_num_threads(int(model.settings.get("train", {}).get("threads", 2)))
-    block = Block(0, recording.n_samples) if block is None else block
-    s = model.settings
-    canonical = s.get("frame") == "canonical"
-    if canonical and alignment is None:
-        alignment = recording_alignment(recording)
-    x = canonical_features(recording, alignment if canonical else None)
-    prob = model.predict_proba(x, block=block)
-    kw = {"threshold": s["threshold"], "min_stance": s["min_stance"], "min_swing": s["min_swing"]}
-    prob, counts = decode(prob, x[block.slice], recording.measured_rate_hz, clf, **kw)
-    if canonical and alignment is not None:
-        prob = from_canonical_clock(prob, alignment, recording.measured_rate_hz)
-    stance = binarise(prob, **kw)
-    pred = Prediction(block=block, probability=prob, stance=stance, seconds=time.perf_counter() - t0,
-                      alignment=alignment if canonical else None)
+    pred = predict(model, recording, block=block, alignment=alignment, mirror_tta=False, post=post)
     return pred, counts
 
 

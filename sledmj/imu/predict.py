@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import torch
@@ -47,7 +47,8 @@ class Prediction:
 
 
 def predict(model: StanceModel, recording: Recording, *, block: Block | None = None,
-            alignment: Alignment | None = None, mirror_tta: bool | None = None) -> Prediction:
+            alignment: Alignment | None = None, mirror_tta: bool | None = None,
+            post: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None) -> Prediction:
     """Infer the stance of ``recording`` (default: all of it) from its IMU alone.
 
     A model trained in the canonical frame (``settings["frame"] == "canonical"``) sees the
@@ -55,6 +56,9 @@ def predict(model: StanceModel, recording: Recording, *, block: Block | None = N
     and its output is moved from the canonical clock back onto the recording's label clock.
     ``mirror_tta`` (default: the model's ``settings["mirror_tta"]``, else off) also runs the
     network on the mirrored recording and averages its left/right-swapped probabilities in.
+    ``post(prob, x, rate_hz)``: a post-processing of the block's probabilities on the network's
+    clock (``x`` the block's features), before the move back to the label clock (e.g.
+    :func:`sledmj.imu.hinddecoder.decode`).
     """
     t0 = time.perf_counter()
     torch.set_num_threads(int(model.settings.get("train", {}).get("threads", 2)))
@@ -69,6 +73,8 @@ def predict(model: StanceModel, recording: Recording, *, block: Block | None = N
         mirror_tta = bool(s.get("mirror_tta", False))
     if mirror_tta:
         prob = 0.5 * (prob + mirror_stance(model.predict_proba(mirror_features(x), block=block)))
+    if post is not None:
+        prob = post(prob, x[block.slice], recording.measured_rate_hz)
     if canonical and alignment is not None:
         prob = from_canonical_clock(prob, alignment, recording.measured_rate_hz)
     stance = binarise(prob, threshold=s["threshold"], min_stance=s["min_stance"], min_swing=s["min_swing"])
