@@ -166,3 +166,16 @@ def test_a_short_time_fold_scores_the_decoder_and_refuses_a_network_of_another_s
     assert again["plain"]["iou_mean"] == row["plain"]["iou_mean"] and again["steps_done"] is None
     with pytest.raises(ValueError, match="saved with seed 5"):
         run_fold(rec, "A", TrainConfig(members=1, steps=3, seed=6), ModelConfig(), load=tmp_path)
+
+
+def test_the_cli_without_pytorch_says_so_in_one_line(tmp_path, capsys, monkeypatch):
+    """A model file that exists, on a machine without PyTorch: one line naming the missing package."""
+    import sys
+
+    model = tmp_path / "m.pt"
+    model.write_bytes(b"not read")
+    monkeypatch.setitem(sys.modules, "torch", None)  # import torch raises ModuleNotFoundError(name="torch")
+    monkeypatch.delitem(sys.modules, "sledmj.imu.model", raising=False)
+    rc = hd.main(["Individual_1_GX010290_120_Hz.csv", "--model", str(model)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc != 0 and len(err) == 1 and "needs PyTorch" in err[0] and "Traceback" not in err[0]
