@@ -89,40 +89,51 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
             "pair_mirror": cfg.pair_mirror, "hind_head": model_config.hind_head, "steps_done": steps_done, "message": message, **scores}
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = common.parser("python -m sledmj.imu.folds", "Validation folds inside a recording's training block.")
-    p.add_argument("recordings", nargs="+")
-    p.add_argument("--fold", nargs="+", choices=("A", "B"), default=["A", "B"])
+def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
+    """The training and scoring flags of both fold commands (this one and :mod:`sledmj.imu.gaitfolds`)."""
     p.add_argument("--members", type=int, default=1)
     p.add_argument("--steps", type=int, default=None)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=seed)
     p.add_argument("--no-mirror", action="store_true")
-    p.add_argument("--no-canonical", action="store_true")
     p.add_argument("--max-minutes", type=float, default=45.0,
                    help="guard against a runaway run (default 45; a loaded machine must not cut a fold short)")
     p.add_argument("--gait-balance", action="store_true", help="gait-balanced window sampling (TrainConfig.gait_balance)")
     p.add_argument("--pair-mirror", action="store_true", help="pair-mirror augmentation (TrainConfig.pair_mirror)")
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
-    p.add_argument("--out", default=None, help="also save each fold's model here")
+    p.add_argument("--out", default=None, help="also save each fold's network here")
     p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
     p.add_argument("--hind-decoder", choices=("none", "family"), default="none",
                    help="also score through the structured hind decoder (sledmj.imu.hinddecoder)")
+
+
+def fold_configs(args: argparse.Namespace, **extra):
+    """``(TrainConfig, ModelConfig)`` of :func:`add_fold_arguments`' flags (``extra``: more TrainConfig fields)."""
+    from sledmj.imu.model import ModelConfig
+    from sledmj.imu.train import TrainConfig
+
+    config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
+                         gait_balance=args.gait_balance, pair_mirror=args.pair_mirror, max_minutes=args.max_minutes,
+                         **({"steps": args.steps} if args.steps else {}), **extra)
+    return config, ModelConfig(hind_head=args.hind_head)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = common.parser("python -m sledmj.imu.folds", "Validation folds inside a recording's training block.")
+    p.add_argument("recordings", nargs="+")
+    p.add_argument("--fold", nargs="+", choices=("A", "B"), default=["A", "B"])
+    add_fold_arguments(p, seed=0)
+    p.add_argument("--no-canonical", action="store_true")
     common.add_json(p, "the fold scores")
     common.add_recording_arguments(p)
 
     def run(args: argparse.Namespace) -> int:
-        from sledmj.imu.model import ModelConfig
-        from sledmj.imu.train import TrainConfig
-
-        config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
-                             canonical=not args.no_canonical,
-                             gait_balance=args.gait_balance, pair_mirror=args.pair_mirror, max_minutes=args.max_minutes, **({"steps": args.steps} if args.steps else {}))
+        config, model_config = fold_configs(args, canonical=not args.no_canonical)
         rows = []
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)
             for fold in args.fold:
-                row = run_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head), Path(args.out) if args.out else None,
+                row = run_fold(rec, fold, config, model_config, Path(args.out) if args.out else None,
                                hind_decoder=args.hind_decoder, load=Path(args.load) if args.load else None)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)

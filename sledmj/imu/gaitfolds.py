@@ -204,37 +204,22 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind
 
 
 def main(argv: list[str] | None = None) -> int:
+    from sledmj.imu.folds import add_fold_arguments, fold_configs
+
     p = common.parser("python -m sledmj.imu.gaitfolds", "Gait-held-out validation folds inside a recording's training block.")
     p.add_argument("recordings", nargs="+")
     p.add_argument("--fold", nargs="+", choices=tuple(FOLDS), default=list(FOLDS))
-    p.add_argument("--members", type=int, default=1)
-    p.add_argument("--steps", type=int, default=None)
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--seed", type=int, default=7)
-    p.add_argument("--no-mirror", action="store_true")
-    p.add_argument("--max-minutes", type=float, default=45.0, help="guard against a runaway run (default 45)")
-    p.add_argument("--gait-balance", action="store_true", help="gait-balanced window sampling (TrainConfig.gait_balance)")
-    p.add_argument("--pair-mirror", action="store_true", help="pair-mirror augmentation (TrainConfig.pair_mirror)")
-    p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
-    p.add_argument("--hind-decoder", choices=("none", "family"), default="none",
-                   help="also score through the structured hind decoder (sledmj.imu.hinddecoder)")
-    p.add_argument("--out", default=None, help="save each fold's network here")
-    p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
+    add_fold_arguments(p, seed=7)
     common.add_json(p, "the fold scores")
     common.add_recording_arguments(p)
 
     def run(args: argparse.Namespace) -> int:
-        from sledmj.imu.model import ModelConfig
-        from sledmj.imu.train import TrainConfig
-
-        config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
-                             gait_balance=args.gait_balance, pair_mirror=args.pair_mirror, max_minutes=args.max_minutes,
-                             **({"steps": args.steps} if args.steps else {}))
+        config, model_config = fold_configs(args)
         rows = []
         for path in args.recordings:
             rec = common.load_recording_arg(path, args)
             for fold in args.fold:
-                row = run_gait_fold(rec, fold, config, ModelConfig(hind_head=args.hind_head), hind_decoder=args.hind_decoder,
+                row = run_gait_fold(rec, fold, config, model_config, hind_decoder=args.hind_decoder,
                                     out=Path(args.out) if args.out else None, load=Path(args.load) if args.load else None)
                 rows.append(row)
                 print(json.dumps(row), file=sys.stderr, flush=True)
