@@ -6,12 +6,13 @@ import statistics
 import time
 
 
-def median_time(fn, repeat: int) -> float:
-    """Median wall time of ``fn()`` over ``repeat`` calls, after one warm-up call (seconds)."""
+def median_time(fn, repeat: int, clock=time.perf_counter) -> float:
+    """Median time of ``fn()`` over ``repeat`` calls, after one warm-up call (seconds): wall time, or
+    CPU time with ``clock=time.process_time``."""
     fn()
     ts = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        ts.append(time.perf_counter() - t0)
+        ts.append(clock() - t0)
     return statistics.median(ts)

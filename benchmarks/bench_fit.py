@@ -110,17 +110,6 @@ def main() -> int:
     return 0
 
 
-def _cpu_median(fn, repeat: int) -> float:
-    """Median CPU time (``time.process_time``) of ``fn()`` over ``repeat`` calls after a warm-up, s."""
-    fn()
-    ts = []
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        ts.append(time.process_time() - t0)
-    return float(np.median(ts))
-
-
 def _sampled_jacobian_times(name: str, repeat: int) -> dict[str, object]:
     """CPU ms of a transition's full Jacobian (exact) and of its admissibility and friction rows,
     exact against forward-difference columns, at the committed result perturbed (by 0.02 in the
@@ -140,10 +129,10 @@ def _sampled_jacobian_times(name: str, repeat: int) -> dict[str, object]:
     chain = p._chain
     return {"case": name, "decision_vector": p.n, "active_entries": int(np.count_nonzero(sim.adm_kinds))
             + int(np.count_nonzero(sim.fric_kinds)),
-            "jacobian_exact_cpu_ms": 1e3 * _cpu_median(lambda: p.jacobian(x), repeat),
-            "sampled_rows_exact_cpu_ms": 1e3 * _cpu_median(lambda: p._sampled_jacobian(x, sim, values, y0, table, chain),
-                                                           repeat),
-            "sampled_rows_fd_cpu_ms": 1e3 * _cpu_median(lambda: sampled_differences(p, x, sim), repeat)}
+            "jacobian_exact_cpu_ms": 1e3 * median_time(lambda: p.jacobian(x), repeat, time.process_time),
+            "sampled_rows_exact_cpu_ms": 1e3 * median_time(lambda: p._sampled_jacobian(x, sim, values, y0, table, chain),
+                                                           repeat, time.process_time),
+            "sampled_rows_fd_cpu_ms": 1e3 * median_time(lambda: sampled_differences(p, x, sim), repeat, time.process_time)}
 
 
 if __name__ == "__main__":
