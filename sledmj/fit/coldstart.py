@@ -109,14 +109,13 @@ def other_starts(problem: FitProblem, fit: FitResult, target: Target, case: FitC
     depends on that choice. Here the start is the steady orbit of stride 1's gait instead (twice;
     the fit moves the first stride), pre-fitted and fitted with the same settings, and the better
     of the fits is returned, ranked like every fit (``|R|`` within ``st.tol`` first, then the
-    cost: :func:`~sledmj.fit.fitter.standing`). The default cold transition fits of Individual 1
-    end 0.0005-0.015 higher in R2_w from their second gait's start (docs/performance.md, "Fits").
-    Returns the winning problem and fit and a record of each start.
+    cost: :func:`~sledmj.fit.fitter.standing`); measured in docs/performance.md ("Cold transition
+    fits"). Returns the winning problem and fit and a record of each start.
     """
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = [{"stride": 0, "cost": fit.evaluation.cost, "scores": fit.evaluation.scores.as_dict(),
                                    "evaluations": fit.evaluations}]
-    out_problem, out_fit = problem, fit
+    out_problem, out_fit, chosen = problem, fit, 0
     for stride in range(1, case.n_strides):
         start, info = cold_start(case, target, stride)
         row: dict[str, Any] = {"stride": stride, "periodic_solver": info["periodic_solver"], "gait": info["gait"]}
@@ -134,8 +133,7 @@ def other_starts(problem: FitProblem, fit: FitResult, target: Target, case: FitC
         rows.append({**row, "cost": res.evaluation.cost, "scores": res.evaluation.scores.as_dict(),
                      "evaluations": evaluations + res.evaluations})
         if standing(res.evaluation, st.tol) > standing(out_fit.evaluation, st.tol):
-            out_problem, out_fit = prob, res
-    chosen = 0 if out_fit is fit else next(r["stride"] for r in rows[1:] if r.get("cost") == out_fit.evaluation.cost)
+            out_problem, out_fit, chosen = prob, res, stride
     return out_problem, out_fit, {"starts": rows, "chosen": chosen, "seconds": time.perf_counter() - t0,
                                   "evaluations": int(sum(r["evaluations"] for r in rows[1:]))}
 
