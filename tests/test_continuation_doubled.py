@@ -146,6 +146,34 @@ def test_the_doubled_branch_grows_like_the_square_root_and_meets_the_period_one_
     assert np.min(np.abs(z + 1.0)) < 1e-5
 
 
+def test_the_doubled_branch_lands_on_a_bound_and_ends_naming_it(doubled, tmp_path, monkeypatch):
+    """With a bound of k between the doubled branch's 7th and 8th points, the branch lands on it
+    (nothing beyond it evaluated) and ends with the bound's reason, not a solver failure.
+
+    The bound is handed in where ``run_doubled`` takes the model's (``parameter_bounds``, whose own
+    bounds tests/test_continuation_bounds.py checks): this gallop's doubled branch spans 2e-4 in k,
+    inside the band where the one-stride branch's detector does not yet call a flip, so a model
+    bound there would end the one-stride branch before its period doubling is seen."""
+    from sledmj.continuation import switch
+    from sledmj.continuation.arclength import Bound
+
+    sol, one, i, two, _ = doubled
+    lam = [p["value"] for p in two["points"]]
+    top = 0.5 * (lam[6] + lam[7])
+    reason = f"k reached its upper bound {top:.9g}"
+    monkeypatch.setattr(switch, "parameter_bounds", lambda system: (Bound(top / system.param.scale, 1, reason),))
+    b = run_doubled(sol, "k", (3.0, 60.0), one, i, tmp_path, settings=Settings(ds=0.02, max_points=12))
+    assert b["reason"] == reason
+    got = [p["value"] for p in b["points"]]
+    assert got[-1] == pytest.approx(top, rel=1e-12) and max(got) <= top * (1 + 1e-14)
+    np.testing.assert_allclose(got[:7], lam[:7], rtol=1e-10)  # the same branch up to the bound
+    assert b["bounds"]["upper"] == pytest.approx(top, rel=1e-12)
+    last = load_solution(tmp_path / b["points"][-1]["solution"])
+    assert last.model.params["k"].value == pytest.approx(top, rel=1e-12) and last.n_strides == 2
+    # the bound is part of the branch's identity: the unbounded run's document is not reused
+    assert b["fingerprint"] != two["fingerprint"]
+
+
 def test_command_line_switch_writes_the_doubled_branch(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sledmj.continuation", "--solution", str(RESULTS / "ind2-tranr.json"),
                         "--param", "k", "--range", "3", "60", "--max-points", "6", "--switch", "--out", str(tmp_path),

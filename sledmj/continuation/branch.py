@@ -16,7 +16,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -26,6 +26,9 @@ from sledmj.continuation.gallop import GallopSystem, admissibility, continuation
 from sledmj.errors import ParameterError
 from sledmj.io.solution import Solution
 from sledmj.stability.floquet import ReturnMapError, floquet
+
+if TYPE_CHECKING:
+    from sledmj.continuation.doubled import GallopStrides
 
 FORMAT = "sledmj.branch/1"
 #: Test functions whose sign change marks a special point, from the non-neutral multipliers.
@@ -200,8 +203,9 @@ def run_branch(solution: Solution, param: str, lam_range: tuple[float, float], o
     return final
 
 
-def failure_cause(system: GallopSystem, branch: Branch) -> str:
-    """Why a branch's corrector failed, where a parameter bound says it: the first of the last
+def failure_cause(system: GallopSystem | GallopStrides, branch: Branch) -> str:
+    """Why a branch's corrector failed, where a parameter bound says it (``system``: anything with
+    ``model_of(u)``, the one-stride or the n-stride system): the first of the last
     point's predicted next points (its last step, halved down to 1/16) whose model is refused
     (a solved parameter such as ``mu`` leaving its bounds: the continued one is landed on instead,
     :func:`parameter_bounds`); ``""`` if every predicted point is a valid model."""

@@ -11,7 +11,9 @@ At a period doubling of the one-stride branch found by :func:`sledmj.continuatio
    :func:`~sledmj.continuation.nstride.pitchfork_direction` returns; its state part is the
    multiplier's eigenvector (checked: ``eigenvector_alignment``);
 3. a first point is corrected off the branch point along that direction (:func:`~sledmj.continuation.nstride.seed`)
-   and the doubled branch is continued from it with the same pseudo-arclength machinery.
+   and the doubled branch is continued from it with the same pseudo-arclength machinery, which
+   lands on the continued parameter's bounds and ends there naming the bound, as a one-stride
+   branch does.
 
 Files under ``out``: ``point_NNN.json`` (two-stride solution files) and ``branch.json``, atomic and
 resumable as for a one-stride branch.
@@ -29,7 +31,8 @@ from scipy.optimize import brentq
 
 from sledmj.atomic import atomic_write_json
 from sledmj.continuation.arclength import Branch, Inspection, Point, Settings, continue_branch, correct, tangent
-from sledmj.continuation.branch import FORMAT, load_checkpoint, make_system, multiplier_tests, fingerprint
+from sledmj.continuation.branch import (FORMAT, failure_cause, fingerprint, load_checkpoint, make_system, multiplier_tests,
+                                       parameter_bounds)
 from sledmj.continuation.doubled import GallopStrides, amplitude, apex_states, check_strides, edge_event, floquet_n, gaits_of
 from sledmj.continuation.gallop import FREE_STATE, GallopSystem, STATE_SCALE
 from sledmj.continuation.nstride import pitchfork_direction, seed
@@ -127,7 +130,8 @@ def run_doubled(solution: Solution, param: str, lam_range: tuple[float, float], 
     strides = GallopStrides(system, 2, method=method)
     gait = period1["gait"]
     inspector = StridesInspector(strides, gait)
-    fp = fingerprint(solution, f"{param}|doubled|{period1['fingerprint']}|{event}|{method}", lam_range, settings)
+    bounds = parameter_bounds(system)  # the two-stride lam is the one-stride lam (u[-1], same scale)
+    fp = fingerprint(solution, f"{param}|doubled|{period1['fingerprint']}|{event}|{method}", lam_range, settings, bounds)
     path = out / "branch.json"
     old, start = load_checkpoint(path, fp, inspector, log)
     if old is not None:
@@ -162,6 +166,7 @@ def run_doubled(solution: Solution, param: str, lam_range: tuple[float, float], 
         n = max(len(branch.points), 1)
         return {"format": FORMAT, "fingerprint": fp, "source": solution.name, "param": param, "range": list(lam_range),
                 "gait": gait, "strides": 2, "energy_parameter": system.energy, "pinned": "period", "origin": origin,
+                "bounds": {("upper" if b.side > 0 else "lower"): b.lam * system.param.scale for b in bounds},
                 "points": [_point_doc(q, p, strides) for q, p in enumerate(branch.points)],
                 "events": [{"kind": sp.kind, "value": strides.lam(sp.u), "between": list(sp.between),
                             "multipliers": _mult_doc((sp.inspection or inspector(sp.u)).info.get("multipliers"))}
@@ -199,12 +204,14 @@ def run_doubled(solution: Solution, param: str, lam_range: tuple[float, float], 
         inspector.min_amplitude = RETURN_FRACTION * (start.points[0].inspection.info.get("amplitude") or 0.0)
     scaled = (lam_range[0] / system.param.scale, lam_range[1] / system.param.scale)
     branch = continue_branch(F, J, start.points[0].u, lam_range=scaled, settings=replace(settings), inspect=inspector,
-                             on_point=on_point, start=start)
+                             on_point=on_point, start=start, bounds=bounds)
     reason = branch.reason
     if reason == "solver failure" and branch.points:
         edge = edge_event(strides.solution_at(branch.points[-1].u).schedule)
         if edge:
             reason = f"solver failure: {edge} reaches the stride's apex (an event crosses the section)"
+        else:
+            reason += failure_cause(strides, branch)
     final = doc(branch, reason)
     atomic_write_json(path, final)
     return final
