@@ -187,3 +187,62 @@ def test_cli_refuses_a_missing_model_in_one_line(capsys, tmp_path):
     rc = ce.main([str(tmp_path / "rec.csv"), "--model", str(tmp_path / "none.pt")])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.count("\n") == 0 and "none.pt: no such model file" in err
+
+
+def test_footfall_oracle_separates_position_from_duration():
+    y = make()
+    moved = shifted(y, ce.LH, 2, 2)  # LH footfalls 2 samples late, durations right
+    stretched = shifted(y, ce.RH, -1, 1)  # RH footfalls 2 samples too long, centres right
+    both = shifted(moved, ce.RH, -1, 1)
+    fixed, c = ce.footfall_oracle(y, both, start=0, stop=len(y), fix="position", limbs=("LH", "RH"))
+    np.testing.assert_array_equal(fixed, stretched)  # the position error gone, the duration error left
+    fixed, c = ce.footfall_oracle(y, both, start=0, stop=len(y), fix="duration", limbs=("LH", "RH"))
+    np.testing.assert_array_equal(fixed, moved)
+    assert c["matched"] == 32
+    with pytest.raises(ValueError, match="fix must be"):
+        ce.footfall_oracle(y, y, start=0, stop=len(y), fix="phase")
+
+
+def make_lags(lags):
+    """Strides of TranR whose fore pair touches down ``lag`` samples after the hind pair's usual 18."""
+    y = np.zeros((STRIDE * len(lags) + 10, 4), dtype=np.int8)
+    for k, lag in enumerate(lags):
+        s = 5 + k * STRIDE
+        for foot, t0, d in (("LH", 4, 8), ("RH", 8, 8), ("LF", 18 + lag, 7), ("RF", 22 + lag, 7)):
+            y[s + t0 : s + t0 + d, COL[foot]] = 1
+    return y
+
+
+def test_stride_lags_tell_a_followed_lag_from_a_constant_one():
+    lags = [0, 2, 4, 1, 3, 0, 4, 2, 1, 3]
+    y = make_lags(lags)
+    same = ce.stride_lags(y, y, rate_hz=RATE, start=0, stop=len(y))
+    assert same["strides"] == len(lags) - 2
+    assert same["fore_after_hind"]["slope"] == pytest.approx(1.0)
+    assert same["fore_after_hind"]["correlation"] == pytest.approx(1.0)
+    assert same["hind_gap"]["video_mean_ms"] == pytest.approx(40.0)  # 4 samples at 100 Hz
+    const = make_lags([2] * len(lags))  # a prediction that puts the fore pair at a fixed lag
+    c = ce.stride_lags(y, const, rate_hz=RATE, start=0, stop=len(y))
+    assert c["fore_after_hind"]["slope"] == pytest.approx(0.0)
+    assert c["fore_after_hind"]["inferred_sd_ms"] == pytest.approx(0.0)
+    # a swapped hind pair keeps its gap: limb identity is not part of the lag
+    sw = ce.stride_lags(y, swap(y, [3, 4], ce.LH, ce.RH), rate_hz=RATE, start=0, stop=len(y))
+    assert sw["hind_gap"]["inferred_mean_ms"] == pytest.approx(40.0)
+
+
+def test_stride_lags_name_the_mistimed_touchdown():
+    y = make_lags([0, 2, 4, 1, 3, 0, 4, 2, 1, 3])
+    late = y.copy()
+    on = np.flatnonzero(np.diff(np.concatenate([[0], y[:, ce.RH]])) == 1)  # RH touches down second in TranR
+    late[on, ce.RH] = 0  # every second hind touchdown one sample late
+    g = ce.stride_lags(y, late, rate_hz=RATE, start=0, stop=len(y))
+    assert g["hind_second_td_error_ms"]["mean"] == pytest.approx(10.0)
+    assert g["hind_first_td_error_ms"]["mean"] == pytest.approx(0.0)
+    assert g["hind_gap"]["inferred_mean_ms"] == pytest.approx(50.0)
+
+
+def test_stride_lag_errors_ignore_limb_identity():
+    y = make_lags([0, 2, 4, 1, 3, 0, 4, 2, 1, 3])
+    g = ce.stride_lags(y, swap(y, [2, 3, 4], ce.LH, ce.RH), rate_hz=RATE, start=0, stop=len(y))
+    assert g["hind_first_td_error_ms"] == {"mean": 0.0, "sd": 0.0}
+    assert g["hind_second_td_error_ms"] == {"mean": 0.0, "sd": 0.0}

@@ -16,14 +16,21 @@ be used as a predictor (they read the labels); they say which component a method
   touchdown and liftoff error over the matched footfalls (samples, rounded to the nearest
   sample) is subtracted from every inferred footfall of that limb inside the block (a footfall
   kept at least one sample long).
+* **Position or duration** (:func:`footfall_oracle`): each matched footfall moved to the video
+  footfall's centre with its own duration kept, or given the video footfall's duration about its
+  own centre: which part of a footfall's error (where it sits, how long it lasts) costs the IoU.
 * **Found footfalls** (:func:`found_oracle`): every inferred footfall matched to a video footfall
   (:func:`sledmj.imu.metrics.match_intervals`) is replaced by the video footfall; an unmatched
   inferred footfall that overlaps a video footfall (a fragment of a split footfall) is dropped,
   the other unmatched ones kept. What is left is missed footfalls (IoU 0) and spurious ones.
 
+:func:`stride_lags` compares the inter-limb touchdown lags of each video stride with the prediction's
+(does the prediction follow the dog's stride-to-stride timing, or put a lag at a constant?).
+
 :func:`ceilings` runs the ladder (each oracle alone and combined, the later ones applied to the
 earlier ones' output); ``python -m sledmj.imu.ceiling RECORDING... --model MODEL [--json]``
-scores a model's predictions as ``python -m sledmj.imu evaluate`` makes them.
+scores a model's predictions as ``python -m sledmj.imu evaluate`` makes them; ``--gait-folds DIR``
+scores saved gait-fold networks (:mod:`sledmj.imu.gaitfolds`) on their held-out family instead.
 """
 
 from __future__ import annotations
@@ -141,6 +148,35 @@ def bias_oracle(video: np.ndarray, inferred: np.ndarray, *, start: int, stop: in
     return out, shifts
 
 
+def footfall_oracle(video: np.ndarray, inferred: np.ndarray, *, start: int, stop: int, fix: str,
+                    limbs: tuple[str, ...] = LIMBS) -> tuple[np.ndarray, dict[str, int]]:
+    """``(inferred', counts)``: one part of every matched footfall's error of ``limbs`` taken away.
+
+    ``fix="position"``: each matched footfall moved (its duration kept) so that its centre is the video
+    footfall's (to the nearest sample): what is left is its duration error. ``fix="duration"``: each given
+    the video footfall's duration about its own centre: what is left is its position error.
+    Unmatched footfalls are left as they are.
+    """
+    if fix not in ("position", "duration"):
+        raise ValueError(f"fix must be 'position' or 'duration', got {fix!r}")
+    video, inferred = np.asarray(video).astype(np.int8), np.asarray(inferred).astype(np.int8)
+    out = inferred.copy()
+    counts = {"matched": 0}
+    for k in (LIMBS.index(n) for n in limbs):
+        v, p, pairs = _matched(video[:, k], inferred[:, k], start, stop)
+        new = {j: p[j] for j in range(len(p))}
+        for i, j, _ in pairs:
+            if fix == "position":
+                d = int(np.round(((p[j].start + p[j].stop) - (v[i].start + v[i].stop)) / 2.0))
+                new[j] = Interval(p[j].start - d, p[j].stop - d)
+            else:
+                a = int(np.round((p[j].start + p[j].stop - len(v[i])) / 2.0))
+                new[j] = Interval(a, a + len(v[i]))
+        counts["matched"] += len(pairs)
+        out[:, k] = _column(len(out), list(new.values()), inferred[:, k], start, stop)
+    return out, counts
+
+
 def found_oracle(video: np.ndarray, inferred: np.ndarray, *, start: int, stop: int,
                  limbs: tuple[str, ...] = LIMBS) -> tuple[np.ndarray, dict[str, int]]:
     """``(inferred', counts)``: matched footfalls at their video times, fragments dropped, spurious ones kept
@@ -165,6 +201,56 @@ def found_oracle(video: np.ndarray, inferred: np.ndarray, *, start: int, stop: i
     return out, counts
 
 
+def stride_lags(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: int, stop: int) -> dict[str, Any]:
+    """Inter-limb touchdown lags per video stride, video against inferred: does the prediction follow the dog's timing?
+
+    For every video stride in the block (:func:`sledmj.data.strides.segment_stance`) whose four limbs all
+    have an inferred touchdown inside its span (the first stance onset), three lags in ms: ``fore_after_hind``
+    (mean fore touchdown minus mean hind touchdown), ``hind_gap`` and ``fore_gap`` (the later minus the
+    earlier touchdown of the pair, limb identity ignored, so a swapped pair does not count). Per lag: the
+    video and inferred mean and SD, their correlation and the least-squares slope of inferred on video
+    (1: the prediction follows the dog's stride-to-stride timing; 0: it puts the lag at a constant).
+    Also ``hind_first_td_error_ms`` ... ``fore_second_td_error_ms``: mean and SD of the inferred minus video
+    time of the pair's earlier / later touchdown, whichever limb makes it (which event is mistimed; a swapped
+    pair does not count).
+    """
+    from sledmj.data.strides import segment_stance
+    from sledmj.errors import RecordingError
+
+    video, inferred = np.asarray(video).astype(np.int8), np.asarray(inferred).astype(np.int8)
+    try:
+        seg = segment_stance(video[start:stop], rate_hz=rate_hz, source="video stance")
+    except RecordingError:
+        return {"strides": 0}
+    ms = 1000.0 / rate_hz
+    rows = []
+    for st in seg.strides:
+        a, b = start + st.start, start + st.end
+        vt = [a + int(t) for t in st.touchdown]
+        it = [_first_onset(inferred[:, k], a, b) for k in range(4)]
+        if any(t is None for t in it):
+            continue
+        rows.append([(vt[LF] + vt[RF] - vt[LH] - vt[RH]) / 2.0, abs(vt[LH] - vt[RH]), abs(vt[LF] - vt[RF]),
+                     (it[LF] + it[RF] - it[LH] - it[RH]) / 2.0, abs(it[LH] - it[RH]), abs(it[LF] - it[RF])]
+                    + [a - b for i, j in ((LH, RH), (LF, RF)) for a, b in zip(sorted((it[i], it[j])), sorted((vt[i], vt[j])))])
+    out: dict[str, Any] = {"strides": len(rows)}
+    if len(rows) < 3:
+        return out
+    r = ms * np.array(rows, dtype=float)
+    for k, name in enumerate(("fore_after_hind", "hind_gap", "fore_gap")):
+        v, p = r[:, k], r[:, k + 3]
+        var = float(np.var(v))
+        out[name] = {"video_mean_ms": float(v.mean()), "video_sd_ms": float(v.std(ddof=1)),
+                     "inferred_mean_ms": float(p.mean()), "inferred_sd_ms": float(p.std(ddof=1)),
+                     "correlation": float(np.corrcoef(v, p)[0, 1]) if var > 0 and np.var(p) > 0 else float("nan"),
+                     "slope": float(np.cov(v, p, bias=True)[0, 1] / var) if var > 0 else float("nan")}
+    for k, name in enumerate(("hind_first", "hind_second", "fore_first", "fore_second")):
+        e = r[:, 6 + k]
+        out[f"{name}_td_error_ms"] = {"mean": float(e.mean()), "sd": float(e.std(ddof=1))}
+    return out
+
+
+
 def _score(video, inferred, *, rate_hz, start, stop, epoch_ms) -> dict[str, Any]:
     ev = evaluate_stance(video, inferred, rate_hz=rate_hz, start=start, stop=stop, epoch_ms=epoch_ms).to_json()
     tb = ev["timing_bias_ms"]["all"]
@@ -185,6 +271,8 @@ LADDER: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("bias", ("bias",)),
     ("bias_pooled", ("bias_pooled",)),
     ("hind_swap+bias", ("hind", "bias")),
+    ("hind_swap+hind_position", ("hind", "hind_position")),
+    ("hind_swap+hind_duration", ("hind", "hind_duration")),
     ("both_swaps+bias", ("hind", "fore", "bias")),
     ("found", ("found",)),
     ("found_fore", ("found_fore",)),
@@ -193,7 +281,8 @@ LADDER: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 """The oracles scored by :func:`ceilings`: name and the steps applied in order (swaps, then bias or found;
 ``bias_pooled``: one shift for all limbs; ``found_fore`` / ``found_hind``: only that pair's footfalls put at their
-video times)."""
+video times; ``hind_position`` / ``hind_duration``: each matched hind footfall's position / duration error taken away,
+:func:`footfall_oracle`)."""
 
 
 def ceilings(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: int = 0, stop: int | None = None,
@@ -214,6 +303,9 @@ def ceilings(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: 
             y, info["shifts_samples"] = bias_oracle(video, y, start=start, stop=stop)
         if "bias_pooled" in steps:
             y, info["shifts_samples"] = bias_oracle(video, y, start=start, stop=stop, pooled=True)
+        for fix in ("position", "duration"):
+            if f"hind_{fix}" in steps:
+                y, info["footfalls"] = footfall_oracle(video, y, start=start, stop=stop, fix=fix, limbs=("LH", "RH"))
         for step, limbs in (("found", LIMBS), ("found_fore", ("LF", "RF")), ("found_hind", ("LH", "RH"))):
             if step in steps:
                 y, info["found"] = found_oracle(video, y, start=start, stop=stop, limbs=limbs)
@@ -231,8 +323,35 @@ def model_ceilings(model, recordings, *, predictor: Callable | None = None) -> l
         pred = (predictor or predict)(model, rec, block=block)
         c = ceilings(rec.stance, pred.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
                      stop=block.stop, epoch_ms=rec.epoch_ms)
+        lags = stride_lags(rec.stance, pred.full_stance(rec.n_samples), rate_hz=rec.rate_hz, start=block.start,
+                           stop=block.stop)
         rows.append({"recording": rec.name, "file": rec.path.name, "block_kind": why, "block": [block.start, block.stop],
-                     "ceilings": c})
+                     "ceilings": c, "lags": lags})
+    return rows
+
+
+def gait_fold_ceilings(recording, folder, seeds) -> list[dict[str, Any]]:
+    """:func:`ceilings` and :func:`stride_lags` of saved gait-fold networks (``python -m sledmj.imu.gaitfolds ... --out
+    DIR``) on their held-out family's strides, scored as the fold CLI scores them (plain prediction)."""
+    from pathlib import Path
+
+    from sledmj.imu.gaitfolds import FOLDS, fold_data, masked_stance
+    from sledmj.imu.model import StanceModel
+    from sledmj.imu.predict import predict
+
+    rows = []
+    for fold in FOLDS:
+        for seed in seeds:
+            file = Path(folder) / f"{recording.metadata.key}_gaitfold_{fold}_seed{seed}.pt"
+            if not file.is_file():
+                raise ValueError(f"{file}: no saved network of gait fold {fold}, seed {seed}")
+            _, canon, mask, counts = fold_data(recording, fold)
+            video = masked_stance(canon.stance, mask)
+            inferred = masked_stance(predict(StanceModel.load(file), canon).full_stance(canon.n_samples), mask)
+            rows.append({"recording": recording.name, "fold": fold, "seed": seed, "block_kind": f"gait fold {fold}",
+                         "block": [0, canon.n_samples],
+                         "ceilings": ceilings(video, inferred, rate_hz=canon.rate_hz, epoch_ms=canon.epoch_ms),
+                         "lags": stride_lags(video, inferred, rate_hz=canon.rate_hz, start=0, stop=canon.n_samples)})
     return rows
 
 
@@ -246,7 +365,10 @@ def main(argv: list[str] | None = None) -> int:
                       "footfall timing were repaired from the labels (docs/imu-experiments.md section 14).")
     p.add_argument("recordings", nargs="+", help="labelled recording CSV files (held-out block of a training recording, "
                                                   "all of an unseen one, as `python -m sledmj.imu evaluate`)")
-    p.add_argument("--model", required=True, help="model file from `python -m sledmj.imu train`")
+    p.add_argument("--model", help="model file from `python -m sledmj.imu train` (needed unless --gait-folds)")
+    p.add_argument("--gait-folds", metavar="DIR", help="instead: the gait-fold networks saved in DIR by "
+                   "`python -m sledmj.imu.gaitfolds ... --out DIR`, each on its held-out family")
+    p.add_argument("--seeds", type=int, nargs="+", default=[13, 14], help="gait-fold seeds to read (default 13 14)")
     common.add_json(p, "every oracle's scores per recording")
     common.add_recording_arguments(p)
 
@@ -255,7 +377,11 @@ def main(argv: list[str] | None = None) -> int:
 
         from sledmj.errors import SledmjError
 
-        if not Path(args.model).is_file():
+        if args.gait_folds is None and args.model is None:
+            raise ValueError("--model MODEL is needed (or --gait-folds DIR)")
+        if args.gait_folds is not None and not Path(args.gait_folds).is_dir():
+            raise ValueError(f"{args.gait_folds}: no such folder (--gait-folds)")
+        if args.model is not None and not Path(args.model).is_file():
             raise ValueError(f"{args.model}: no such model file")
         try:
             from sledmj.imu.model import StanceModel
@@ -263,26 +389,33 @@ def main(argv: list[str] | None = None) -> int:
             if exc.name == "torch":
                 raise SledmjError("sledmj.imu.ceiling needs PyTorch to predict: pip install 'sledmj[imu]'") from None
             raise
-        model = StanceModel.load(args.model)
-        rows = model_ceilings(model, [common.load_recording_arg(r, args) for r in args.recordings])
+        recs = [common.load_recording_arg(r, args) for r in args.recordings]
+        if args.gait_folds is not None:
+            rows = [row for rec in recs for row in gait_fold_ceilings(rec, args.gait_folds, args.seeds)]
+        else:
+            rows = model_ceilings(StanceModel.load(args.model), recs)
         if args.json:
             from sledmj.atomic import json_safe
 
-            common.print_json({"model": str(args.model), "recordings": json_safe(rows)})
+            common.print_json({"model": args.model, "gait_folds": args.gait_folds, "recordings": json_safe(rows)})
             return 0
         for r in rows:
-            print(f"{r['recording']} ({r['block_kind']}, samples {r['block'][0]}-{r['block'][1]}):")
+            print(f"{r['recording']} ({r['block_kind']}{', seed %d' % r['seed'] if 'seed' in r else ''}, samples {r['block'][0]}-{r['block'][1]}):")
             for name, c in r["ceilings"].items():
                 limbs = " ".join(f"{k} {v:.3f}" for k, v in c["iou_per_limb"].items())
                 print(f"  {name:18s} IoU {c['iou_mean']:.4f} ({limbs}), order {100 * (c['order_accuracy'] or 0):.1f} %, "
                       f"missed {c['footfalls_missed']}, spurious {c['footfalls_spurious']}, "
                       f"TD {c['td_bias_ms']:+.1f} +- {c['td_sd_ms']:.1f} ms, LO {c['lo_bias_ms']:+.1f} +- {c['lo_sd_ms']:.1f} ms")
+            for name, g in r["lags"].items():
+                if isinstance(g, dict) and "slope" in g:
+                    print(f"  lag {name:16s} video {g['video_mean_ms']:.1f} +- {g['video_sd_ms']:.1f} ms, inferred "
+                          f"{g['inferred_mean_ms']:.1f} +- {g['inferred_sd_ms']:.1f} ms, r {g['correlation']:.2f}, slope {g['slope']:.2f}")
         return 0
 
     return common.run(lambda: p, argv, runner=run)
 
 
-__all__ = ["LADDER", "PAIRS", "bias_oracle", "ceilings", "found_oracle", "limb_biases", "main", "model_ceilings",
+__all__ = ["LADDER", "PAIRS", "bias_oracle", "ceilings", "footfall_oracle", "found_oracle", "gait_fold_ceilings", "limb_biases", "main", "model_ceilings", "stride_lags",
            "pair_swap_oracle"]
 
 
