@@ -92,7 +92,8 @@ def pair_swap_oracle(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float,
     return out, counts
 
 
-def _column(n: int, intervals: list[Interval], base: np.ndarray, start: int, stop: int) -> np.ndarray:
+def _column(intervals: list[Interval], base: np.ndarray, start: int, stop: int) -> np.ndarray:
+    """``base`` with its samples ``[start, stop)`` replaced by the union of ``intervals`` (clipped to the block)."""
     col = np.array(base, dtype=np.int8, copy=True)
     col[start:stop] = 0
     for iv in intervals:
@@ -144,7 +145,7 @@ def bias_oracle(video: np.ndarray, inferred: np.ndarray, *, start: int, stop: in
         for iv in stance_intervals(inferred[start:stop, k]):
             a, z = iv.start + start - dtd, iv.stop + start - dlo
             ivs.append(Interval(a, max(z, a + 1)))
-        out[:, k] = _column(len(out), ivs, inferred[:, k], start, stop)
+        out[:, k] = _column(ivs, inferred[:, k], start, stop)
     return out, shifts
 
 
@@ -173,7 +174,7 @@ def footfall_oracle(video: np.ndarray, inferred: np.ndarray, *, start: int, stop
                 a = int(np.round((p[j].start + p[j].stop - len(v[i])) / 2.0))
                 new[j] = Interval(a, a + len(v[i]))
         counts["matched"] += len(pairs)
-        out[:, k] = _column(len(out), list(new.values()), inferred[:, k], start, stop)
+        out[:, k] = _column(list(new.values()), inferred[:, k], start, stop)
     return out, counts
 
 
@@ -197,7 +198,7 @@ def found_oracle(video: np.ndarray, inferred: np.ndarray, *, start: int, stop: i
             else:
                 counts["unmatched_kept"] += 1
                 ivs.append(iv)
-        out[:, k] = _column(len(out), ivs, inferred[:, k], start, stop)
+        out[:, k] = _column(ivs, inferred[:, k], start, stop)
     return out, counts
 
 
@@ -314,7 +315,9 @@ def ceilings(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: 
 
 
 def model_ceilings(model, recordings, *, predictor: Callable | None = None) -> list[dict[str, Any]]:
-    """:func:`ceilings` of ``model``'s predictions of each recording, on the block ``python -m sledmj.imu evaluate`` scores."""
+    """:func:`ceilings` and :func:`stride_lags` of ``model``'s predictions of each recording, on the block
+    ``python -m sledmj.imu evaluate`` scores. ``predictor``: a stand-in for :func:`sledmj.imu.predict.predict`
+    with its signature ``(model, recording, block=...)`` returning a prediction (e.g. one through a decoder)."""
     from sledmj.imu.predict import evaluation_block, predict
 
     rows = []
@@ -403,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{r['recording']} ({r['block_kind']}{', seed %d' % r['seed'] if 'seed' in r else ''}, samples {r['block'][0]}-{r['block'][1]}):")
             for name, c in r["ceilings"].items():
                 limbs = " ".join(f"{k} {v:.3f}" for k, v in c["iou_per_limb"].items())
-                print(f"  {name:18s} IoU {c['iou_mean']:.4f} ({limbs}), order {100 * (c['order_accuracy'] or 0):.1f} %, "
+                print(f"  {name:24s} IoU {c['iou_mean']:.4f} ({limbs}), order {100 * (c['order_accuracy'] or 0):.1f} %, "
                       f"missed {c['footfalls_missed']}, spurious {c['footfalls_spurious']}, "
                       f"TD {c['td_bias_ms']:+.1f} +- {c['td_sd_ms']:.1f} ms, LO {c['lo_bias_ms']:+.1f} +- {c['lo_sd_ms']:.1f} ms")
             for name, g in r["lags"].items():
