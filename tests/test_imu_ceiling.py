@@ -246,3 +246,25 @@ def test_stride_lag_errors_ignore_limb_identity():
     g = ce.stride_lags(y, swap(y, [2, 3, 4], ce.LH, ce.RH), rate_hz=RATE, start=0, stop=len(y))
     assert g["hind_first_td_error_ms"] == {"mean": 0.0, "sd": 0.0}
     assert g["hind_second_td_error_ms"] == {"mean": 0.0, "sd": 0.0}
+
+
+def test_sample_swap_also_swaps_a_smeared_pair_that_order_keeps():
+    y = make(["TranR"] * 6)
+    bad = swap(y, [2], ce.LH, ce.RH)
+    for k in (3,):  # a smeared hind pair in order: LH long from 4 to 16, RH short from 6 to 10
+        s = 5 + k * STRIDE
+        bad[s : s + STRIDE, ce.LH] = 0
+        bad[s : s + STRIDE, ce.RH] = 0
+        bad[s + 4 : s + 16, ce.LH] = 1
+        bad[s + 6 : s + 10, ce.RH] = 1
+    by_order, c = ce.pair_swap_oracle(y, bad, rate_hz=RATE, start=0, stop=len(y))
+    assert c["hind_swapped"] == 1  # stride 2 only
+    by_samples, c2 = ce.pair_swap_oracle(y, bad, rate_hz=RATE, start=0, stop=len(y), mode="samples")
+    assert c2["hind_swapped"] == 2  # stride 2 and the smeared stride 3
+    np.testing.assert_array_equal(by_order[: 5 + 3 * STRIDE], y[: 5 + 3 * STRIDE])
+    np.testing.assert_array_equal(by_samples[: 5 + 3 * STRIDE], y[: 5 + 3 * STRIDE])
+    assert iou(y, by_samples) > iou(y, by_order)
+    order = lambda z: evaluate_stance(y, z, rate_hz=RATE).order.accuracy  # noqa: E731
+    assert order(by_samples) < order(by_order)  # the IoU gain of the smeared swap is for the wrong reason
+    with pytest.raises(ValueError, match="mode must be"):
+        ce.pair_swap_oracle(y, y, rate_hz=RATE, start=0, stop=len(y), mode="iou")

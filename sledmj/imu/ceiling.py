@@ -55,12 +55,17 @@ def _first_onset(column: np.ndarray, a: int, b: int) -> int | None:
 
 
 def pair_swap_oracle(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: int, stop: int,
-                     pairs: tuple[str, ...] = ("hind",)) -> tuple[np.ndarray, dict[str, int]]:
+                     pairs: tuple[str, ...] = ("hind",), mode: str = "order") -> tuple[np.ndarray, dict[str, int]]:
     """``(inferred', counts)``: the pair(s) swapped in every inferred stride whose pair order is the video's reversed.
 
+    ``mode="samples"`` instead swaps wherever the swap makes more of the stride's samples of the pair's two
+    columns agree with the video, whatever the order: what a decoder judged by the IoU alone can gain,
+    including swaps of a smeared pair that leave the touchdown order wrong (section 13.3).
     ``counts``: ``strides`` segmented in the prediction, and per pair ``<pair>_decided`` (strides with
     distinct touchdowns of both limbs in both matrices) and ``<pair>_swapped``.
     """
+    if mode not in ("order", "samples"):
+        raise ValueError(f"mode must be 'order' or 'samples', got {mode!r}")
     from sledmj.data.strides import segment_stance
     from sledmj.errors import RecordingError
 
@@ -85,8 +90,14 @@ def pair_swap_oracle(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float,
             if pi == pj or vi is None or vj is None or vi == vj:
                 continue
             counts[f"{p}_decided"] += 1
-            if (pi < pj) != (vi < vj):
-                sl = slice(a, b + 1)
+            sl = slice(a, b + 1)
+            if mode == "samples":
+                keep = np.sum(src[sl, i] == video[sl, i]) + np.sum(src[sl, j] == video[sl, j])
+                swapped = np.sum(src[sl, j] == video[sl, i]) + np.sum(src[sl, i] == video[sl, j])
+                flip = bool(swapped > keep)
+            else:
+                flip = (pi < pj) != (vi < vj)
+            if flip:
                 out[sl, i], out[sl, j] = src[sl, j], src[sl, i]
                 counts[f"{p}_swapped"] += 1
     return out, counts
@@ -267,6 +278,7 @@ def _score(video, inferred, *, rate_hz, start, stop, epoch_ms) -> dict[str, Any]
 LADDER: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("network", ()),
     ("hind_swap", ("hind",)),
+    ("hind_swap_samples", ("hind", "samples")),
     ("fore_swap", ("fore",)),
     ("both_swaps", ("hind", "fore")),
     ("bias", ("bias",)),
@@ -281,7 +293,7 @@ LADDER: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("both_swaps+found", ("hind", "fore", "found")),
 )
 """The oracles scored by :func:`ceilings`: name and the steps applied in order (swaps, then bias or found;
-``bias_pooled``: one shift for all limbs; ``found_fore`` / ``found_hind``: only that pair's footfalls put at their
+``hind_swap_samples``: the hind swap by sample agreement, not order; ``bias_pooled``: one shift for all limbs; ``found_fore`` / ``found_hind``: only that pair's footfalls put at their
 video times; ``hind_position`` / ``hind_duration``: each matched hind footfall's position / duration error taken away,
 :func:`footfall_oracle`)."""
 
@@ -298,7 +310,8 @@ def ceilings(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: 
         y, info = inferred, {}
         swaps = tuple(s for s in steps if s in PAIRS)
         if swaps:
-            y, c = pair_swap_oracle(video, y, rate_hz=rate_hz, start=start, stop=stop, pairs=swaps)
+            y, c = pair_swap_oracle(video, y, rate_hz=rate_hz, start=start, stop=stop, pairs=swaps,
+                                    mode="samples" if "samples" in steps else "order")
             info["swaps"] = c
         if "bias" in steps:
             y, info["shifts_samples"] = bias_oracle(video, y, start=start, stop=stop)
