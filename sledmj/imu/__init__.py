@@ -26,6 +26,9 @@ are numpy-only and import without it.
 * :mod:`sledmj.imu.hinddecoder` -- structured hind decoder: each stride's hind pair from the network's fore
   lead and a gait-family classifier at the hind impacts (a post-processor; not adopted, ``docs/imu-experiments.md``
   section 13; ``python -m sledmj.imu.hinddecoder RECORDING... --model MODEL``).
+* :mod:`sledmj.imu.ceiling` -- oracle ceilings of a prediction (limb swap, timing bias, found footfalls,
+  inter-limb lags) that say where its IoU is lost (a diagnostic, numpy only; ``python -m sledmj.imu.ceiling
+  RECORDING... --model MODEL``, ``docs/imu-experiments.md`` section 14).
 
 Command line::
 
