@@ -5,7 +5,7 @@ the last 70 % and scores the first 30 % (0.5 s guard gaps). Nothing of the recor
 (by default its last 45 %) is read, and no other recording is scored::
 
     python -m sledmj.imu.folds Individual_1_GX010290_120_Hz.csv --fold A B [--members 1] [--steps 1200] \\
-        [--no-mirror] [--no-canonical] [--gait-balance] [--hind-decoder family] [--out DIR | --load DIR] [--json]
+        [--no-mirror] [--no-canonical] [--gait-balance] [--hind-decoder family|gap] [--out DIR | --load DIR] [--json]
 
 Each fold prints the mean stance IoU with and without mirror test-time averaging
 (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
@@ -45,7 +45,8 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
     """Train (or, with ``load``, reuse the network an earlier ``out`` saved) and score one time fold.
 
     ``hind_decoder="family"`` also scores the plain prediction through :mod:`sledmj.imu.hinddecoder`, its
-    classifier fitted on the fold's training part only.
+    classifier fitted on the fold's training part only; ``hind_decoder="gap"`` scores the plain prediction and
+    its hind-gap re-spacing (:mod:`sledmj.imu.hindgap`, the target gap from the fold's training labels only).
     """
     from sledmj.imu.metrics import evaluate_stance
     from sledmj.imu.model import StanceModel
@@ -80,6 +81,17 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
         clf = model_classifier(model, [inner])
         pred, dec = predict_decoded(model, inner, clf, block=block)
         scores["hind_decoder"] = {**score(pred), "decoder": dec, "classifier": clf.counts, "pair_mirrored": clf.pair_mirrored}
+    if hind_decoder == "gap":
+        from sledmj.imu.hindgap import model_gap, predict_respaced
+        from sledmj.imu.hindgap import score as gap_score
+
+        gap = model_gap(model, [inner])
+        kw = {"rate_hz": inner.rate_hz, "start": block.start, "stop": block.stop, "epoch_ms": inner.epoch_ms}
+        plain = predict(model, inner, block=block, mirror_tta=False).full_stance(inner.n_samples)
+        pred, c = predict_respaced(model, inner, gap.gap_ms, block=block)
+        scores["hind_gap"] = {"plain": gap_score(inner.stance, plain, **kw),
+                              "respaced": gap_score(inner.stance, pred.full_stance(inner.n_samples), **kw),
+                              "respace": c, "target": gap.to_json()}
     if out is not None and load is None:
         out.mkdir(parents=True, exist_ok=True)
         model.save(out / file)
@@ -103,8 +115,9 @@ def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
     p.add_argument("--out", default=None, help="also save each fold's network here")
     p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
-    p.add_argument("--hind-decoder", choices=("none", "family"), default="none",
-                   help="also score through the structured hind decoder (sledmj.imu.hinddecoder)")
+    p.add_argument("--hind-decoder", choices=("none", "family", "gap"), default="none",
+                   help="also score through the structured hind decoder (family: sledmj.imu.hinddecoder) or the "
+                        "hind-gap re-spacing (gap: sledmj.imu.hindgap)")
 
 
 def fold_configs(args: argparse.Namespace, **extra):
@@ -143,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
             for r in rows:
                 print(f"{r['recording']} fold {r['fold']}: IoU {r['plain']['iou_mean']:.3f} (mirror TTA "
                       f"{r['mirror_tta']['iou_mean']:.3f}) on {r['plain']['footfalls']} footfalls, {r['seconds']:.0f} s"
-                      + (f"; hind decoder {r['hind_decoder']['iou_mean']:.4f}" if "hind_decoder" in r else ""))
+                      + (f"; hind decoder {r['hind_decoder']['iou_mean']:.4f}" if "hind_decoder" in r else "")
+                      + (f"; hind gap: hind IoU {r['hind_gap']['plain']['iou_hind']:.4f} -> "
+                         f"{r['hind_gap']['respaced']['iou_hind']:.4f}" if "hind_gap" in r else ""))
         return 0
 
     return common.run(lambda: p, argv, runner=run)

@@ -22,7 +22,7 @@ on an unseen dog: gallops the training dog does not run. A gait fold holds out a
 strides transverse) facing Individual 1; ``R->T`` is the other way round::
 
     python -m sledmj.imu.gaitfolds Individual_1_GX010290_120_Hz.csv --fold T-R R-T [--members 1] \\
-        [--steps 1200] [--seed 7] [--gait-balance] [--hind-decoder family] [--out DIR | --load DIR] [--json]
+        [--steps 1200] [--seed 7] [--gait-balance] [--hind-decoder family|gap] [--out DIR | --load DIR] [--json]
 
 Each fold prints the mean stance IoU of the held-out family with and without mirror test-time
 averaging (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
@@ -157,7 +157,9 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind
     """Train on one family's spliced strides (``config``, its split ignored) and score the other's (module docstring).
 
     ``hind_decoder="family"`` also scores the network's plain prediction through the structured hind
-    decoder (:mod:`sledmj.imu.hinddecoder`), its classifier fitted on the spliced training strides only.
+    decoder (:mod:`sledmj.imu.hinddecoder`), its classifier fitted on the spliced training strides only;
+    ``hind_decoder="gap"`` scores it plainly and through the hind-gap re-spacing (:mod:`sledmj.imu.hindgap`), the
+    target gap learned from the spliced training strides' labels only.
     ``out``: save the fold's network there; ``load``: reuse a network saved there by an earlier run
     of the same fold (nothing is trained; ``config`` is then only recorded).
     """
@@ -197,6 +199,17 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind
         pred, dec = predict_decoded(model, canon, clf)
         scores["hind_decoder"] = {**_score(video, pred, canon, score_mask), "decoder": dec, "classifier": clf.counts,
                                   "pair_mirrored": clf.pair_mirrored}
+    if hind_decoder == "gap":
+        from sledmj.imu.hindgap import predict_respaced, training_gap
+        from sledmj.imu.hindgap import score as gap_score
+
+        gap = training_gap([(spliced.stance, spliced.measured_rate_hz, str(spliced.path))])
+        kw = {"rate_hz": canon.rate_hz, "start": 0, "stop": canon.n_samples, "epoch_ms": canon.epoch_ms}
+        plain = masked_stance(predict(model, canon, mirror_tta=False).full_stance(canon.n_samples), score_mask)
+        pred, c = predict_respaced(model, canon, gap.gap_ms)
+        scores["hind_gap"] = {"plain": gap_score(video, plain, **kw),
+                              "respaced": gap_score(video, masked_stance(pred.full_stance(canon.n_samples), score_mask), **kw),
+                              "respace": c, "target": gap.to_json()}
     return {"recording": recording.name, "fold": fold, **counts, "seconds": time.perf_counter() - t0,
             "cpu_seconds_parent": time.process_time() - c0, "members": cfg.members, "seed": cfg.seed,
             "steps": cfg.steps, "mirror": cfg.mirror, "gait_balance": cfg.gait_balance, "pair_mirror": cfg.pair_mirror, "hind_head": model_config.hind_head,
@@ -229,7 +242,9 @@ def main(argv: list[str] | None = None) -> int:
             for r in rows:
                 print(f"{r['recording']} gait fold {r['fold']}: IoU {r['plain']['iou_mean']:.4f} (mirror TTA "
                       f"{r['mirror_tta']['iou_mean']:.4f}) on {r['plain']['footfalls']} {r['score_family']} footfalls, "
-                      f"{r['seconds']:.0f} s" + (f"; hind decoder {r['hind_decoder']['iou_mean']:.4f}" if "hind_decoder" in r else ""))
+                      f"{r['seconds']:.0f} s" + (f"; hind decoder {r['hind_decoder']['iou_mean']:.4f}" if "hind_decoder" in r else "")
+                      + (f"; hind gap: hind IoU {r['hind_gap']['plain']['iou_hind']:.4f} -> "
+                         f"{r['hind_gap']['respaced']['iou_hind']:.4f}" if "hind_gap" in r else ""))
         return 0
 
     return common.run(lambda: p, argv, runner=run)
