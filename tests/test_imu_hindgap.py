@@ -165,3 +165,11 @@ def test_short_folds_score_the_re_spacing_from_their_training_labels(data_dir, t
     assert g["plain"]["iou_mean"] == pytest.approx(row["plain"]["iou_mean"]) and g["plain"]["footfalls"] > 200
     t = run_fold(rec, "A", cfg, ModelConfig(), tmp_path, hind_decoder="gap")["hind_gap"]
     assert t["target"]["strides"] > 40 and t["plain"]["footfalls"] > 100
+    # the CLI's scoring path on the same fold network and its own held-out part (the committed models are not read)
+    from sledmj.imu.folds import training_block_only
+    from sledmj.imu.model import StanceModel
+
+    inner = training_block_only(rec, TrainConfig())
+    (row,) = hg.evaluate_respaced(StanceModel.load(tmp_path / "individual_1_fold_A.pt"), [inner])
+    assert row["block_kind"] == "held-out block" and row["hind_gap_target"]["gap_ms"] == pytest.approx(t["target"]["gap_ms"])
+    assert row["plain"]["iou_mean"] == pytest.approx(t["plain"]["iou_mean"]) and row["iou_mean"] == pytest.approx(t["respaced"]["iou_mean"])
