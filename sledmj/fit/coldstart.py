@@ -19,11 +19,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sledmj.fit.cases import FitCase, case_parameters, case_ties
+from sledmj.fit.cases import CaseError, FitCase, case_parameters, case_ties, load_case
 from sledmj.fit.fitter import Fitter, FitResult, OptimizerSettings, standing
 from sledmj.fit.problem import FitProblem
 from sledmj.fit.scores import Target
 from sledmj.errors import SolutionFileError
+from sledmj.data.templates import load_templates
 from sledmj.io.solution import Solution, load_solution
 from sledmj.model import LEGS, Model, Parameters, Schedule
 from sledmj.model.parameters import k_swing_name
@@ -100,27 +101,97 @@ def prefit(start: Solution, target: Target, case: FitCase, st: OptimizerSettings
     return out, info
 
 
+#: Optimizer settings the gait-fit starts of a transition are fitted with (over the case's):
+#: longer Levenberg-Marquardt runs to a tighter tolerance. From these starts the case's runs (40
+#: iterations, ``lm_ftol`` 1e-6) stop on a slope of the cost; measured in docs/performance.md
+#: ("Cold transition fits: gait-fit starts, longer runs").
+OTHER_START_SETTINGS: dict[str, Any] = {"lm_iterations": 200, "lm_ftol": 1e-9}
+
+
+def gait_case(case: FitCase, gait: str) -> FitCase | None:
+    """The single-stride case of ``gait`` beside ``case`` (its folder, the same templates, engine
+    and mode), or None where there is none."""
+    for path in sorted(Path(case.path).parent.glob("*.toml")):
+        if path.resolve() == Path(case.path).resolve():
+            continue
+        try:
+            other = load_case(path)
+        except CaseError:
+            continue
+        if (other.kind == "gait" and other.gait == gait and other.engine == case.engine and other.mode == case.mode
+                and Path(other.templates).resolve() == Path(case.templates).resolve()):
+            return other
+    return None
+
+
+def gait_fit_start(case: FitCase, gait: FitCase, engine) -> tuple[Solution, dict[str, Any]]:
+    """A transition start from the cold fit of one of its gaits: ``gait`` (a single-stride case)
+    fitted as ``python -m sledmj.fit`` fits it (cold start, pre-fit, its own optimizer settings;
+    no result read or written), its stride twice, each ``k_swing_<leg>_1`` the stride's swing
+    stiffness, every value clipped into ``case``'s bounds. The gait fit puts the body and load
+    on that gait's data (``M_L``, ``l``, ``H_L`` near the committed transitions', far from the
+    Table-I values the cold start's steady orbit keeps), so no pre-fit follows."""
+    t0 = time.perf_counter()
+    ts = load_templates(gait.templates)
+    target = Target.from_gait(ts.gaits[gait.gait], rate_hz=ts.rate_hz, name=gait.name)
+    st = gait.optimizer
+    start, _ = cold_start(gait, target)
+    if gait.prefit:
+        start, _ = prefit(start, target, gait, st, engine)
+    prob = FitProblem.from_solution(start, target, replace(gait.weights, residual=st.penalties[-1]), kind=gait.kind,
+                                    mode=gait.mode, engine=engine, free_state=gait.free_state, ties=case_ties(gait))
+    res = Fitter(prob, replace(st, max_time=None), progress=False, label=f"{case.name} gait {gait.name}").run(
+        prob.x0(), resume=False)
+    sol = prob.to_solution(res.x, name=gait.name)
+    ref = case_parameters(case)
+    got = sol.model.params.valuesdict()
+    vals = {n: float(np.clip(got[n] if n in got else got[k_swing_name(n[len("k_swing_"):-2], 0)], p.min, p.max))
+            for n, p in ref.items()}
+    row = sol.schedule.as_array()[0]
+    info = {"gait_case": gait.name, "gait_scores": res.evaluation.scores.as_dict(), "gait_stop": res.stop,
+            "gait_evaluations": res.evaluations, "gait_seconds": time.perf_counter() - t0}
+    return Solution(Model(ref.with_values(vals)), sol.state0, 2, Schedule.from_array(np.vstack([row, row])),
+                    name=case.name), info
+
+
 def other_starts(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings,
                  engine) -> tuple[FitProblem, FitResult, dict[str, Any]]:
-    """A transition's free fit again from each later stride's cold start; the best fit kept.
+    """A transition's free fit again from other starts; the best fit kept.
 
     :func:`cold_start` builds a transition's start from its first stride's gait (a steady orbit
     of it, twice) and the fit moves the second stride to the new gait; the optimum it reaches
-    depends on that choice. Here the start is the steady orbit of stride 1's gait instead (twice;
-    the fit moves the first stride), pre-fitted and fitted with the same settings, and the better
-    of the fits is returned, ranked like every fit (``|R|`` within ``st.tol`` first, then the
-    cost: :func:`~sledmj.fit.fitter.standing`); measured in docs/performance.md ("Cold transition
-    fits"). Returns the winning problem and fit and a record of each start.
+    depends on that choice. The other starts: the steady orbit of each later stride's gait
+    (``cold_start(case, target, stride)``, pre-fitted), and the cold fit of each of the
+    transition's two gaits' single-stride cases (:func:`gait_case`, :func:`gait_fit_start`;
+    skipped where the case folder has none). Each is fitted with ``st`` (the gait-fit starts
+    with :data:`OTHER_START_SETTINGS` over it), and the best of all fits is returned, ranked like every fit
+    (``|R|`` within ``st.tol`` first, then the cost: :func:`~sledmj.fit.fitter.standing`);
+    measured in docs/performance.md ("Cold transition fits"). Returns the winning problem and
+    fit and a record of each start (``start``: ``"stride 0"`` the given fit, ``"stride 1"``,
+    ``"gait <case>"``).
     """
     t0 = time.perf_counter()
-    rows: list[dict[str, Any]] = [{"stride": 0, "cost": fit.evaluation.cost, "scores": fit.evaluation.scores.as_dict(),
-                                   "evaluations": fit.evaluations}]
-    out_problem, out_fit, chosen = problem, fit, 0
-    for stride in range(1, case.n_strides):
-        start, info = cold_start(case, target, stride)
-        row: dict[str, Any] = {"stride": stride, "periodic_solver": info["periodic_solver"], "gait": info["gait"]}
-        evaluations = 0
-        if case.prefit:
+    rows: list[dict[str, Any]] = [{"start": "stride 0", "stride": 0, "cost": fit.evaluation.cost,
+                                   "scores": fit.evaluation.scores.as_dict(), "evaluations": fit.evaluations}]
+    out_problem, out_fit, chosen = problem, fit, rows[0]["start"]
+    other_st = replace(st, max_time=None, **OTHER_START_SETTINGS)
+    gaits = (case.transition or "").split("->")
+    builders: list[tuple[dict[str, Any], Callable[[], tuple[Solution, dict[str, Any]]]]] = [
+        ({"start": f"stride {s}", "stride": s}, lambda s=s: cold_start(case, target, s)) for s in range(1, case.n_strides)]
+    for g in gaits:
+        gc = gait_case(case, g)
+        if gc is None:
+            rows.append({"start": f"gait {g}", "skipped": f"no single-stride case of {g} beside {case.path}",
+                         "evaluations": 0})
+        else:
+            builders.append(({"start": f"gait {gc.name}"}, lambda gc=gc: gait_fit_start(case, gc, engine)))
+    for row, build in builders:
+        s0 = time.perf_counter()
+        start, info = build()
+        evaluations = info.get("gait_evaluations", 0)
+        row.update({k: v for k, v in info.items()
+                    if k in ("periodic_solver", "gait", "gait_case", "gait_scores", "gait_evaluations")})
+        if "stride" in row and case.prefit:
             start, pinfo = prefit(start, target, case, st, engine)
             evaluations += pinfo["evaluations"]
         prob = FitProblem.from_solution(start, target, replace(case.weights, residual=st.penalties[-1]), kind=case.kind,
@@ -128,13 +199,13 @@ def other_starts(problem: FitProblem, fit: FitResult, target: Target, case: FitC
         if not prob.evaluate(prob.x0()).success:
             rows.append({**row, "skipped": "the start does not simulate", "evaluations": evaluations + 1})
             continue
-        res = Fitter(prob, replace(st, max_time=None), progress=False, label=f"{case.name} start {stride}").run(
-            prob.x0(), resume=False)
+        res = Fitter(prob, other_st if "gait_case" in row else replace(st, max_time=None), progress=False, label=f"{case.name} {row['start']}").run(prob.x0(), resume=False)
         rows.append({**row, "cost": res.evaluation.cost, "scores": res.evaluation.scores.as_dict(),
-                     "evaluations": evaluations + res.evaluations})
+                     "evaluations": evaluations + res.evaluations, "seconds": time.perf_counter() - s0})
         if standing(res.evaluation, st.tol) > standing(out_fit.evaluation, st.tol):
-            out_problem, out_fit, chosen = prob, res, stride
-    return out_problem, out_fit, {"starts": rows, "chosen": chosen, "seconds": time.perf_counter() - t0,
+            out_problem, out_fit, chosen = prob, res, row["start"]
+    return out_problem, out_fit, {"starts": rows, "chosen": chosen, "settings": dict(OTHER_START_SETTINGS),
+                                  "seconds": time.perf_counter() - t0,
                                   "evaluations": int(sum(r["evaluations"] for r in rows[1:]))}
 
 

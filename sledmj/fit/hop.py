@@ -52,6 +52,11 @@ def imposed_problem(sol: Solution, target: Target, case: FitCase, deltas: dict[s
 RELEASE_EVALUATIONS = 60000
 #: How many of the best hops are released (every Delta free again), each whether or not it beat the free optimum.
 RELEASES = 2
+#: A hop is released only where its cost is at most this many times the free optimum's: the
+#: releases that won (ind1-rotl-tranr's paper hop at 0.019 against 0.0225, ind1-rotl-tranl's at
+#: 0.0172 against 0.0185, d067a8b) started within 1.2 times it; those that started tens to 10^5
+#: times above it ended above the free optimum in every fit measured (docs/performance.md).
+RELEASE_WITHIN = 2.0
 
 
 def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings, engine, *,
@@ -69,7 +74,8 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     simulate is tried at half its pattern, and skipped if that does not simulate either (it
     cannot leave it; NLopt's derivative-free runs still try the whole pattern). Each row records
     the ``pattern`` asked for and the Delta ``imposed``. The best :data:`RELEASES` imposed optima,
-    whether or not they beat the free one, are released and fitted again with every Delta free (at
+    whether or not they beat the free one (but only those within :data:`RELEASE_WITHIN` times its
+    cost), are released and fitted again with every Delta free (at
     most :data:`RELEASE_EVALUATIONS` simulations each); the best of the free optimum and the
     released fits is kept, ranked by ``|R|`` within the target ``tol`` first, then the cost (the
     fitter's :func:`~sledmj.fit.fitter.standing`). Returns the winning problem and fit, and a
@@ -133,6 +139,10 @@ def hop(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: 
     # can end below the free optimum from a hop that stood above it (ind1-tranr-rotl)
     ranked.sort(key=lambda t: t[0], reverse=True)
     for _, k, prob, hres in ranked[:RELEASES]:
+        if not hres.evaluation.cost <= RELEASE_WITHIN * fit.evaluation.cost:
+            info["releases"].append({"from_hop": k, "cost": hres.evaluation.cost, "evaluations": 0,
+                                     "skipped": f"the hop's cost is over {RELEASE_WITHIN:g} times the free optimum's"})
+            continue
         hop_sol = prob.to_solution(hres.x, name=case.name)
         # release: the same decision space as the free fit, started at the imposed optimum
         released = FitProblem.from_solution(
