@@ -12,7 +12,9 @@ windows, with their 95 % half-widths); for the RotL<->TranR windows the hind con
 half-width and AR(1) inflation; and, per leg/tugline/load parameter, in how many windows it is
 identifiable, its interval wider than its bounds, or it sits at a bound; and the profiles of
 ``<folder>/profiles/`` (section 5.4) per type and pair. ``--changes-and-controls N``:
-only the windows ``--boundaries changes --controls N`` draws (seed 0; the recording from ``$SLEDMJ_DATA``). Counted with the
+only the windows ``--boundaries changes --controls N`` draws (seed 0; the recording from ``$SLEDMJ_DATA``).
+``--against-three DIR [--against-two DIR]`` with a long-window folder: section 5.5's stages and
+agreement table. Counted with the
 identifiability rule's own reasons (``sledmj.survey.uncertainty``), so old and new folders are
 counted alike.
 """
@@ -170,16 +172,64 @@ def profile_counts(folder: Path) -> dict | None:
     return out
 
 
+def long_agreement(folder: Path, three: Path, two: Path | None) -> dict:
+    """Section 5.5: each long window's grown stages and, per interior boundary whose three-stride
+    window is a gait change, the swapped-pair contrast against the three- (and two-) stride
+    window's at the same stride boundary; sign agreement counted as in ``agreement.png`` (a 0
+    agrees with nothing)."""
+    from sledmj.reports.survey_figures import EARLY, agreement_rows
+
+    res = [json.loads(p.read_text()) for p in sorted(folder.glob(f"{folder.name}-s*.json"))]
+    rows = agreement_rows(res, three)
+
+    def short2(at, pair):
+        f = two / f"{two.name}-s{at:03d}.json" if two else None
+        if f is None or not f.is_file():
+            return None
+        r = json.loads(f.read_text())
+        return r["uncertainty"]["boundaries"][r["boundary"]]["pairs"][pair]["value"]
+
+    table = []
+    for x in rows:
+        table.append({"window": x["window"].rsplit("-", 1)[1], "boundary": x["boundary"], "stride": x["stride"],
+                      "type": x["type"], "pair": x["pair"], "long": round(x["long"], 1), "three": round(x["short"], 1),
+                      "two": None if short2(x["stride"], x["pair"]) is None else round(short2(x["stride"], x["pair"]), 1)})
+    same = [t for t in table if t["long"] * t["three"] > 0]
+    early = [t for t in table if t["boundary"] <= EARLY]
+    ratio = [abs(x["long"] / x["short"]) for x in rows if x["boundary"] <= EARLY and x["long"] * x["short"] > 0]
+    with2 = [t for t in table if t["two"] is not None]
+    return {"stages": {r["key"].rsplit("-", 1)[1]: {"R2_w": [None if st["R2_w"] is None else round(st["R2_w"], 3)
+                                                              for st in r["stages"]],
+                                                     "final": [round(r[k], 3) for k in ("R2_T", "R2_F", "R2_D", "R2_w")],
+                                                     "residual_norm": r["residual_norm"],
+                                                     "cpu_seconds": round(r["cpu_seconds"]),
+                                                     "tries": sum(len(st["tries"]) for st in r["stages"])}
+                       for r in res},
+            "boundaries": table, "same_sign_as_three": [len(same), len(table)],
+            "same_sign_at_the_first_boundaries": [sum(t in same for t in early), len(early)],
+            "ratio_there": [round(min(ratio), 1), round(statistics.median(ratio), 1), round(max(ratio), 1)] if ratio else None,
+            "same_sign_later": [sum(t in same for t in table if t["boundary"] > EARLY),
+                                sum(t["boundary"] > EARLY for t in table)],
+            "same_sign_as_two": [sum(t["long"] * t["two"] > 0 for t in with2), len(with2)]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("folder", type=Path)
     ap.add_argument("--changes-and-controls", type=int, default=None, metavar="N",
                     help="only the gait changes and the N controls that --boundaries changes --controls N draws")
+    ap.add_argument("--against-three", type=Path, default=None, metavar="DIR",
+                    help="a long-window folder: its stages and its contrasts against this three-stride folder's")
+    ap.add_argument("--against-two", type=Path, default=None, metavar="DIR", help="with --against-three: and this two-stride folder's")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     if not a.folder.is_dir():
         print(f"survey_numbers.py: {a.folder}: no such folder", file=sys.stderr)
         return 2
+    if a.against_three is not None:
+        d = long_agreement(a.folder, a.against_three, a.against_two)
+        print(json.dumps(d, indent=1) if a.json else "\n".join(f"{k}: {v}" for k, v in d.items()))
+        return 0
     d = numbers(a.folder, a.changes_and_controls)
     if a.json:
         print(json.dumps(d, indent=1))
