@@ -40,6 +40,7 @@ import torch
 from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, TrainedRecording, n_parameters
 from sledmj.imu.frame import (Alignment, canonical_imu, mirror_features, mirror_stance,
                               recording_alignment, to_canonical_clock)
+from sledmj.imu.hindedges import edge_weighted_loss, hind_edge_mask
 from sledmj.imu.windows import Block, Standardiser, features, imu_matrix, samples_for, split_blocks
 
 if TYPE_CHECKING:
@@ -84,6 +85,10 @@ class TrainConfig:
         pair_mirror: also a copy of each source (original and mirrored) with only the fore pair's
             part of every clean stride mirrored (:mod:`sledmj.imu.pairs`): the other gait family
             (transverse <-> rotary) with the hind half of each stride unchanged.
+        hind_edge_weight: if > 0, the cross-entropy of the hind limbs' samples within
+            ``hind_edge_radius`` samples of a labelled hind touchdown or liftoff counts ``1 + w``
+            times (:mod:`sledmj.imu.hindedges`; 0, the recipe: off).
+        hind_edge_radius: samples on each side of a hind label edge that ``hind_edge_weight`` marks.
         canonical: put every recording into the canonical harness frame and label clock
             (:func:`sledmj.imu.frame.recording_alignment`) before training and prediction.
         threshold: stance when the probability is at least this (:func:`binarise`), or
@@ -118,6 +123,8 @@ class TrainConfig:
     threads: int = 1
     mirror: bool = True
     pair_mirror: bool = False
+    hind_edge_weight: float = 0.0
+    hind_edge_radius: int = 2
     canonical: bool = True
     threshold: float | str = 0.5
     min_stance: int = 3
@@ -141,6 +148,9 @@ class TrainConfig:
             raise ValueError(f"threshold must be a number in (0, 1) or 'calibrated', got {self.threshold!r}")
         if self.gait_balance and self.stretch:
             raise ValueError("gait_balance and stretch cannot be combined")
+        if self.hind_edge_weight < 0 or self.hind_edge_radius < 1 or (self.hind_edge_weight and self.stretch):
+            raise ValueError(f"hind_edge_weight must be >= 0 (not with stretch) and hind_edge_radius >= 1, got "
+                             f"{self.hind_edge_weight!r}, {self.hind_edge_radius!r}")
         for name in ("batch", "steps", "threads", "members", "gait_floor"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
@@ -174,6 +184,7 @@ class _Source:
     block: Block
     record: TrainedRecording
     start_p: np.ndarray | None = None  # probabilities of window starts block.start ... (gait_balance)
+    edge: np.ndarray | None = None  # (n, 4) hind-edge mask (hind_edge_weight)
 
 
 def decision_threshold(rule: float | str, pos_weight: torch.Tensor) -> float | list[float]:
@@ -255,7 +266,8 @@ def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Calla
         for cx, cy in copies:
             p = (gait_start_weights(cy, train_block, window(rec), rec.rate_hz, config.gait_floor)
                  if config.gait_balance else None)
-            out.append(_Source(x=cx, y=cy, block=train_block, record=record, start_p=p))
+            edge = hind_edge_mask(cy, config.hind_edge_radius) if config.hind_edge_weight else None
+            out.append(_Source(x=cx, y=cy, block=train_block, record=record, start_p=p, edge=edge))
     return out
 
 
@@ -323,6 +335,7 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
         which = rng.choice(len(sources), size=config.batch, p=weights)
         xb = np.empty((config.batch, length, model_config.n_inputs), dtype=np.float32)
         yb = np.empty((config.batch, length, 4), dtype=np.float32)
+        eb = np.empty((config.batch, length, 4), dtype=np.float32) if config.hind_edge_weight else None
         for k, i in enumerate(which):
             s = sources[i]
             if config.stretch:
@@ -333,11 +346,17 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
             else:
                 a = int(rng.integers(s.block.start, s.block.stop - length + 1))
                 xb[k], yb[k] = s.x[a : a + length], s.y[a : a + length]
+            if eb is not None:
+                eb[k] = s.edge[a : a + length]
         if config.gain_sd:
             xb *= rng.normal(1.0, config.gain_sd, size=(config.batch, 1, model_config.n_inputs)).astype(np.float32)
         if config.noise_sd:
             xb += rng.normal(0.0, config.noise_sd, size=xb.shape).astype(np.float32)
-        loss = _loss(net(torch.from_numpy(xb)), torch.from_numpy(yb), pos_weight, config.dice_weight)
+        if eb is None:
+            loss = _loss(net(torch.from_numpy(xb)), torch.from_numpy(yb), pos_weight, config.dice_weight)
+        else:
+            loss = edge_weighted_loss(net(torch.from_numpy(xb)), torch.from_numpy(yb), pos_weight, config.dice_weight,
+                                      torch.from_numpy(eb), config.hind_edge_weight)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
