@@ -1,9 +1,9 @@
-"""A transition's default cold-start fit: both strides' gaits and both gaits' fits as starts, hops.
+"""A transition's default cold-start fit: its first gait's steady orbit and both gaits' fits as starts.
 
 The slow checks fit ``ind1-rotl-tranl`` and ``ind1-tranr-rotl`` from their cold starts with the
 cases' defaults (about 50-60 s CPU each) and ask for R2_w above a margin: ``ind1-rotl-tranl``
 0.99 (the Table II floor is 0.96; before the second-gait start and the two releases the default
-cold fit ended at 0.9792, with them at 0.9944, with the gait-fit starts at 0.9945),
+cold fit ended at 0.9792, with them at 0.9944, with the gait-fit starts instead at 0.9945),
 ``ind1-tranr-rotl`` 0.9935 (0.9888 before the gait-fit starts, 0.9941 with them; committed
 0.99380): docs/performance.md, "Cold transition fits". The fast checks test the mechanism: which
 single-stride case a gait-fit start comes from, and what that start is.
@@ -79,7 +79,7 @@ def test_the_default_cold_transition_fit_reaches_its_floor_with_margin(name, flo
     assert terms["admissibility"] == 0.0 and terms["friction"] == 0.0
     starts = res.solution.meta["cold_start"]["other_starts"]["starts"]
     gaits = [f"gait {gait_case(case, g).name}" for g in case.transition.split("->")]
-    assert [s["start"] for s in starts] == ["stride 0", "stride 1", *gaits]
+    assert [s["start"] for s in starts] == ["stride 0", *gaits]
     releases = res.solution.meta["cold_start"]["hops"]["releases"]
     free = res.solution.meta["cold_start"]["hops"]["free_cost"]
     assert all(r["cost"] > 2.0 * free for r in releases if "skipped" in r)

@@ -156,52 +156,43 @@ def gait_fit_start(case: FitCase, gait: FitCase, engine) -> tuple[Solution, dict
 
 def other_starts(problem: FitProblem, fit: FitResult, target: Target, case: FitCase, st: OptimizerSettings,
                  engine) -> tuple[FitProblem, FitResult, dict[str, Any]]:
-    """A transition's free fit again from other starts; the best fit kept.
+    """A transition's free fit again from the cold fits of its two gaits; the best fit kept.
 
     :func:`cold_start` builds a transition's start from its first stride's gait (a steady orbit
-    of it, twice) and the fit moves the second stride to the new gait; the optimum it reaches
-    depends on that choice. The other starts: the steady orbit of each later stride's gait
-    (``cold_start(case, target, stride)``, pre-fitted), and the cold fit of each of the
-    transition's two gaits' single-stride cases (:func:`gait_case`, :func:`gait_fit_start`;
-    skipped where the case folder has none). Each is fitted with ``st`` (the gait-fit starts
-    with :data:`OTHER_START_SETTINGS` over it), and the best of all fits is returned, ranked like every fit
-    (``|R|`` within ``st.tol`` first, then the cost: :func:`~sledmj.fit.fitter.standing`);
-    measured in docs/performance.md ("Cold transition fits"). Returns the winning problem and
-    fit and a record of each start (``start``: ``"stride 0"`` the given fit, ``"stride 1"``,
-    ``"gait <case>"``).
+    of it at Table-I body and load values, twice) and the fit moves the second stride to the new
+    gait; the optimum it reaches depends on that start. The other starts are the cold fits of
+    the transition's two gaits' single-stride cases (:func:`gait_case`, :func:`gait_fit_start`;
+    skipped where the case folder has none), each fitted with ``st`` and
+    :data:`OTHER_START_SETTINGS` over it; the best of all fits is returned, ranked like every
+    fit (``|R|`` within ``st.tol`` first, then the cost: :func:`~sledmj.fit.fitter.standing`).
+    The steady orbit of the second stride's gait at Table-I values (``cold_start(case, target,
+    1)``, the other start of d067a8b) is no longer tried: it ended above the gait-fit start of
+    the same gait in all three transitions (docs/performance.md, "Cold transition fits: gait-fit
+    starts, longer runs"). Returns the winning problem and fit and a record of each start
+    (``start``: ``"stride 0"`` the given fit, ``"gait <case>"``).
     """
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = [{"start": "stride 0", "stride": 0, "cost": fit.evaluation.cost,
                                    "scores": fit.evaluation.scores.as_dict(), "evaluations": fit.evaluations}]
     out_problem, out_fit, chosen = problem, fit, rows[0]["start"]
     other_st = replace(st, max_time=None, **OTHER_START_SETTINGS)
-    gaits = (case.transition or "").split("->")
-    builders: list[tuple[dict[str, Any], Callable[[], tuple[Solution, dict[str, Any]]]]] = [
-        ({"start": f"stride {s}", "stride": s}, lambda s=s: cold_start(case, target, s)) for s in range(1, case.n_strides)]
-    for g in gaits:
+    for g in (case.transition or "").split("->"):
         gc = gait_case(case, g)
         if gc is None:
             rows.append({"start": f"gait {g}", "skipped": f"no single-stride case of {g} beside {case.path}",
                          "evaluations": 0})
-        else:
-            builders.append(({"start": f"gait {gc.name}"}, lambda gc=gc: gait_fit_start(case, gc, engine)))
-    for row, build in builders:
+            continue
         s0 = time.perf_counter()
-        start, info = build()
-        evaluations = info.get("gait_evaluations", 0)
-        row.update({k: v for k, v in info.items()
-                    if k in ("periodic_solver", "gait", "gait_case", "gait_scores", "gait_evaluations")})
-        if "stride" in row and case.prefit:
-            start, pinfo = prefit(start, target, case, st, engine)
-            evaluations += pinfo["evaluations"]
+        start, info = gait_fit_start(case, gc, engine)
+        row = {"start": f"gait {gc.name}", **{k: info[k] for k in ("gait_case", "gait_scores", "gait_evaluations")}}
         prob = FitProblem.from_solution(start, target, replace(case.weights, residual=st.penalties[-1]), kind=case.kind,
                                         mode=case.mode, engine=engine, free_state=case.free_state, ties=case_ties(case))
         if not prob.evaluate(prob.x0()).success:
-            rows.append({**row, "skipped": "the start does not simulate", "evaluations": evaluations + 1})
+            rows.append({**row, "skipped": "the start does not simulate", "evaluations": info["gait_evaluations"] + 1})
             continue
-        res = Fitter(prob, other_st if "gait_case" in row else replace(st, max_time=None), progress=False, label=f"{case.name} {row['start']}").run(prob.x0(), resume=False)
+        res = Fitter(prob, other_st, progress=False, label=f"{case.name} {row['start']}").run(prob.x0(), resume=False)
         rows.append({**row, "cost": res.evaluation.cost, "scores": res.evaluation.scores.as_dict(),
-                     "evaluations": evaluations + res.evaluations, "seconds": time.perf_counter() - s0})
+                     "evaluations": info["gait_evaluations"] + res.evaluations, "seconds": time.perf_counter() - s0})
         if standing(res.evaluation, st.tol) > standing(out_fit.evaluation, st.tol):
             out_problem, out_fit, chosen = prob, res, row["start"]
     return out_problem, out_fit, {"starts": rows, "chosen": chosen, "settings": dict(OTHER_START_SETTINGS),
