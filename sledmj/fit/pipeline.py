@@ -12,7 +12,7 @@
    :func:`sledmj.fit.coldstart.start_gradient`);
 3. the fit (:class:`sledmj.fit.fitter.Fitter`) in the case's mode; a MuJoCo (forward-mode) fit
    starts from the case's analytic result, fitting it first if there is none; a cold-started
-   transition is fitted again from its second stride's gait and keeps the better fit
+   transition is fitted again from the cold fits of its two gaits and keeps the best fit
    (:func:`sledmj.fit.coldstart.other_starts`), then
    hops between Delta k_swing basins (:func:`sledmj.fit.hop.hop`) and keeps the best optimum,
    and gets its Delta k_swing scans (:mod:`sledmj.fit.sensitivity`);
@@ -249,7 +249,7 @@ def _fit_case(case: FitCase, path: Path, intr: _Interrupts, *, results_dir: str 
         bar.close()
     if (warm is None and case.kind == "transition" and case.engine == "analytic" and case.mode == "prescribed"
             and fit.stop in FINISHED and not intr.seen):
-        phase("free fit again from the second stride's gait (its steady orbit, twice); the better kept")
+        phase("free fit again from the cold fits of the two gaits' single-stride cases; the best kept")
         try:
             problem, fit, start_info["other_starts"] = other_starts(problem, fit, target, case, st, engine)
         except KeyboardInterrupt:  # keep the first start's optimum: it is written as a partial result
