@@ -102,3 +102,29 @@ def __getattr__(name: str) -> Any:
             raise
         return getattr(module, name)
     raise AttributeError(f"module 'sledmj.imu' has no attribute {name!r}")
+
+
+def require_torch(prog: str, purpose: str = "") -> None:
+    """Import PyTorch's part of the package, or raise a one-line :class:`~sledmj.errors.SledmjError`
+    saying that ``prog`` needs it (``purpose``, e.g. ``" to predict"``) and how to install it."""
+    from sledmj.errors import SledmjError
+
+    try:
+        import sledmj.imu.model  # noqa: F401
+    except ModuleNotFoundError as exc:
+        if exc.name == "torch":
+            raise SledmjError(f"{prog} needs PyTorch{purpose}: pip install 'sledmj[imu]'") from None
+        raise
+
+
+def load_model(path: str, prog: str) -> Any:
+    """The :class:`~sledmj.imu.model.StanceModel` saved at ``path``; a one-line error naming the file
+    if there is none, or (:func:`require_torch`) naming ``prog`` if PyTorch is missing."""
+    from pathlib import Path
+
+    if not Path(path).is_file():
+        raise ValueError(f"{path}: no such model file")
+    require_torch(prog)
+    from sledmj.imu.model import StanceModel
+
+    return StanceModel.load(path)

@@ -391,25 +391,22 @@ def main(argv: list[str] | None = None) -> int:
     def run(args: argparse.Namespace) -> int:
         from pathlib import Path
 
-        from sledmj.errors import SledmjError
+        from sledmj.imu import load_model, require_torch
 
         if args.gait_folds is None and args.model is None:
             raise ValueError("--model MODEL is needed (or --gait-folds DIR)")
-        if args.gait_folds is not None and not Path(args.gait_folds).is_dir():
-            raise ValueError(f"{args.gait_folds}: no such folder (--gait-folds)")
-        if args.model is not None and not Path(args.model).is_file():
-            raise ValueError(f"{args.model}: no such model file")
-        try:
-            from sledmj.imu.model import StanceModel
-        except ModuleNotFoundError as exc:
-            if exc.name == "torch":
-                raise SledmjError("sledmj.imu.ceiling needs PyTorch to predict: pip install 'sledmj[imu]'") from None
-            raise
-        recs = [common.load_recording_arg(r, args) for r in args.recordings]
         if args.gait_folds is not None:
+            if not Path(args.gait_folds).is_dir():
+                raise ValueError(f"{args.gait_folds}: no such folder (--gait-folds)")
+            require_torch("sledmj.imu.ceiling", " to predict")
+            model = None
+        else:
+            model = load_model(args.model, "sledmj.imu.ceiling")
+        recs = [common.load_recording_arg(r, args) for r in args.recordings]
+        if model is None:
             rows = [row for rec in recs for row in gait_fold_ceilings(rec, args.gait_folds, args.seeds)]
         else:
-            rows = model_ceilings(StanceModel.load(args.model), recs)
+            rows = model_ceilings(model, recs)
         if args.json:
             from sledmj.atomic import json_safe
 

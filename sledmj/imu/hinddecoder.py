@@ -310,19 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     common.add_recording_arguments(p)
 
     def run(args: argparse.Namespace) -> int:
-        from pathlib import Path
+        from sledmj.imu import load_model
 
-        from sledmj.errors import SledmjError
-
-        if not Path(args.model).is_file():
-            raise ValueError(f"{args.model}: no such model file")
-        try:
-            from sledmj.imu.model import StanceModel
-        except ModuleNotFoundError as exc:
-            if exc.name == "torch":
-                raise SledmjError("sledmj.imu.hinddecoder needs PyTorch: pip install 'sledmj[imu]'") from None
-            raise
-        model = StanceModel.load(args.model)
+        model = load_model(args.model, "sledmj.imu.hinddecoder")
         rows = evaluate_decoded(model, [common.load_recording_arg(r, args) for r in args.recordings])
         if args.json:
             from sledmj.atomic import json_safe
