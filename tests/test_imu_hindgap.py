@@ -109,8 +109,8 @@ def test_score_reports_the_hind_gap_and_its_touchdown_errors():
     assert again["iou_hind"] == pytest.approx(1.0) and again["hind_gap"]["inferred_mean_ms"] == pytest.approx(50.0)
 
 
-def test_hind_lags_are_the_ceilings_stride_lags_hind_part():
-    from sledmj.imu.ceiling import stride_lags
+def test_hind_lags_are_the_stride_lags_hind_part():
+    from sledmj.imu.lags import stride_lags
 
     rng = np.random.default_rng(3)
     y = make(GAITS)

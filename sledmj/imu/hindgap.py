@@ -22,7 +22,7 @@ retrained and the fore channels are never changed:
 :func:`predict_respaced` is :func:`sledmj.imu.predict.predict` with :func:`respace` as its hook;
 ``python -m sledmj.imu.hindgap RECORDING... --model MODEL [--json]`` scores a model through it as
 ``python -m sledmj.imu evaluate`` scores it (the plain prediction beside it), with the hind-gap
-lags (:func:`hind_lags`, the hind part of :func:`sledmj.imu.ceiling.stride_lags`).
+lags (:func:`hind_lags`, the hind part of :func:`sledmj.imu.lags.stride_lags`).
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sledmj.imu.lags import stride_lags
 from sledmj.model.legs import LIMBS
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -224,48 +225,13 @@ def model_gap(model: StanceModel, recordings: list[Recording]) -> HindGap:
     return training_gap(parts)
 
 
-def _first_onset(column: np.ndarray, a: int, b: int) -> int | None:
-    seg = np.asarray(column[a : b + 1]).astype(np.int8)
-    on = np.flatnonzero(np.diff(np.concatenate([[0], seg])) == 1)
-    return int(a + on[0]) if on.size else None
-
-
 def hind_lags(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: int, stop: int) -> dict[str, Any]:
-    """The hind part of :func:`sledmj.imu.ceiling.stride_lags`, by the same definitions (kept here so that the fold
-    commands need not import the ceilings, which import them): over the video strides in ``[start, stop)`` whose four
-    limbs all have an inferred touchdown inside the stride, ``hind_gap`` (video and inferred mean and SD, ms, their
-    correlation and slope; limb identity ignored) and the mean and SD of the error of the pair's earlier and later
-    touchdown (``hind_first_td_error_ms``, ``hind_second_td_error_ms``)."""
-    from sledmj.data.strides import segment_stance
-    from sledmj.errors import RecordingError
-
-    video, inferred = np.asarray(video).astype(np.int8), np.asarray(inferred).astype(np.int8)
-    try:
-        seg = segment_stance(video[start:stop], rate_hz=rate_hz, source="video stance")
-    except RecordingError:
-        return {"strides": 0}
-    rows = []
-    for st in seg.strides:
-        a, b = start + st.start, start + st.end
-        vt = [a + int(t) for t in st.touchdown]
-        it = [_first_onset(inferred[:, k], a, b) for k in range(4)]
-        if any(t is None for t in it):
-            continue
-        iv, vv = sorted((it[LH], it[RH])), sorted((vt[LH], vt[RH]))
-        rows.append([vv[1] - vv[0], iv[1] - iv[0], iv[0] - vv[0], iv[1] - vv[1]])
-    out: dict[str, Any] = {"strides": len(rows)}
-    if len(rows) < 3:
-        return out
-    r = 1000.0 / rate_hz * np.array(rows, dtype=float)
-    v, p = r[:, 0], r[:, 1]
-    var = float(np.var(v))
-    out["hind_gap"] = {"video_mean_ms": float(v.mean()), "video_sd_ms": float(v.std(ddof=1)),
-                       "inferred_mean_ms": float(p.mean()), "inferred_sd_ms": float(p.std(ddof=1)),
-                       "correlation": float(np.corrcoef(v, p)[0, 1]) if var > 0 and np.var(p) > 0 else float("nan"),
-                       "slope": float(np.cov(v, p, bias=True)[0, 1] / var) if var > 0 else float("nan")}
-    for k, name in ((2, "hind_first"), (3, "hind_second")):
-        out[f"{name}_td_error_ms"] = {"mean": float(r[:, k].mean()), "sd": float(r[:, k].std(ddof=1))}
-    return out
+    """The hind part of :func:`sledmj.imu.lags.stride_lags`: ``strides``, ``hind_gap`` (video and inferred mean
+    and SD, ms, their correlation and slope; limb identity ignored) and the mean and SD of the error of the pair's
+    earlier and later touchdown (``hind_first_td_error_ms``, ``hind_second_td_error_ms``)."""
+    lags = stride_lags(video, inferred, rate_hz=rate_hz, start=start, stop=stop)
+    keep = ("strides", "hind_gap", "hind_first_td_error_ms", "hind_second_td_error_ms")
+    return {k: lags[k] for k in keep if k in lags}
 
 
 def score(video: np.ndarray, inferred: np.ndarray, *, rate_hz: float, start: int, stop: int,
