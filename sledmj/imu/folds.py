@@ -5,7 +5,7 @@ the last 70 % and scores the first 30 % (0.5 s guard gaps). Nothing of the recor
 (by default its last 45 %) is read, and no other recording is scored::
 
     python -m sledmj.imu.folds Individual_1_GX010290_120_Hz.csv --fold A B [--members 1] [--steps 1200] \\
-        [--no-mirror] [--no-canonical] [--gait-balance] [--hind-edge-weight W] [--hind-decoder family|gap] [--out DIR | --load DIR] [--json]
+        [--no-mirror] [--no-canonical] [--gait-balance] [--hind-edge-weight W] [--hind-gap-weight W] [--hind-decoder family|gap] [--out DIR | --load DIR] [--json]
 
 Each fold prints the mean stance IoU with and without mirror test-time averaging
 (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
@@ -99,6 +99,7 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
             "members": cfg.members, "steps": cfg.steps, "mirror": cfg.mirror, "canonical": cfg.canonical,
             "gait_balance": cfg.gait_balance, "seed": cfg.seed,
             "pair_mirror": cfg.pair_mirror, "hind_edge_weight": cfg.hind_edge_weight, "hind_edge_radius": cfg.hind_edge_radius,
+            "hind_gap_weight": cfg.hind_gap_weight, "hind_gap_radius": cfg.hind_gap_radius,
             "hind_head": model_config.hind_head, "steps_done": steps_done, "message": message, **scores}
 
 
@@ -116,6 +117,9 @@ def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
     p.add_argument("--hind-edge-weight", type=float, default=0.0,
                    help="extra cross-entropy weight next to hind label edges (TrainConfig.hind_edge_weight; 0: off)")
     p.add_argument("--hind-edge-radius", type=int, default=2, help="TrainConfig.hind_edge_radius, samples (default 2)")
+    p.add_argument("--hind-gap-weight", type=float, default=0.0,
+                   help="weight of the soft-onset hind-gap loss (TrainConfig.hind_gap_weight; 0: off)")
+    p.add_argument("--hind-gap-radius", type=int, default=6, help="TrainConfig.hind_gap_radius, samples (default 6)")
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
     p.add_argument("--out", default=None, help="also save each fold's network here")
     p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
@@ -132,6 +136,7 @@ def fold_configs(args: argparse.Namespace, **extra):
     config = TrainConfig(members=args.members, threads=args.threads, seed=args.seed, mirror=not args.no_mirror,
                          gait_balance=args.gait_balance, pair_mirror=args.pair_mirror, max_minutes=args.max_minutes,
                          hind_edge_weight=args.hind_edge_weight, hind_edge_radius=args.hind_edge_radius,
+                         hind_gap_weight=args.hind_gap_weight, hind_gap_radius=args.hind_gap_radius,
                          **({"steps": args.steps} if args.steps else {}), **extra)
     return config, ModelConfig(hind_head=args.hind_head)
 

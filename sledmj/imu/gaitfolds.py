@@ -22,7 +22,7 @@ on an unseen dog: gallops the training dog does not run. A gait fold holds out a
 strides transverse) facing Individual 1; ``R->T`` is the other way round::
 
     python -m sledmj.imu.gaitfolds Individual_1_GX010290_120_Hz.csv --fold T-R R-T [--members 1] \\
-        [--steps 1200] [--seed 7] [--gait-balance] [--hind-edge-weight W] [--hind-decoder family|gap] [--out DIR | --load DIR] [--json]
+        [--steps 1200] [--seed 7] [--gait-balance] [--hind-edge-weight W] [--hind-gap-weight W] [--hind-decoder family|gap] [--out DIR | --load DIR] [--json]
 
 Each fold prints the mean stance IoU of the held-out family with and without mirror test-time
 averaging (:func:`sledmj.imu.predict.predict`, ``mirror_tta``).
@@ -213,7 +213,8 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind
     return {"recording": recording.name, "fold": fold, **counts, "seconds": time.perf_counter() - t0,
             "cpu_seconds_parent": time.process_time() - c0, "members": cfg.members, "seed": cfg.seed,
             "steps": cfg.steps, "mirror": cfg.mirror, "gait_balance": cfg.gait_balance, "pair_mirror": cfg.pair_mirror,
-            "hind_edge_weight": cfg.hind_edge_weight, "hind_edge_radius": cfg.hind_edge_radius, "hind_head": model_config.hind_head,
+            "hind_edge_weight": cfg.hind_edge_weight, "hind_edge_radius": cfg.hind_edge_radius, "hind_gap_weight": cfg.hind_gap_weight,
+            "hind_gap_radius": cfg.hind_gap_radius, "hind_head": model_config.hind_head,
             "steps_done": steps_done, "message": message, **scores}
 
 

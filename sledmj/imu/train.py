@@ -41,6 +41,7 @@ from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, TrainedRecordi
 from sledmj.imu.frame import (Alignment, canonical_imu, mirror_features, mirror_stance,
                               recording_alignment, to_canonical_clock)
 from sledmj.imu.hindedges import edge_weighted_loss, hind_edge_mask
+from sledmj.imu.hindonset import check_config as check_hind_gap, hind_gap_loss
 from sledmj.imu.windows import Block, Standardiser, features, imu_matrix, samples_for, split_blocks
 
 if TYPE_CHECKING:
@@ -89,6 +90,8 @@ class TrainConfig:
             ``hind_edge_radius`` samples of a labelled hind touchdown or liftoff counts ``1 + w``
             times (:mod:`sledmj.imu.hindedges`; 0, the recipe: off).
         hind_edge_radius: samples on each side of a hind label edge that ``hind_edge_weight`` marks.
+        hind_gap_weight, hind_gap_radius: if the weight is > 0, it times a soft-onset loss on each labelled hind
+            touchdown pair's gap, onsets sought within the radius, samples (:mod:`sledmj.imu.hindonset`; 0: off).
         canonical: put every recording into the canonical harness frame and label clock
             (:func:`sledmj.imu.frame.recording_alignment`) before training and prediction.
         threshold: stance when the probability is at least this (:func:`binarise`), or
@@ -125,6 +128,8 @@ class TrainConfig:
     pair_mirror: bool = False
     hind_edge_weight: float = 0.0
     hind_edge_radius: int = 2
+    hind_gap_weight: float = 0.0
+    hind_gap_radius: int = 6
     canonical: bool = True
     threshold: float | str = 0.5
     min_stance: int = 3
@@ -151,6 +156,7 @@ class TrainConfig:
         if self.hind_edge_weight < 0 or self.hind_edge_radius < 1 or (self.hind_edge_weight and self.stretch):
             raise ValueError(f"hind_edge_weight must be >= 0 (not with stretch) and hind_edge_radius >= 1, got "
                              f"{self.hind_edge_weight!r}, {self.hind_edge_radius!r}")
+        check_hind_gap(self.hind_gap_weight, self.hind_gap_radius)
         for name in ("batch", "steps", "threads", "members", "gait_floor"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
@@ -352,11 +358,14 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
             xb *= rng.normal(1.0, config.gain_sd, size=(config.batch, 1, model_config.n_inputs)).astype(np.float32)
         if config.noise_sd:
             xb += rng.normal(0.0, config.noise_sd, size=xb.shape).astype(np.float32)
+        logits = net(torch.from_numpy(xb))
         if eb is None:
-            loss = _loss(net(torch.from_numpy(xb)), torch.from_numpy(yb), pos_weight, config.dice_weight)
+            loss = _loss(logits, torch.from_numpy(yb), pos_weight, config.dice_weight)
         else:
-            loss = edge_weighted_loss(net(torch.from_numpy(xb)), torch.from_numpy(yb), pos_weight, config.dice_weight,
+            loss = edge_weighted_loss(logits, torch.from_numpy(yb), pos_weight, config.dice_weight,
                                       torch.from_numpy(eb), config.hind_edge_weight)
+        if config.hind_gap_weight:
+            loss = loss + config.hind_gap_weight * hind_gap_loss(logits, yb, config.hind_gap_radius)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
