@@ -3,7 +3,7 @@
 ::
 
     python -m sledmj.survey RECORDING [--data DIR] [--window 2] [--select A:B]
-        [--boundaries all|changes] [--controls N] [--start gait|matching|grow] [--grow-from DIR]
+        [--boundaries all|changes] [--controls N] [--start gait|matching|own|grow] [--grow-from DIR]
         [--scheduler ADDRESS] [--workers N] [--max-time S] [--max-evaluations N] [--lm-iterations N]
         [--seed N] [--profile [--profile-controls N]] --out DIR [--json] [--report DIR]
 
@@ -42,9 +42,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="all windows (default) or only those whose tested boundary is a gait change")
     p.add_argument("--controls", type=common.non_negative_int, default=None, metavar="N",
                    help="with --boundaries changes: add a seeded sample of N same-gait windows of the gaits involved")
-    p.add_argument("--start", choices=("gait", "matching", "grow"), default="gait",
+    p.add_argument("--start", choices=("gait", "matching", "own", "grow"), default="gait",
                    help="where fits start: the boundary's first gait fit for every window (default: changes and "
-                        "controls alike), for a two-stride window the matching committed transition fit, or "
+                        "controls alike), for a two-stride window the matching committed transition fit, (own) "
+                        "the gait start with stride 0's touchdowns in its own recorded gait's order "
+                        "(docs/survey.md 5.9), or "
                         "(grow, long windows) the shorter-window fit at the same first stride in --grow-from, grown "
                         "a stride at a time")
     p.add_argument("--grow-from", metavar="DIR", default=None,

@@ -157,9 +157,47 @@ def shift(sol: Solution, b: int) -> Solution:
 
 #: Start policies: ``"gait"`` (every window from the steady fit of its boundary's first gait,
 #: Delta k_swing = 0 at the start: the same start for changes and controls, so a Delta k the data
-#: do not move cannot make a difference between them) and ``"matching"`` (a two-stride window
-#: whose gaits match a committed transition fit starts from that fit).
-POLICIES = ("gait", "matching")
+#: do not move cannot make a difference between them), ``"matching"`` (a two-stride window
+#: whose gaits match a committed transition fit starts from that fit) and ``"own"`` (as
+#: ``"gait"``, with stride 0 in its own recorded gait's touchdown order where it differs: :func:`own_order`;
+#: docs/survey.md 5.9).
+POLICIES = ("gait", "matching", "own")
+
+
+#: The leg pairs whose touchdown order names a gallop (model legs ``BL, FL, BR, FR``): hind, fore.
+PAIRS = (("BL", "BR"), ("FL", "FR"))
+
+
+def own_order(sol: Solution, own: Solution) -> Solution:
+    """``sol`` (a window's ``gait`` start) with its stride 0 in the touchdown order of ``own``, the
+    steady fit of stride 0's own recorded gait (docs/survey.md 5.9): in stride 0's schedule row,
+    the touchdown times of each leg pair (:data:`PAIRS`) whose order differs between ``sol``'s
+    stride 0 and ``own``'s are exchanged. Nothing else changes: every parameter, the initial
+    state, stride 0's liftoffs and duration and the later strides are ``sol``'s, so the tested
+    boundary's ``Delta k_swing`` is 0 at the start as under ``gait``."""
+    from sledmj.model.layout import TD
+    from sledmj.model.legs import LEGS as ORDER
+
+    if sol.schedule is None or own.schedule is None:
+        raise ValueError(f"{sol.name}: a start needs a prescribed-mode schedule")
+    mine, theirs = sol.schedule.wrapped()[0], own.schedule.wrapped()[0]
+    table = sol.schedule.as_array().copy()
+    for a, b in PAIRS:
+        i, j = TD[ORDER.index(a)], TD[ORDER.index(b)]
+        if (mine[i] < mine[j]) != (theirs[i] < theirs[j]):
+            table[0, i], table[0, j] = table[0, j], table[0, i]
+    return Solution(sol.model, sol.state0, sol.n_strides, Schedule.from_array(table), name=sol.name)
+
+
+def _simulates(sol: Solution) -> bool:
+    """Whether ``sol``'s prescribed run completes all its strides (one simulation)."""
+    from sledmj.engines.analytic import AnalyticEngine
+
+    try:
+        tr = AnalyticEngine(dense=False).simulate(sol.model, sol.state0, sol.n_strides, schedule=sol.schedule)
+    except (ValueError, ZeroDivisionError, FloatingPointError):
+        return False
+    return bool(tr.success) and tr.n_strides >= sol.n_strides
 
 
 def start_for(gaits: tuple[str, ...], cat: StartCatalog, boundary: int = 0, *,
@@ -173,7 +211,11 @@ def start_for(gaits: tuple[str, ...], cat: StartCatalog, boundary: int = 0, *,
     boundary: the steady gait fit of ``gaits[boundary]`` repeated over the window (consistent at
     the start: a transition fit cannot be shifted later in the window, since no recorded stride
     before it ends where its first stride starts, and a start whose strides do not join is worse
-    for the fitter than a failed simulation); the fit moves the strides after the boundary."""
+    for the fitter than a failed simulation); the fit moves the strides after the boundary.
+    ``policy="own"``: as ``"gait"``, and where stride 0's recorded gait is not ``gaits[boundary]``
+    (``boundary > 0``), stride 0's touchdowns in that gait's order (:func:`own_order`), unless that
+    does not give the gait or its prescribed run does not complete (then the ``gait`` start, and
+    ``how`` says why); ``how`` names the fit whose order was taken and its file."""
     if len(gaits) < 2:
         raise ValueError("a survey window holds at least two strides (one boundary)")
     if policy not in POLICIES:
@@ -186,6 +228,17 @@ def start_for(gaits: tuple[str, ...], cat: StartCatalog, boundary: int = 0, *,
         sol = two_stride(load_solution(path))
     if sol.n_strides < len(gaits):
         sol = extend(sol, len(gaits))
+    if policy == "own" and boundary > 0 and gaits[0] != gaits[boundary]:
+        from sledmj.data.gaits import gait_of_timing
+
+        how0, path0 = cat.choose((gaits[0], gaits[0]))
+        cand = own_order(sol, load_solution(path0))
+        got = gait_of_timing(cand.schedule.normalised_timing()[0])
+        if got != gaits[0]:
+            return sol, f"{how} (own: stride 0 reordered is {got}, not {gaits[0]}: gait start kept)", str(path)
+        if not _simulates(cand):
+            return sol, f"{how} (own: stride 0 in {gaits[0]}'s order does not simulate: gait start kept)", str(path)
+        return cand, f"{how}; stride 0 in the touchdown order of {how0.replace(' doubled', '')} ({path0})", str(path)
     return sol, how, str(path)
 
 
