@@ -187,7 +187,7 @@ def test_committed_results_re_emerge_before_every_touchdown(name):
 
     sol = load_solution(RESULTS_DIR / f"{name}.json")
     traj = AnalyticEngine(dense=True).simulate(sol.model, sol.state0, sol.n_strides, sol.schedule)
-    v, kinds = _admissibility(traj, sol.model, sol.n_strides, 100)
+    v, kinds, _ = _admissibility(traj, sol.model, sol.n_strides, 100)
     assert not np.any(kinds == REEMERGE) and np.all(v == 0.0)
 
 

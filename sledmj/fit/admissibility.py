@@ -50,8 +50,13 @@ N_FRICTION = 4 * FRICTION_SAMPLES + N_EVENTS
 #: needs the foot strictly above it; the margin keeps a fit's foot above the ground there.
 REEMERGENCE_MARGIN = 1e-3
 
+#: Height (model units) a swing foot armed between two samples (ahead of its hip above the
+#: ground at the crossing ``psi = 0``, :func:`crossing_dips`) must keep after the crossing: a dip
+#: closer to the ground than this, before a sample sees the foot ahead and above, is charged.
+DIP_MARGIN = 1e-3
+
 # kinds of a sampled entry (what :func:`sampled_jacobian` differentiates)
-NONE, LENGTH, FOOT, SINK, LEAN, REEMERGE = 0, 1, 2, 3, 4, 5
+NONE, LENGTH, FOOT, SINK, LEAN, REEMERGE, CROSS = 0, 1, 2, 3, 4, 5, 6
 
 
 def _geometry(geometry: Model | Mapping[str, float] | np.ndarray) -> Geometry:
@@ -101,7 +106,9 @@ def sample_times(traj: Trajectory, n_strides: int, samples: int = ADMISSIBILITY_
 
 def _admissibility(traj, geometry, n_strides, samples):
     """(violations raveled, kinds of the same shape: :data:`LENGTH`, :data:`FOOT`, :data:`REEMERGE`,
-    :data:`SINK` or :data:`NONE`)."""
+    :data:`CROSS`, :data:`SINK` or :data:`NONE`, stride fractions of the entries' times: the
+    sample's own, or a crossing's for a :data:`CROSS` entry and the dip's sample for a
+    :data:`FOOT` entry of :func:`crossing_dips` placed in another slot)."""
     if traj.dense is None:
         raise ValueError("admissibility_violations needs a trajectory with dense output")
     n = n_strides
@@ -113,6 +120,7 @@ def _admissibility(traj, geometry, n_strides, samples):
     l = geom.l
     out = np.zeros((times.size, N_VIOLATIONS))
     kinds = np.zeros((times.size, N_VIOLATIONS), dtype=np.int64)
+    frac = np.repeat(np.tile(u, n)[:, None], N_VIOLATIONS, axis=1)
     idx = np.arange(times.size)
     for i in range(4):
         psi = leg_angle_to_vertical(y, i)
@@ -133,6 +141,9 @@ def _admissibility(traj, geometry, n_strides, samples):
         for j, v in reemergence(psi, h, l, swing):  # a free slot: swing, and never a dip (docs)
             out[j, i] += v
             kinds[j, i] = REEMERGE if v > 0 else kinds[j, i]
+        locate = _crossing_locator(traj, geom, i)
+        for dip in crossing_dips(times, psi, h, swing, locate):
+            _place_dip(dip, i, out, kinds, frac, times, traj, samples)
     for k in range(n):
         sl = slice(k * samples, (k + 1) * samples)
         T = traj.events[k, T_STRIDE]
@@ -144,7 +155,7 @@ def _admissibility(traj, geometry, n_strides, samples):
     bad = ~np.isfinite(out)
     out[bad] = 1.0
     kinds[bad] = NONE  # not differentiable: a constant 1
-    return out.ravel(), kinds.ravel()
+    return out.ravel(), kinds.ravel(), frac.ravel()
 
 
 def reemergence_distance(psi: np.ndarray, h: np.ndarray, l: float,
@@ -178,6 +189,87 @@ def reemergence(psi: np.ndarray, h: np.ndarray, l: float, swing: np.ndarray,
             j = a + int(np.argmin(d[a:b]))
             out.append((j, float(d[j])))
     return out
+
+
+def crossing_dips(t: np.ndarray, psi: np.ndarray, h: np.ndarray, swing: np.ndarray, locate,
+                  margin: float = REEMERGENCE_MARGIN, dip_margin: float = DIP_MARGIN) -> list[tuple]:
+    """The swing runs of one leg armed between two samples, and what each costs.
+
+    ``t``, ``psi``, ``h``, ``swing``: the samples' times, the leg's angle to the vertical, foot
+    height and swing mask; ``locate(t0, t1)`` gives ``(t*, h*)``, the root of ``psi`` in
+    ``[t0, t1]`` and the foot's height there. The forward mode arms a contact the moment the
+    foot is ahead of its hip above the ground, which can happen between two samples: a run whose
+    ``psi`` changes sign between samples ``j`` and ``j + 1`` before any sample is ahead and above
+    (``psi > 0``, ``h > 0``) crosses ahead of the hip at ``t*``; if ``h* > -margin`` there and the
+    foot then comes within ``dip_margin`` of the ground (its lowest sample ``q`` in ``j + 1 ..``
+    up to the first sample ahead of the hip ``dip_margin`` above the ground, the last sample before
+    a touchdown left out as for the dips) it costs the cheaper way out: lower the crossing to
+    ``-margin`` or lift the dip to ``dip_margin``, ``v = min(h* + margin, dip_margin - h_q)``.
+    Returns ``(j, t*, h*, q, v, side)`` with ``side`` ``CROSS`` or ``FOOT`` (which part is the
+    smaller), ``v > 0``. docs/derivatives.md section 7, "arming between the samples"."""
+    out = []
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], np.asarray(swing, dtype=np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2]):
+        end = b - 1 if b < psi.size else b  # the sample before a touchdown is not a dip's
+        armed = (psi[a:b] > 0) & (h[a:b] > 0)
+        first = a + int(np.argmax(armed)) if armed.any() else b
+        high = (psi[a:end] > 0) & (h[a:end] >= dip_margin)
+        for j in range(a, min(first, end) - 1):
+            if (psi[j] > 0) == (psi[j + 1] > 0) or max(h[j], h[j + 1]) < -margin - 0.05:
+                continue
+            later = np.flatnonzero(high[j + 1 - a:])
+            stop = j + 1 + int(later[0]) if later.size else end
+            if stop <= j + 1:
+                continue
+            q = j + 1 + int(np.argmin(h[j + 1:stop]))
+            if h[q] >= dip_margin:
+                continue
+            ts, hs = locate(t[j], t[j + 1])
+            if not hs > -margin:
+                continue
+            vc, vd = hs + margin, dip_margin - h[q]
+            out.append((j, ts, hs, q, float(min(vc, vd)), CROSS if vc <= vd else FOOT))
+    return out
+
+
+def _crossing_locator(traj: Trajectory, geom: Geometry, leg: int):
+    """``locate(t0, t1) -> (t*, h*)`` of :func:`crossing_dips` on ``traj``'s dense output (the
+    root of ``psi`` to 1e-14, by Brent's method)."""
+    from scipy.optimize import brentq
+
+    def psi_at(tt: float) -> float:
+        return float(leg_angle_to_vertical(traj.dense(np.array([tt])), leg)[0])
+
+    def locate(t0: float, t1: float) -> tuple[float, float]:
+        p0, p1 = psi_at(t0), psi_at(t1)
+        if p0 == 0.0 or p1 == 0.0 or p0 * p1 > 0:
+            ts = t0 if p0 == 0.0 else t1
+        else:
+            ts = brentq(psi_at, t0, t1, xtol=1e-14, rtol=4 * np.finfo(float).eps, maxiter=200)
+        return float(ts), float(foot_height(traj.dense(np.array([ts])), geom, leg)[0])
+
+    return locate
+
+
+def _place_dip(dip: tuple, leg: int, out: np.ndarray, kinds: np.ndarray, frac: np.ndarray, times: np.ndarray,
+               traj: Trajectory, samples: int) -> None:
+    """Enter a :func:`crossing_dips` entry in a free slot of leg ``leg``'s column (one with no
+    entry) of the stride its time is in: the dip's sample ``q`` if free, else another sample of that
+    stride, with the entry's stride fraction in ``frac``."""
+    j, ts, hs, q, v, side = dip
+    k = q // samples
+    t_row = ts if side == CROSS else times[q]
+    col_k = slice(k * samples, (k + 1) * samples)
+    free = np.flatnonzero((kinds[col_k, leg] == NONE) & (out[col_k, leg] == 0.0)) + k * samples
+    if kinds[q, leg] == NONE and out[q, leg] == 0.0:
+        slot = q
+    elif free.size:
+        slot = int(free[np.argmin(np.abs(free - q))])
+    else:  # every slot of the stride taken (not met): charge it on q's
+        slot = q
+    out[slot, leg] += v
+    kinds[slot, leg] = side
+    frac[slot, leg] = (t_row - traj.stride_start[k]) / traj.events[k, T_STRIDE]
 
 
 def friction_violations(traj: Trajectory, n_strides: int, samples: int = FRICTION_SAMPLES, *,
@@ -261,6 +353,22 @@ def entry_gradient(kind: int, leg: int, y: np.ndarray, c: np.ndarray) -> tuple[n
     return full[:N_STATE], full[N_STATE:]
 
 
+def crossing_gradient(leg: int, y: np.ndarray, rate: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(d/dy, d/dc)`` of a :data:`CROSS` entry ``h(t*) + margin``, ``t*`` the root of
+    ``psi = a_i + th`` near the state ``y`` (its rate ``f``): ``grad h - (grad h . f / grad psi . f)
+    grad psi`` in ``y`` (the implicit function ``psi(y(t*)) = 0`` moves ``t*`` by
+    ``-grad psi . dy / grad psi . f``; the row is then the same whatever time the state's
+    derivative ``dy`` is taken at fixed), ``grad_c h`` in ``c`` (``psi`` has none)."""
+    from sledmj.engines.analytic import jacobians as jac
+
+    g = np.empty(jac.NZ)
+    jac.foot_height_grad(np.ascontiguousarray(y, dtype=float), c, leg, g)
+    dpsi = np.zeros(N_STATE)
+    dpsi[ALPHA[leg]] = dpsi[PITCH] = 1.0
+    gh = g[:N_STATE]
+    return gh - (gh @ rate) / (dpsi @ rate) * dpsi, g[N_STATE:].copy()
+
+
 def _attachment(y: np.ndarray, c: np.ndarray, leg: int) -> float:
     """Height of leg ``leg``'s hip attachment (the engine's ``attachment_height``)."""
     from sledmj.engines.analytic.dynamics import attachment_height
@@ -280,7 +388,10 @@ def sampled_jacobian(states, kinds: np.ndarray, legs: np.ndarray, dlocal: np.nda
     P = states.dc_dp.shape[1]
     out = np.zeros((m, G))
     for j in range(m):
-        gy, gc = entry_gradient(int(kinds[j]), int(legs[j]), states.y[j], states.c)
+        if int(kinds[j]) == CROSS:
+            gy, gc = crossing_gradient(int(legs[j]), states.y[j], states.rate[j], states.c)
+        else:
+            gy, gc = entry_gradient(int(kinds[j]), int(legs[j]), states.y[j], states.c)
         out[j] = gy @ states.dy[j] + (gy @ states.rate[j]) * dlocal[j]
         out[j, N_STATE:N_STATE + P] += gc @ states.dc_dp
     return out

@@ -62,6 +62,7 @@ class _Sim:
     consistency: np.ndarray | None
     admissibility: np.ndarray | None = None
     adm_kinds: np.ndarray | None = None
+    adm_fractions: np.ndarray | None = None  # stride fraction of each admissibility entry's time
     friction: np.ndarray | None = None
     fric_kinds: np.ndarray | None = None
     fric_legs: np.ndarray | None = None
@@ -227,7 +228,7 @@ class FitProblem:
             return _Sim(traj, None, None, None)
         sim = _Sim(traj, events, tension, cons)
         if self.n_admissibility:
-            sim.admissibility, sim.adm_kinds = _admissibility(traj, values, n, ADMISSIBILITY_SAMPLES)
+            sim.admissibility, sim.adm_kinds, sim.adm_fractions = _admissibility(traj, values, n, ADMISSIBILITY_SAMPLES)
         if self.n_friction:
             sim.friction, sim.fric_kinds, sim.fric_legs = _friction(traj, n, FRICTION_SAMPLES, self.friction_limit)
         return sim

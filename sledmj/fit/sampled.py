@@ -26,13 +26,12 @@ def sampled_rows(problem, sim) -> tuple[np.ndarray, ...]:
     """Every admissibility and friction entry: (weight scale, kind, leg, stride, fraction u or -1,
     event column or -1), in the order of the cost vector."""
     n, ns = problem.n_strides, ADMISSIBILITY_SAMPLES
-    u = sample_fractions(ns)
     cols = []
     if problem.n_admissibility:
         m = n * ns * N_VIOLATIONS
         s_idx = np.arange(m) // N_VIOLATIONS
         cols.append((np.full(m, math.sqrt(problem.weights.admissibility)), sim.adm_kinds, np.arange(m) % N_VIOLATIONS,
-                     s_idx // ns, u[s_idx % ns], np.full(m, -1)))
+                     s_idx // ns, sim.adm_fractions, np.full(m, -1)))
     if problem.n_friction:
         nf = FRICTION_SAMPLES
         uf = sample_fractions(nf)
