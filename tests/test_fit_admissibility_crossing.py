@@ -100,7 +100,7 @@ def test_crossing_dips_cheaper_way_out_and_margins():
     swing = np.array([1, 1, 1, 1, 1, 1, 1, 0], dtype=bool)
 
     def run(hs, h):
-        return crossing_dips(t, psi, np.asarray(h, dtype=float), swing, lambda a, b: (1.5, hs))
+        return crossing_dips(t, psi, np.asarray(h, dtype=float), swing, lambda a, b: (1.5, hs, True))
 
     h = [0.05, 0.01, -0.004, -0.006, -0.002, 0.01, 0.002, 0.0]
     got = run(2e-3, h)
@@ -116,7 +116,15 @@ def test_crossing_dips_cheaper_way_out_and_margins():
     h3[2] = 1e-4  # sample 2 is ahead and above: armed at a sample, the sampled rule's
     assert run(2e-3, h3) == []
     h4 = [0.05, 0.01, 0.02, 0.03, 0.02, 0.01, -0.01, 0.0]  # only the sample before the touchdown low
-    assert run(2e-3, h4) == [] or run(2e-3, h4)[0][3] != 6
+    assert run(2e-3, h4) == []
+    # a foot that lifts off ahead of its hip (stance at sample 0, psi > 0) and crosses behind it
+    # before the first swing sample, then sinks: armed at the crossing if it is after the liftoff
+    psi_lo = np.array([0.02, -0.01, -0.05, -0.1, -0.1, -0.05, 0.1, 0.0])
+    sw = np.array([0, 1, 1, 1, 1, 1, 1, 0], dtype=bool)
+    h_lo = np.array([0.0, 0.002, -0.01, -0.05, -0.03, 0.01, 0.02, 0.0])
+    got = crossing_dips(t, psi_lo, h_lo, sw, lambda a, b: (0.5, 3e-4, True))
+    assert len(got) == 1 and got[0][0] == 0 and got[0][3] == 3 and got[0][4] == pytest.approx(3e-4 + m)
+    assert crossing_dips(t, psi_lo, h_lo, sw, lambda a, b: (0.5, 3e-4, False)) == []  # crossed in stance
 
 
 def test_committed_analytic_results_have_no_crossing_dip():

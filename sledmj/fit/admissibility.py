@@ -196,10 +196,12 @@ def crossing_dips(t: np.ndarray, psi: np.ndarray, h: np.ndarray, swing: np.ndarr
     """The swing runs of one leg armed between two samples, and what each costs.
 
     ``t``, ``psi``, ``h``, ``swing``: the samples' times, the leg's angle to the vertical, foot
-    height and swing mask; ``locate(t0, t1)`` gives ``(t*, h*)``, the root of ``psi`` in
-    ``[t0, t1]`` and the foot's height there. The forward mode arms a contact the moment the
-    foot is ahead of its hip above the ground, which can happen between two samples: a run whose
-    ``psi`` changes sign between samples ``j`` and ``j + 1`` before any sample is ahead and above
+    height and swing mask; ``locate(t0, t1)`` gives ``(t*, h*, in swing)``: the root of ``psi`` in
+    ``[t0, t1]``, the foot's height there and whether the leg is in swing there. The forward mode
+    arms a contact the moment the foot is ahead of its hip above the ground, which can happen
+    between two samples: a run whose ``psi`` changes sign between samples ``j`` and ``j + 1`` (``j``
+    from the stance sample before its liftoff: a foot that lifts off ahead of its hip and crosses
+    behind it before the first swing sample is armed too) before any sample is ahead and above
     (``psi > 0``, ``h > 0``) crosses ahead of the hip at ``t*``; if ``h* > -margin`` there and the
     foot then comes within ``dip_margin`` of the ground (its lowest sample ``q`` in ``j + 1 ..``
     up to the first sample ahead of the hip ``dip_margin`` above the ground, the last sample before
@@ -214,7 +216,7 @@ def crossing_dips(t: np.ndarray, psi: np.ndarray, h: np.ndarray, swing: np.ndarr
         armed = (psi[a:b] > 0) & (h[a:b] > 0)
         first = a + int(np.argmax(armed)) if armed.any() else b
         high = (psi[a:end] > 0) & (h[a:end] >= dip_margin)
-        for j in range(a, min(first, end) - 1):
+        for j in range(max(a - 1, 0), min(first, end) - 1):  # from the stance sample before a liftoff
             if (psi[j] > 0) == (psi[j + 1] > 0) or max(h[j], h[j + 1]) < -margin - 0.05:
                 continue
             later = np.flatnonzero(high[j + 1 - a:])
@@ -224,8 +226,8 @@ def crossing_dips(t: np.ndarray, psi: np.ndarray, h: np.ndarray, swing: np.ndarr
             q = j + 1 + int(np.argmin(h[j + 1:stop]))
             if h[q] >= dip_margin:
                 continue
-            ts, hs = locate(t[j], t[j + 1])
-            if not hs > -margin:
+            ts, hs, in_swing = locate(t[j], t[j + 1])
+            if not (hs > -margin and in_swing):  # (a crossing before the liftoff is the stance leg's)
                 continue
             vc, vd = hs + margin, dip_margin - h[q]
             out.append((j, ts, hs, q, float(min(vc, vd)), CROSS if vc <= vd else FOOT))
@@ -233,8 +235,8 @@ def crossing_dips(t: np.ndarray, psi: np.ndarray, h: np.ndarray, swing: np.ndarr
 
 
 def _crossing_locator(traj: Trajectory, geom: Geometry, leg: int):
-    """``locate(t0, t1) -> (t*, h*)`` of :func:`crossing_dips` on ``traj``'s dense output (the
-    root of ``psi`` to 1e-14, by Brent's method)."""
+    """``locate(t0, t1) -> (t*, h*, in swing)`` of :func:`crossing_dips` on ``traj``'s dense
+    output (the root of ``psi`` to 1e-14, by Brent's method)."""
     from scipy.optimize import brentq
 
     def psi_at(tt: float) -> float:
@@ -246,7 +248,8 @@ def _crossing_locator(traj: Trajectory, geom: Geometry, leg: int):
             ts = t0 if p0 == 0.0 else t1
         else:
             ts = brentq(psi_at, t0, t1, xtol=1e-14, rtol=4 * np.finfo(float).eps, maxiter=200)
-        return float(ts), float(foot_height(traj.dense(np.array([ts])), geom, leg)[0])
+        at = np.array([ts])
+        return float(ts), float(foot_height(traj.dense(at), geom, leg)[0]), not bool(traj.dense.stance(at)[0, leg])
 
     return locate
 
