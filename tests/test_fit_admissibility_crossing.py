@@ -322,3 +322,54 @@ def test_fit_problem_jacobian_of_the_crossing_row(data_dir):
           + "; columns switched to the sampled rule " + ", ".join(f"{h:.0e}: {k}" for h, k in switched.items())
           + f" of {x.size}")
     assert switched[1e-8] == 0 and min(errs.values()) < 1e-4, (errs, switched)
+
+
+def _crossings(sol):
+    """{leg: [crossing_dips entries]} of a solution's prescribed run."""
+    from sledmj.fit.admissibility import _crossing_locator, _geometry, sample_times
+    from sledmj.model.kinematics import foot_height, leg_angle_to_vertical
+
+    tr = AnalyticEngine(dense=True).simulate(sol.model, sol.state0, sol.n_strides, sol.schedule)
+    t = sample_times(tr, sol.n_strides)
+    y, st, g = tr.dense(t), tr.dense.stance(t), _geometry(sol.model)
+    return {i: crossing_dips(t, leg_angle_to_vertical(y, i), foot_height(y, g, i), ~st[:, i], _crossing_locator(tr, g, i))
+            for i in range(4)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("folder", ["individual_1-w3", "individual_1-w2"])
+def test_every_survey_swing_armed_between_the_samples_is_charged(folder):
+    """Over a committed survey folder: every swing that :func:`sledmj.survey.replay.grazing` (the
+    validator's 4000-sample scan) finds armed and then below the ground, unseen by the fit's
+    samples, is charged by the rule; a charged run it does not find is one within the margins
+    (crossing less than ``margin`` below the ground, or no dip below it). ``pytest -s`` prints the
+    counts (docs/derivatives.md section 7)."""
+    from sledmj.fit.cases import RESULTS_DIR
+    from sledmj.model import LEGS
+    from sledmj.model.legs import LIMB_TO_LEG
+    from sledmj.survey.replay import grazing
+    from sledmj.survey.start import solution_from_json
+
+    root = RESULTS_DIR.parent / "survey" / folder
+    files = sorted(root.glob(f"{folder}-s*.json"))
+    if not files:
+        pytest.skip(f"no survey windows in {root}")
+    unseen = charged = margin_only = 0
+    for p in files:
+        sol = solution_from_json(json.loads(p.read_text())["solution"])
+        found = _crossings(sol)
+        legs_graze = set()
+        for gz in grazing(sol):
+            if not gz["fit_armed"]:
+                unseen += 1
+                leg = LEGS.index(LIMB_TO_LEG[gz["limb"]])
+                legs_graze.add(leg)
+                assert found[leg], (p.name, gz)
+        for leg, dips in found.items():
+            charged += len(dips)
+            if leg not in legs_graze:
+                margin_only += len(dips)
+                for j, ts, hs, q, v, side in dips:  # the validator passes it: within the margins
+                    assert hs <= 0.0 or v <= DIP_MARGIN, (p.name, leg, hs, v)
+    print(f"{folder}: {len(files)} windows, {unseen} swings armed between the samples and then below the ground "
+          f"(grazing), all charged; {charged} charged runs, {margin_only} of them within the margins only")
