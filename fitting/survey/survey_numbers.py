@@ -60,9 +60,9 @@ def subset(res: list[dict], recording: str, window: int, controls: int) -> list[
 def numbers(folder: Path, controls: int | None = None) -> dict:
     from sledmj.survey.stats import summarise, usable
 
-    res = [json.loads(p.read_text()) for p in sorted(folder.glob(f"{folder.name}-s*.json"))]
+    res = [json.loads(p.read_text()) for p in sorted(folder.glob("*-s[0-9][0-9][0-9].json"))]
     if not res:
-        raise SystemExit(f"{folder}: no survey window results ({folder.name}-s*.json)")
+        raise SystemExit(f"{folder}: no survey window results (*-sNNN.json)")
     if controls is not None:
         res = subset(res, res[0]["file"], len(res[0]["strides"]), controls)
     us = [r for r in res if usable(r)[0]]
@@ -179,7 +179,7 @@ def long_agreement(folder: Path, three: Path, two: Path | None) -> dict:
     agrees with nothing)."""
     from sledmj.reports.survey_figures import EARLY, agreement_rows
 
-    res = [json.loads(p.read_text()) for p in sorted(folder.glob(f"{folder.name}-s*.json"))]
+    res = [json.loads(p.read_text()) for p in sorted(folder.glob("*-s[0-9][0-9][0-9].json"))]
     rows = agreement_rows(res, three)
 
     def short2(at, pair):

@@ -42,6 +42,8 @@ from sledmj.fit.admissibility import ADMISSIBILITY_SAMPLES
 from sledmj.validation.results import GROUND_TOLERANCE, SCAN_SAMPLES
 
 VERDICTS = ("reproduced", "fit_in_another_gait", "forward_departs", "forward_incomplete")
+#: A survey folder's window results (``<key>-sNNN.json``; not its ``.error.json`` or profile files).
+WINDOW_FILES = "*-s[0-9][0-9][0-9].json"
 
 #: The touchdown order (first to land first) of each gallop, anatomical limbs.
 ORDER_OF_GAIT: dict[str, tuple[str, ...]] = {g: o for o, g in TOUCHDOWN_ORDERS.items()}
@@ -276,11 +278,12 @@ def _anat_event(j: int) -> str:
 
 
 def replay_folder(folder: str | Path, *, with_cause: bool = True) -> list[Replay]:
-    """:func:`replay` of every window result ``<folder>/<folder name>-s*.json``."""
+    """:func:`replay` of every window result ``<folder>/<key>-sNNN.json`` (the key names the recording and the
+    window length, not the folder: a folder may be named as its user likes)."""
     folder = Path(folder)
-    files = sorted(folder.glob(f"{folder.name}-s*.json"))
+    files = sorted(folder.glob(WINDOW_FILES))
     if not files:
-        raise FileNotFoundError(f"{folder}: no survey window results ({folder.name}-s*.json)")
+        raise FileNotFoundError(f"{folder}: no survey window results ({WINDOW_FILES})")
     return [replay(json.loads(p.read_text()), with_cause=with_cause) for p in files]
 
 
@@ -303,7 +306,7 @@ def counts(replays: Sequence[Replay]) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sledmj.survey.replay", description=__doc__.split("\n")[0])
-    ap.add_argument("folder", help="a survey folder (<folder>/<folder name>-s*.json)")
+    ap.add_argument("folder", help="a survey folder (its window results <key>-sNNN.json)")
     ap.add_argument("--json", action="store_true", help="print the counts and every window as JSON")
     ap.add_argument("--no-cause", action="store_true", help="skip physical_cause (its foot-height scan)")
     ap.add_argument("--phases", metavar="S,S", help="print the touchdown phases of these windows (e.g. s004,s024), "
@@ -314,7 +317,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from sledmj.survey.start import solution_from_json
 
         folder = Path(a.folder)
-        files = sorted(folder.glob(f"{folder.name}-s*.json"))
+        files = sorted(folder.glob(WINDOW_FILES))
         found = {p.stem.rsplit("-", 1)[1]: grazing(solution_from_json(json.loads(p.read_text())["solution"])) for p in files}
         found = {k: g for k, g in found.items() if g}
         print(json.dumps({"windows": len(files), "with_grazing_swing": len(found),

@@ -57,7 +57,7 @@ def survey(recording: Recording, out: str | Path, *, length: int = 2, select: tu
     """Fit every window of ``recording`` (``length`` strides; ``select``: first strides ``A:B``;
     ``keep``: a further filter), write each result under ``out`` and summarise them all.
 
-    ``policy``: ``"gait"``/``"matching"`` (:func:`sledmj.survey.start.start_for`) or ``"grow"``
+    ``policy``: ``"gait"``/``"matching"``/``"own"`` (:func:`sledmj.survey.start.start_for`) or ``"grow"``
     (:func:`sledmj.survey.chain.grow_start`, from the shorter-window results in ``grow_from``)."""
     from sledmj import config
 
