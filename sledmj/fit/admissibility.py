@@ -80,7 +80,8 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
     """Where a prescribed stride sequence breaks the event-driven (forward) mode's rules, per sample.
 
     Checked: a swing foot that has re-emerged ahead of the hip (docs/model.md section 5) and dips
-    below the ground again before its prescribed touchdown, a swing run (liftoff to touchdown)
+    below the ground again before its prescribed touchdown (re-emerged at a sample, or between two
+    samples at its crossing ahead of the hip, :func:`crossing_dips`), a swing run (liftoff to touchdown)
     whose foot is never ahead of the hip and above the ground at once (:func:`reemergence`), a
     stance leg longer than its rest length before its prescribed liftoff, or a torso already
     descending between the last liftoff and the stride-ending apex. ``traj`` needs a dense output;
@@ -88,7 +89,8 @@ def admissibility_violations(traj: Trajectory, geometry: Model | Mapping[str, fl
     analytic engine's constants). Returns, on ``samples`` instants per stride,
     ``(strides * samples) x 5`` violations (4 legs, then the apex), raveled, 0 where admissible:
     the depth of the foot below ground, the re-emergence deficit (at one sample of the run), the
-    stretch of the stance leg, the downward speed.
+    cost of a run armed between the samples (one entry, at its dip's sample), the stretch of the
+    stance leg, the downward speed.
     """
     return _admissibility(traj, geometry, n_strides, samples)[0]
 
