@@ -31,6 +31,8 @@ are numpy-only and import without it.
   RECORDING... --model MODEL``, ``docs/imu-experiments.md`` section 14).
 * :mod:`sledmj.imu.hindedges` -- hind-edge loss weighting (``TrainConfig(hind_edge_weight=...)``, off in the
   committed models; round 14, ``docs/imu-experiments.md`` section 16).
+* :mod:`sledmj.imu.hindonset` -- soft-onset loss on the hind touchdown gap (``TrainConfig(hind_gap_weight=...)``, off
+  in the committed models; round 15, ``docs/imu-experiments.md`` section 17).
 * :mod:`sledmj.imu.lags` -- inter-limb touchdown lags per stride, video against a prediction (numpy only).
 * :mod:`sledmj.imu.hindgap` -- hind-gap re-spacing: a collapsed hind pair moved apart to the training
   labels' mean gap (a post-processor; not adopted, ``docs/imu-experiments.md`` section 15;
