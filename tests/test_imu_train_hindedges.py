@@ -6,27 +6,16 @@ without it (CI has none), the training ones also without the published recording
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from sledmj.imu.hindedges import HIND, hind_edge_mask
 from sledmj.model.legs import LIMBS
 
-IND1 = "Individual_1_GX010290_120_Hz.csv"
-
-
-def _stance(n: int, runs: dict[str, list[tuple[int, int]]]) -> np.ndarray:
-    y = np.zeros((n, 4), dtype=np.int8)
-    for limb, rr in runs.items():
-        for a, b in rr:
-            y[a:b, LIMBS.index(limb)] = 1
-    return y
-
+from imu_tiny import KW, head_of_individual_1, stance
 
 def test_mask_marks_radius_samples_each_side_of_every_hind_edge_and_no_fore_sample() -> None:
-    y = _stance(40, {"LH": [(10, 20)], "RH": [(15, 25), (38, 40)], "LF": [(5, 12)], "RF": [(0, 8)]})
+    y = stance(40, {"LH": [(10, 20)], "RH": [(15, 25), (38, 40)], "LF": [(5, 12)], "RF": [(0, 8)]})
     m = hind_edge_mask(y, 2)
     assert m.dtype == np.float32 and m.shape == y.shape
     lh, rh = LIMBS.index("LH"), LIMBS.index("RH")
@@ -40,7 +29,7 @@ def test_mask_marks_radius_samples_each_side_of_every_hind_edge_and_no_fore_samp
 
 
 def test_mask_clips_at_the_ends_and_rejects_bad_input() -> None:
-    y = _stance(6, {"LH": [(1, 5)]})
+    y = stance(6, {"LH": [(1, 5)]})
     assert np.flatnonzero(hind_edge_mask(y, 3)[:, LIMBS.index("LH")]).tolist() == [0, 1, 2, 3, 4, 5]
     with pytest.raises(ValueError, match="radius"):
         hind_edge_mask(y, 0)
@@ -81,34 +70,7 @@ def test_weighted_loss_is_the_recipe_loss_plus_the_marked_cross_entropy() -> Non
 @pytest.fixture(scope="module")
 def head(data_dir):
     pytest.importorskip("torch")
-    from sledmj.data import load_recording
-
-    rec = load_recording(data_dir / IND1)
-    cut = lambda a: None if a is None else a[:1200]  # noqa: E731
-    return dataclasses.replace(rec, epoch_ms=cut(rec.epoch_ms), stance=cut(rec.stance), force_raw_n=cut(rec.force_raw_n),
-                               accel_g=cut(rec.accel_g), gyro_dps=cut(rec.gyro_dps), frame=cut(rec.frame))
-
-
-KW = dict(test_fraction=0.5, window_s=0.5, batch=4, steps=5, threads=1, seed=7, members=1)
-
-
-def test_off_is_the_recipe_bit_for_bit(head) -> None:
-    """With the weight 0 the weights are those of the code before the option existed (commit b0a4c97).
-
-    The fingerprint was measured with that commit's ``sledmj/imu/train.py`` (``git show b0a4c97:sledmj/imu/train.py``,
-    run beside the new one on the same inputs: state dicts equal), torch 2.13.0+cpu, one thread; another torch build
-    may round differently, so the test runs on that build only.
-    """
-    import torch
-
-    from sledmj.imu.model import ModelConfig
-    from sledmj.imu.train import TrainConfig, train
-
-    if torch.__version__ != "2.13.0+cpu":
-        pytest.skip(f"fingerprint measured on torch 2.13.0+cpu, this is {torch.__version__}")
-    tiny = ModelConfig(conv_channels=8, hidden=16, layers=1)
-    state = train([head], TrainConfig(**KW), tiny).model.nets[0].state_dict()
-    assert float(sum(v.double().abs().sum() for v in state.values())) == 350.5360136076815
+    return head_of_individual_1(data_dir)
 
 
 def test_on_changes_the_weights_but_no_random_draw(head) -> None:

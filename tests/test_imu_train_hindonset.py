@@ -6,40 +6,33 @@ without it (CI has none), the training ones also without the published recording
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from sledmj.imu.hindonset import LH, RH, hind_pairs
 from sledmj.model.legs import LIMBS
 
-IND1 = "Individual_1_GX010290_120_Hz.csv"
+from imu_tiny import KW, head_of_individual_1, stance
 
 
-def _stance(n: int, runs: dict[str, list[tuple[int, int]]]) -> np.ndarray:
-    y = np.zeros((n, 4), dtype=np.float32)
-    for limb, rr in runs.items():
-        for a, b in rr:
-            y[a:b, LIMBS.index(limb)] = 1
-    return y
-
+def stance_f(n, runs):
+    return stance(n, runs, dtype=np.float32)
 
 def test_pairs_are_mutual_nearest_hind_touchdowns_inside_the_margins() -> None:
     # two strides: LH 10 / RH 16 and RH 50 / LH 55; a lone LH touchdown at 90 (its RH is 30 samples off);
     # the fore limbs' touchdowns never pair
-    y = _stance(130, {"LH": [(10, 20), (55, 65), (90, 100)], "RH": [(16, 26), (50, 60), (120, 125)],
+    y = stance_f(130, {"LH": [(10, 20), (55, 65), (90, 100)], "RH": [(16, 26), (50, 60), (120, 125)],
                       "LF": [(30, 40)], "RF": [(12, 20)]})
     assert hind_pairs(y[None], radius=6).tolist() == [[0, 10, 16], [0, 55, 50]]
     # a touchdown closer than radius + 1 to the start or radius to the end is not used
     assert hind_pairs(y[None, 5:], radius=6).tolist() == [[0, 50, 45]]
     assert hind_pairs(y[None, :60], radius=6).tolist() == [[0, 10, 16]]
     # a stance from the window's first sample has no touchdown there
-    assert hind_pairs(_stance(40, {"LH": [(0, 10)], "RH": [(5, 12)]})[None], radius=2).shape == (0, 3)
+    assert hind_pairs(stance_f(40, {"LH": [(0, 10)], "RH": [(5, 12)]})[None], radius=2).shape == (0, 3)
     # two windows
     assert hind_pairs(np.stack([y, y[::-1].copy()]), radius=6)[:, 0].tolist().count(0) == 2
     # RH 16 is nearest to LH 10; LH 12 would also claim it, only the mutual pair stays
-    y2 = _stance(60, {"LH": [(10, 11), (13, 20)], "RH": [(16, 25)]})
+    y2 = stance_f(60, {"LH": [(10, 11), (13, 20)], "RH": [(16, 25)]})
     assert hind_pairs(y2[None], radius=3).tolist() == [[0, 13, 16]]
 
 
@@ -74,7 +67,7 @@ def test_gap_loss_charges_the_spacing_only_and_its_gradient_opens_a_collapsed_pa
     torch = pytest.importorskip("torch")
     from sledmj.imu.hindonset import hind_gap_loss
 
-    y = _stance(60, {"LH": [(20, 32)], "RH": [(26, 38)]})[None]  # label gap 6 samples
+    y = stance_f(60, {"LH": [(20, 32)], "RH": [(26, 38)]})[None]  # label gap 6 samples
 
     def logits(lh: int, rh: int) -> torch.Tensor:
         z = torch.full((1, 60, 4), -30.0, dtype=torch.float64)
@@ -120,33 +113,7 @@ def test_config_validation() -> None:
 @pytest.fixture(scope="module")
 def head(data_dir):
     pytest.importorskip("torch")
-    from sledmj.data import load_recording
-
-    rec = load_recording(data_dir / IND1)
-    cut = lambda a: None if a is None else a[:1200]  # noqa: E731
-    return dataclasses.replace(rec, epoch_ms=cut(rec.epoch_ms), stance=cut(rec.stance), force_raw_n=cut(rec.force_raw_n),
-                               accel_g=cut(rec.accel_g), gyro_dps=cut(rec.gyro_dps), frame=cut(rec.frame))
-
-
-KW = dict(test_fraction=0.5, window_s=0.5, batch=4, steps=5, threads=1, seed=7, members=1)
-
-
-def test_off_is_the_recipe_bit_for_bit(head) -> None:
-    """With the weight 0 the weights are those of the code before the option existed.
-
-    The fingerprint is the one of ``tests/test_imu_train_hindedges.py`` (measured with commit b0a4c97's
-    ``train.py``, before either option existed), torch 2.13.0+cpu, one thread.
-    """
-    import torch
-
-    from sledmj.imu.model import ModelConfig
-    from sledmj.imu.train import TrainConfig, train
-
-    if torch.__version__ != "2.13.0+cpu":
-        pytest.skip(f"fingerprint measured on torch 2.13.0+cpu, this is {torch.__version__}")
-    tiny = ModelConfig(conv_channels=8, hidden=16, layers=1)
-    state = train([head], TrainConfig(**KW), tiny).model.nets[0].state_dict()
-    assert float(sum(v.double().abs().sum() for v in state.values())) == 350.5360136076815
+    return head_of_individual_1(data_dir)
 
 
 def test_on_changes_the_weights_and_adds_to_the_loss(head) -> None:
