@@ -49,8 +49,11 @@ def test_config_validation() -> None:
 
 def test_weighted_loss_is_the_recipe_loss_plus_the_marked_cross_entropy() -> None:
     torch = pytest.importorskip("torch")
-    from sledmj.imu.hindedges import edge_weighted_loss
+    from sledmj.imu.hindedges import edge_weighted_ce
     from sledmj.imu.train import _loss
+
+    def edge_weighted_loss(logits, y, pw, dice, mask, weight):  # the training loop's composition
+        return _loss(logits, y, pw, dice, ce=edge_weighted_ce(logits, y, pw, mask, weight))
 
     g = torch.Generator().manual_seed(0)
     logits = torch.randn(3, 50, 4, generator=g, dtype=torch.float64)

@@ -7,9 +7,9 @@ the ~1,000 of a window, so little of the gradient goes to *where* a hind footfal
 ends. This module marks the samples next to every hind touchdown and liftoff of the labels:
 :func:`hind_edge_mask` is 1 on the hind limbs' columns within ``radius`` samples of a change of
 that column's label (``radius`` samples on each side of the boundary, so ``2 * radius`` per
-edge) and 0 elsewhere, the fore columns always 0. :func:`edge_weighted_loss` is the recipe's loss
-(``sledmj.imu.train._loss``: weighted cross-entropy plus soft Dice) with the cross-entropy of
-the marked samples counted ``1 + weight`` times::
+edge) and 0 elsewhere, the fore columns always 0. :func:`edge_weighted_ce` is the recipe's
+weighted cross-entropy with the marked samples counted ``1 + weight`` times; the recipe's loss
+(``sledmj.imu.train._loss``) takes it in place of its own and adds its soft Dice term::
 
     loss = mean(bce) + weight * mean(bce * mask) + dice_weight * dice
 
@@ -48,21 +48,17 @@ def hind_edge_mask(stance: np.ndarray, radius: int) -> np.ndarray:
     return mask
 
 
-def edge_weighted_loss(logits, y, pos_weight, dice_weight: float, mask, weight: float):
-    """The recipe's loss with the masked samples' cross-entropy counted ``1 + weight`` times (module docstring).
+def edge_weighted_ce(logits, y, pos_weight, mask, weight: float):
+    """The recipe's weighted cross-entropy with the masked samples counted ``1 + weight`` times,
+    ``mean(bce) + weight * mean(bce * mask)`` (module docstring; the recipe's loss adds its soft Dice
+    term to it: ``sledmj.imu.train._loss(..., ce=...)``).
 
     ``logits``, ``y``, ``mask``: ``(batch, length, 4)`` tensors; ``pos_weight``: ``(4,)``.
     """
     import torch
 
     bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, pos_weight=pos_weight, reduction="none")
-    loss = bce.mean() + weight * (bce * mask).mean()
-    if not dice_weight:
-        return loss
-    p = torch.sigmoid(logits)
-    inter = (p * y).sum(dim=1)
-    dice = 1.0 - (2.0 * inter + 1.0) / (p.sum(dim=1) + y.sum(dim=1) + 1.0)
-    return loss + dice_weight * dice.mean()
+    return bce.mean() + weight * (bce * mask).mean()
 
 
-__all__ = ["HIND", "edge_weighted_loss", "hind_edge_mask"]
+__all__ = ["HIND", "edge_weighted_ce", "hind_edge_mask"]

@@ -40,7 +40,7 @@ import torch
 from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, TrainedRecording, n_parameters
 from sledmj.imu.frame import (Alignment, canonical_imu, mirror_features, mirror_stance,
                               recording_alignment, to_canonical_clock)
-from sledmj.imu.hindedges import edge_weighted_loss, hind_edge_mask
+from sledmj.imu.hindedges import edge_weighted_ce, hind_edge_mask
 from sledmj.imu.hindonset import check_config as check_hind_gap, hind_gap_loss
 from sledmj.imu.windows import Block, Standardiser, features, imu_matrix, samples_for, split_blocks
 
@@ -277,8 +277,11 @@ def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Calla
     return out
 
 
-def _loss(logits: torch.Tensor, y: torch.Tensor, pos_weight: torch.Tensor, dice_weight: float) -> torch.Tensor:
-    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, pos_weight=pos_weight)
+def _loss(logits: torch.Tensor, y: torch.Tensor, pos_weight: torch.Tensor, dice_weight: float,
+          ce: torch.Tensor | None = None) -> torch.Tensor:
+    """Weighted cross-entropy (``ce`` in its place where given: :func:`~sledmj.imu.hindedges.edge_weighted_ce`)
+    plus ``dice_weight`` times the soft Dice loss."""
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, pos_weight=pos_weight) if ce is None else ce
     if not dice_weight:
         return bce
     p = torch.sigmoid(logits)
@@ -358,12 +361,9 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
             xb *= rng.normal(1.0, config.gain_sd, size=(config.batch, 1, model_config.n_inputs)).astype(np.float32)
         if config.noise_sd:
             xb += rng.normal(0.0, config.noise_sd, size=xb.shape).astype(np.float32)
-        logits = net(torch.from_numpy(xb))
-        if eb is None:
-            loss = _loss(logits, torch.from_numpy(yb), pos_weight, config.dice_weight)
-        else:
-            loss = edge_weighted_loss(logits, torch.from_numpy(yb), pos_weight, config.dice_weight,
-                                      torch.from_numpy(eb), config.hind_edge_weight)
+        logits, y_t = net(torch.from_numpy(xb)), torch.from_numpy(yb)
+        ce = None if eb is None else edge_weighted_ce(logits, y_t, pos_weight, torch.from_numpy(eb), config.hind_edge_weight)
+        loss = _loss(logits, y_t, pos_weight, config.dice_weight, ce=ce)
         if config.hind_gap_weight:
             loss = loss + config.hind_gap_weight * hind_gap_loss(logits, yb, config.hind_gap_radius)
         opt.zero_grad()
