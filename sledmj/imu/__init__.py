@@ -133,3 +133,30 @@ def load_model(path: str, prog: str) -> Any:
     from sledmj.imu.model import StanceModel
 
     return StanceModel.load(path)
+
+
+def scoring_command(argv, prog: str, description: str, recordings_help: str, evaluate, line) -> int:
+    """The command line of a diagnostic that scores a stance model's predictions of recordings
+    (``python -m <prog> RECORDING... --model MODEL [--json]``): ``evaluate(model, recordings)`` gives
+    one row per recording, printed as ``{"model", "recordings"}`` with ``--json``, else a ``line(row)`` each."""
+    from sledmj.cli import common
+
+    p = common.parser(f"python -m {prog}", description)
+    p.add_argument("recordings", nargs="+", help=recordings_help)
+    p.add_argument("--model", required=True, help="model file from `python -m sledmj.imu train`")
+    common.add_json(p, "the metrics of each recording")
+    common.add_recording_arguments(p)
+
+    def run(args) -> int:
+        model = load_model(args.model, prog)
+        rows = evaluate(model, [common.load_recording_arg(r, args) for r in args.recordings])
+        if args.json:
+            from sledmj.atomic import json_safe
+
+            common.print_json({"model": args.model, "recordings": json_safe(rows)})
+        else:
+            for r in rows:
+                print(line(r))
+        return 0
+
+    return common.run(lambda: p, argv, runner=run)

@@ -297,34 +297,18 @@ def evaluate_decoded(model: StanceModel, recordings: list[Recording]) -> list[di
     return out
 
 
+def _line(r: dict[str, Any]) -> str:
+    return (f"{r['recording']} ({r['block_kind']}): IoU {r['iou_mean']:.4f} on {r['footfalls_tested']} footfalls, "
+            f"order {r['order_accuracy']}, strides swapped {r['hind_decoder']['swapped']} of {r['hind_decoder']['decided']}")
+
+
 def main(argv: list[str] | None = None) -> int:
-    import argparse
+    from sledmj.imu import scoring_command
 
-    from sledmj.cli import common
-
-    p = common.parser("python -m sledmj.imu.hinddecoder",
-                      "Score a stance model through the structured hind decoder (docs/imu-experiments.md section 13).")
-    p.add_argument("recordings", nargs="+", help="recording CSV files; the model's training recordings among them give its classifier")
-    p.add_argument("--model", required=True, help="model file from `python -m sledmj.imu train`")
-    common.add_json(p, "the metrics of each recording")
-    common.add_recording_arguments(p)
-
-    def run(args: argparse.Namespace) -> int:
-        from sledmj.imu import load_model
-
-        model = load_model(args.model, "sledmj.imu.hinddecoder")
-        rows = evaluate_decoded(model, [common.load_recording_arg(r, args) for r in args.recordings])
-        if args.json:
-            from sledmj.atomic import json_safe
-
-            common.print_json({"recordings": json_safe(rows)})
-        else:
-            for r in rows:
-                print(f"{r['recording']} ({r['block_kind']}): IoU {r['iou_mean']:.4f} on {r['footfalls_tested']} footfalls, "
-                      f"order {r['order_accuracy']}, strides swapped {r['hind_decoder']['swapped']} of {r['hind_decoder']['decided']}")
-        return 0
-
-    return common.run(lambda: p, argv, runner=run)
+    return scoring_command(argv, "sledmj.imu.hinddecoder",
+                           "Score a stance model through the structured hind decoder (docs/imu-experiments.md section 13).",
+                           "recording CSV files; the model's training recordings among them give its classifier",
+                           evaluate_decoded, _line)
 
 
 __all__ = ["BINS", "FamilyClassifier", "N_FEATURES", "WINDOW_MS", "decode", "evaluate_decoded", "fit_family", "fit_family_parts", "main", "model_classifier",

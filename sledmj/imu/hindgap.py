@@ -272,39 +272,23 @@ def evaluate_respaced(model: StanceModel, recordings: list[Recording]) -> list[d
     return out
 
 
+def _line(r: dict[str, Any]) -> str:
+    pl, rs, c = r["plain"], r["respaced"], r["respace"]
+    gp, gr = pl["hind_gap"] or {}, rs["hind_gap"] or {}
+    return (f"{r['recording']} ({r['block_kind']}): IoU {pl['iou_mean']:.4f} -> {rs['iou_mean']:.4f}, hind "
+            f"{pl['iou_hind']:.4f} -> {rs['iou_hind']:.4f} on {rs['footfalls']} footfalls; hind gap "
+            f"{gp.get('inferred_mean_ms', float('nan')):.1f} -> {gr.get('inferred_mean_ms', float('nan')):.1f} ms "
+            f"(video {gr.get('video_mean_ms', float('nan')):.1f}, target {r['hind_gap_target']['gap_ms']:.1f}); "
+            f"respaced {c['respaced']} of {c['decided']} strides, order {pl['order_accuracy']} -> {rs['order_accuracy']}")
+
+
 def main(argv: list[str] | None = None) -> int:
-    import argparse
+    from sledmj.imu import scoring_command
 
-    from sledmj.cli import common
-
-    p = common.parser("python -m sledmj.imu.hindgap",
-                      "Score a stance model through the hind-gap re-spacing (docs/imu-experiments.md section 15).")
-    p.add_argument("recordings", nargs="+", help="recording CSV files; the model's training recordings among them give its target gap")
-    p.add_argument("--model", required=True, help="model file from `python -m sledmj.imu train`")
-    common.add_json(p, "the metrics of each recording")
-    common.add_recording_arguments(p)
-
-    def run(args: argparse.Namespace) -> int:
-        from sledmj.imu import load_model
-
-        model = load_model(args.model, "sledmj.imu.hindgap")
-        rows = evaluate_respaced(model, [common.load_recording_arg(r, args) for r in args.recordings])
-        if args.json:
-            from sledmj.atomic import json_safe
-
-            common.print_json({"model": args.model, "recordings": json_safe(rows)})
-        else:
-            for r in rows:
-                pl, rs, c = r["plain"], r["respaced"], r["respace"]
-                gp, gr = pl["hind_gap"] or {}, rs["hind_gap"] or {}
-                print(f"{r['recording']} ({r['block_kind']}): IoU {pl['iou_mean']:.4f} -> {rs['iou_mean']:.4f}, hind "
-                      f"{pl['iou_hind']:.4f} -> {rs['iou_hind']:.4f} on {rs['footfalls']} footfalls; hind gap "
-                      f"{gp.get('inferred_mean_ms', float('nan')):.1f} -> {gr.get('inferred_mean_ms', float('nan')):.1f} ms "
-                      f"(video {gr.get('video_mean_ms', float('nan')):.1f}, target {r['hind_gap_target']['gap_ms']:.1f}); "
-                      f"respaced {c['respaced']} of {c['decided']} strides, order {pl['order_accuracy']} -> {rs['order_accuracy']}")
-        return 0
-
-    return common.run(lambda: p, argv, runner=run)
+    return scoring_command(argv, "sledmj.imu.hindgap",
+                           "Score a stance model through the hind-gap re-spacing (docs/imu-experiments.md section 15).",
+                           "recording CSV files; the model's training recordings among them give its target gap",
+                           evaluate_respaced, _line)
 
 
 __all__ = ["HIND", "HindGap", "evaluate_respaced", "hind_lags", "main", "model_gap", "predict_respaced", "respace", "score",
