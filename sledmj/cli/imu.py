@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="train in each recording's own IMU frame and label clock (not the canonical ones)")
     tr.add_argument("--gait-balance", dest="gait_balance", action="store_true", default=None,
                     help="draw training windows balanced over the gaits of their strides")
+    tr.add_argument("--hind-order", dest="hind_order", action="store_true", default=None,
+                    help="two more outputs, the first and second hind foot of each pair, decoded into LH / RH "
+                         "(ModelConfig.hind_order; sledmj.imu.hindorder)")
     tr.add_argument("--mirror-tta", action="store_true", help="store mirror test-time averaging as the model's default")
     tr.add_argument("--quiet", action="store_true", help="no progress lines")
     common.add_json(tr, "the model's record (MODEL.json)")
@@ -175,7 +178,7 @@ def run_train(args: argparse.Namespace) -> int:
     config = TrainConfig(test_fraction=args.test_fraction, test_at=args.test_at, guard_s=args.guard_s,
                          **_options(args, ("steps", "window_s", "batch", "lr", "seed", "members", "threads", "threshold", "max_minutes",
                                             "mirror", "canonical", "gait_balance")))
-    model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind")))
+    model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind", "hind_order")))
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = train(recs, config, model_config, progress=progress)
     if args.mirror_tta:

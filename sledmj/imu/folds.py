@@ -100,7 +100,7 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
             "gait_balance": cfg.gait_balance, "seed": cfg.seed,
             "pair_mirror": cfg.pair_mirror, "hind_edge_weight": cfg.hind_edge_weight, "hind_edge_radius": cfg.hind_edge_radius,
             "hind_gap_weight": cfg.hind_gap_weight, "hind_gap_radius": cfg.hind_gap_radius,
-            "hind_head": model_config.hind_head, "steps_done": steps_done, "message": message, **scores}
+            "hind_head": model_config.hind_head, "hind_order": model_config.hind_order, "steps_done": steps_done, "message": message, **scores}
 
 
 def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
@@ -121,6 +121,8 @@ def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
                    help="weight of the soft-onset hind-gap loss (TrainConfig.hind_gap_weight; 0: off)")
     p.add_argument("--hind-gap-radius", type=int, default=6, help="TrainConfig.hind_gap_radius, samples (default 6)")
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
+    p.add_argument("--hind-order", action="store_true",
+                   help="hind-order outputs and their decoder (ModelConfig.hind_order, sledmj.imu.hindorder)")
     p.add_argument("--out", default=None, help="also save each fold's network here")
     p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
     p.add_argument("--hind-decoder", choices=("none", "family", "gap"), default="none",
@@ -138,7 +140,7 @@ def fold_configs(args: argparse.Namespace, **extra):
                          hind_edge_weight=args.hind_edge_weight, hind_edge_radius=args.hind_edge_radius,
                          hind_gap_weight=args.hind_gap_weight, hind_gap_radius=args.hind_gap_radius,
                          **({"steps": args.steps} if args.steps else {}), **extra)
-    return config, ModelConfig(hind_head=args.hind_head)
+    return config, ModelConfig(hind_head=args.hind_head, hind_order=args.hind_order)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -214,7 +214,7 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind
             "cpu_seconds_parent": time.process_time() - c0, "members": cfg.members, "seed": cfg.seed,
             "steps": cfg.steps, "mirror": cfg.mirror, "gait_balance": cfg.gait_balance, "pair_mirror": cfg.pair_mirror,
             "hind_edge_weight": cfg.hind_edge_weight, "hind_edge_radius": cfg.hind_edge_radius, "hind_gap_weight": cfg.hind_gap_weight,
-            "hind_gap_radius": cfg.hind_gap_radius, "hind_head": model_config.hind_head,
+            "hind_gap_radius": cfg.hind_gap_radius, "hind_head": model_config.hind_head, "hind_order": model_config.hind_order,
             "steps_done": steps_done, "message": message, **scores}
 
 

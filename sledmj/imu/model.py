@@ -43,6 +43,9 @@ class ModelConfig:
             features alone (:data:`LOCAL_REACH` samples either side, ~0.12 s at 120 Hz: one hind
             contact cluster, not the stride), so their stance cannot be read off the fore limbs'
             phase over the stride (``docs/imu-experiments.md`` section 11).
+        hind_order: two more outputs, the stance of the first and of the second hind foot of
+            each hind pair (:mod:`sledmj.imu.hindorder`, ``docs/imu-experiments.md`` section 18);
+            :meth:`StanceModel.predict_proba` decodes the six outputs into the four limbs.
     """
 
     n_inputs: int = len(CHANNELS)
@@ -53,12 +56,15 @@ class ModelConfig:
     kind: str = "gru"
     dropout: float = 0.1
     hind_head: str = "rnn"
+    hind_order: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in ("gru", "lstm"):
             raise ValueError(f"kind must be 'gru' or 'lstm', got {self.kind!r}")
         if self.hind_head not in ("rnn", "local"):
             raise ValueError(f"hind_head must be 'rnn' or 'local', got {self.hind_head!r}")
+        if self.hind_order and self.hind_head != "rnn":
+            raise ValueError("hind_order needs hind_head='rnn'")
         if self.conv_kernel % 2 == 0 or self.conv_kernel < 1:
             raise ValueError(f"conv_kernel must be a positive odd number, got {self.conv_kernel}")
         for name in ("n_inputs", "hidden", "layers"):
@@ -105,14 +111,26 @@ class StanceNet(nn.Module):
         self.drop = nn.Dropout(config.dropout)
         self.head = nn.Linear(2 * config.hidden, 4)
         self.local = _local_head(config.n_inputs, max(config.conv_channels, 32)) if config.hind_head == "local" else None
+        self.order = None
+        if config.hind_order:
+            with torch.random.fork_rng():  # the other weights and every later draw (dropout) as without it
+                self.order = nn.Linear(2 * config.hidden, 2)
+
+    @property
+    def n_outputs(self) -> int:
+        """Logits per sample: 4 limbs, and the two hind-order channels with ``hind_order``."""
+        return 6 if self.order is not None else 4
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``(batch, time, n_inputs)`` features -> ``(batch, time, 4)`` stance logits."""
+        """``(batch, time, n_inputs)`` features -> ``(batch, time, n_outputs)`` stance logits."""
         inputs = x
         if self.conv is not None:
             x = nn.functional.gelu(self.conv(x.transpose(1, 2))).transpose(1, 2)
         h, _ = self.rnn(x)
-        out = self.head(self.drop(h))
+        z = self.drop(h)
+        out = self.head(z)
+        if self.order is not None:
+            return torch.cat([out, self.order(z)], dim=-1)
         if self.local is None:
             return out
         hind = self.local(inputs.transpose(1, 2)).transpose(1, 2)
@@ -235,13 +253,14 @@ class StanceModel:
                    settings=dict(payload["settings"]))
 
     @torch.no_grad()
-    def predict_proba(self, features, *, block=None):
+    def predict_proba(self, features, *, block=None, raw: bool = False):
         """``(len(block), 4)`` stance probabilities for ``(n, 6)`` standardised features.
 
         The block (default: all samples) is cut into overlapping windows of the training window
         length x ``predict_window_factor``, run as one batch through every member, and stitched
         (:func:`sledmj.imu.windows.stitch`); the members' probabilities are averaged. No sample
-        outside the block is read.
+        outside the block is read. A ``hind_order`` network's six outputs are decoded into the
+        four limbs (:func:`sledmj.imu.hindorder.decode`), unless ``raw``.
         """
         import numpy as np
 
@@ -257,4 +276,10 @@ class StanceModel:
         for net in self.nets:
             net.eval()
         prob = sum(torch.sigmoid(net(x)) for net in self.nets) / len(self.nets)
-        return stitch(prob.numpy(), starts, block, crop=crop)
+        prob = stitch(prob.numpy(), starts, block, crop=crop)
+        if self.nets[0].order is None or raw:
+            return prob
+        from sledmj.imu.hindorder import decode
+
+        s = self.settings
+        return decode(prob, threshold=s["threshold"], min_stance=s["min_stance"], min_swing=s["min_swing"])

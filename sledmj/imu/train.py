@@ -12,7 +12,9 @@ Loss, for stance/swing imbalance (feet are on the ground only ~23 % of the time)
 binary cross-entropy with ``pos_weight = swing / stance`` samples of that limb in the training
 data, so both classes weigh the same, plus a soft Dice term (``1 - 2 sum(p y) / (sum p + sum y)``
 per limb and window), which scores the overlap of predicted and true stance directly -- the
-quantity the IoU target measures -- and is insensitive to how much swing surrounds it.
+quantity the IoU target measures -- and is insensitive to how much swing surrounds it. A
+``ModelConfig(hind_order=True)`` network's two hind-order outputs get the same loss on their own
+targets, masked where a hind footfall's order is undefined (:mod:`sledmj.imu.hindorder`).
 
 Optimisation: AdamW with a one-cycle learning rate, random windows of ``window_s`` seconds
 (batches of ``batch``), random per-channel gain and noise as augmentation, a fixed seed
@@ -37,11 +39,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from sledmj.imu.model import ModelConfig, StanceModel, StanceNet, TrainedRecording, n_parameters
+from sledmj.imu.model import HIND, ModelConfig, StanceModel, StanceNet, TrainedRecording, n_parameters
 from sledmj.imu.frame import (Alignment, canonical_imu, mirror_features, mirror_stance,
                               recording_alignment, to_canonical_clock)
 from sledmj.imu.hindedges import edge_weighted_ce, hind_edge_mask
 from sledmj.imu.hindonset import check_config as check_hind_gap, hind_gap_loss
+from sledmj.imu.hindorder import order_loss, order_targets
 from sledmj.imu.windows import Block, Standardiser, features, imu_matrix, samples_for, split_blocks
 
 if TYPE_CHECKING:
@@ -191,6 +194,7 @@ class _Source:
     record: TrainedRecording
     start_p: np.ndarray | None = None  # probabilities of window starts block.start ... (gait_balance)
     edge: np.ndarray | None = None  # (n, 4) hind-edge mask (hind_edge_weight)
+    order: np.ndarray | None = None  # (n, 4): hind-order targets (2) and their mask (2) (ModelConfig.hind_order)
 
 
 def decision_threshold(rule: float | str, pos_weight: torch.Tensor) -> float | list[float]:
@@ -242,7 +246,7 @@ def gait_start_weights(y: np.ndarray, block: Block, length: int, rate_hz: float,
 
 
 def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Callable[[Recording], int],
-             alignments: Sequence[Alignment | None] | None = None) -> list[_Source]:
+             alignments: Sequence[Alignment | None] | None = None, *, hind_order: bool = False) -> list[_Source]:
     out = []
     alignments = alignments or [None] * len(recordings)
     for rec, al in zip(recordings, alignments):
@@ -273,7 +277,8 @@ def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Calla
             p = (gait_start_weights(cy, train_block, window(rec), rec.rate_hz, config.gait_floor)
                  if config.gait_balance else None)
             edge = hind_edge_mask(cy, config.hind_edge_radius) if config.hind_edge_weight else None
-            out.append(_Source(x=cx, y=cy, block=train_block, record=record, start_p=p, edge=edge))
+            order = np.concatenate(order_targets(cy), axis=1) if hind_order else None
+            out.append(_Source(x=cx, y=cy, block=train_block, record=record, start_p=p, edge=edge, order=order))
     return out
 
 
@@ -345,6 +350,7 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
         xb = np.empty((config.batch, length, model_config.n_inputs), dtype=np.float32)
         yb = np.empty((config.batch, length, 4), dtype=np.float32)
         eb = np.empty((config.batch, length, 4), dtype=np.float32) if config.hind_edge_weight else None
+        ob = np.empty((config.batch, length, 4), dtype=np.float32) if model_config.hind_order else None
         for k, i in enumerate(which):
             s = sources[i]
             if config.stretch:
@@ -357,15 +363,21 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
                 xb[k], yb[k] = s.x[a : a + length], s.y[a : a + length]
             if eb is not None:
                 eb[k] = s.edge[a : a + length]
+            if ob is not None:
+                ob[k] = s.order[a : a + length]
         if config.gain_sd:
             xb *= rng.normal(1.0, config.gain_sd, size=(config.batch, 1, model_config.n_inputs)).astype(np.float32)
         if config.noise_sd:
             xb += rng.normal(0.0, config.noise_sd, size=xb.shape).astype(np.float32)
         logits, y_t = net(torch.from_numpy(xb)), torch.from_numpy(yb)
+        order_logits, logits = logits[..., 4:], logits[..., :4]
         ce = None if eb is None else edge_weighted_ce(logits, y_t, pos_weight, torch.from_numpy(eb), config.hind_edge_weight)
         loss = _loss(logits, y_t, pos_weight, config.dice_weight, ce=ce)
         if config.hind_gap_weight:
             loss = loss + config.hind_gap_weight * hind_gap_loss(logits, yb, config.hind_gap_radius)
+        if ob is not None:
+            o = torch.from_numpy(ob)
+            loss = loss + order_loss(order_logits, o[..., :2], o[..., 2:], pos_weight[list(HIND)], config.dice_weight)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -430,12 +442,14 @@ def train(
     model_config = model_config or ModelConfig()
     if not recordings:
         raise ValueError("train needs at least one recording")
+    if model_config.hind_order and config.stretch:
+        raise ValueError("ModelConfig.hind_order cannot be combined with TrainConfig.stretch")
 
     def window(rec: Recording) -> int:
         return samples_for(config.window_s, rec.measured_rate_hz)
 
     alignments = [recording_alignment(rec) for rec in recordings] if config.canonical else None
-    sources = _sources(recordings, config, window, alignments)
+    sources = _sources(recordings, config, window, alignments, hind_order=model_config.hind_order)
     lengths = [window(rec) for rec in recordings]
     length = min(lengths)  # one batch shape; the rates differ by a few per cent at most
     stance = np.concatenate([s.y[s.block.slice] for s in sources])

@@ -1,0 +1,151 @@
+"""Hind limbs by order of touchdown: gait-invariant targets and their decoder (``ModelConfig(hind_order=True)``).
+
+On an unseen dog (and on a held-out gait family of one dog) the networks collapse the hind pair:
+the two hind touchdowns are predicted 23-32 ms apart against ~45 ms in the video, though every
+footfall is found (``docs/imu-experiments.md`` section 14). Which hind foot lands first changes
+with the gait family and the lead; that the two hind feet land one after the other, ~45 ms
+apart, does not. A network asked for ``LH`` and ``RH`` must solve both at once, and on a gait it
+has not seen it blends them. This module gives it the part that does not change as its own target
+(section 18):
+
+* :func:`order_targets`: from a recording's ``(n, 4)`` stance labels, two more channels: the
+  stance of the *first* hind foot of each hind pair and of the *second*. A hind pair is a
+  touchdown of ``LH`` and one of ``RH`` that are each other's nearest and at most ``max_gap``
+  samples apart (:func:`sledmj.imu.hindonset.hind_pairs`, the same rule as the hind-gap loss).
+  The mask is 0 over every hind footfall that is in no pair, or in a pair whose two touchdowns
+  fall on the same sample (its order is undefined), and 1 elsewhere. Mirroring a recording (left
+  and right swapped) leaves both channels unchanged: they do not depend on the lead.
+* :func:`order_loss`: the recipe's loss (weighted cross-entropy plus soft Dice) on the two order
+  channels, with the mask; the network's four identity channels keep the recipe's loss.
+* :func:`decode`: the four-limb stance probabilities from the network's six outputs. The order
+  channels are binarised; each *first* run is paired with the *second* run that starts at or
+  after it, within ``max_gap`` samples, nearest first. Which hind limb is the first is read
+  from the identity channels over the pair: ``LH`` is first when
+  ``sum_first (p_LH - p_RH) - sum_second (p_LH - p_RH) >= 0`` (the sums over each run's
+  samples). The time axis is cut halfway between consecutive pairs, and in each piece the ``LH``
+  and ``RH`` outputs are the first and second channels in that order or swapped. So the hind
+  footfalls' *timing* comes from the order channels and only their *identity*, one decision per
+  stride, from the identity channels. The fore limbs' outputs are never changed; without any
+  pair the identity channels are returned unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sledmj.imu.hindonset import MAX_GAP, hind_pairs
+from sledmj.imu.labels import _runs
+from sledmj.model.legs import LIMBS
+
+LH, RH = LIMBS.index("LH"), LIMBS.index("RH")
+FIRST, SECOND = 4, 5
+"""Output columns of the order channels in a six-output network."""
+N_ORDER = 2
+
+
+def _run_at(col: np.ndarray, t: int) -> tuple[int, int]:
+    """The half-open stance run of ``col`` that starts at sample ``t``."""
+    n = len(col)
+    stop = t
+    while stop < n and col[stop] > 0.5:
+        stop += 1
+    return t, stop
+
+
+def order_targets(y: np.ndarray, max_gap: int = MAX_GAP) -> tuple[np.ndarray, np.ndarray]:
+    """``(targets, mask)``, each ``(n, 2)`` float32, of ``(n, 4)`` stance labels (module docstring)."""
+    y = np.asarray(y)
+    if y.ndim != 2 or y.shape[1] != len(LIMBS):
+        raise ValueError(f"order_targets: stance must have shape (n, {len(LIMBS)}), got {y.shape}")
+    n = y.shape[0]
+    targets = np.zeros((n, N_ORDER), dtype=np.float32)
+    mask = np.ones((n, N_ORDER), dtype=np.float32)
+    lh, rh = y[:, LH] > 0.5, y[:, RH] > 0.5
+    paired: dict[int, set[int]] = {LH: set(), RH: set()}
+    for _, tl, tr in hind_pairs(y[None].astype(np.float32), radius=1, max_gap=max_gap):
+        paired[LH].add(int(tl))
+        paired[RH].add(int(tr))
+        runs = {LH: _run_at(lh, int(tl)), RH: _run_at(rh, int(tr))}
+        if tl == tr:
+            for a, b in runs.values():
+                mask[a:b] = 0.0
+            continue
+        first, second = (LH, RH) if tl < tr else (RH, LH)
+        targets[slice(*runs[first]), 0] = 1.0
+        targets[slice(*runs[second]), 1] = 1.0
+    for limb, col in ((LH, lh), (RH, rh)):
+        for a, b in _runs(col.astype(np.int8), 1):
+            if a not in paired[limb]:
+                mask[a:b] = 0.0  # unpaired (or cut by the recording's start): which of the two it is, is unknown
+    return targets, mask
+
+
+def order_loss(logits, y, mask, pos_weight, dice_weight: float):
+    """Masked weighted cross-entropy plus ``dice_weight`` x masked soft Dice of the two order channels.
+
+    ``logits``, ``y``, ``mask``: ``(batch, length, 2)`` tensors; ``pos_weight``: ``(2,)``.
+    """
+    import torch
+
+    ce = torch.nn.functional.binary_cross_entropy_with_logits(logits, y, pos_weight=pos_weight, reduction="none")
+    ce = (ce * mask).sum() / mask.sum().clamp_min(1.0)
+    if not dice_weight:
+        return ce
+    p = torch.sigmoid(logits) * mask
+    ym = y * mask
+    dice = 1.0 - (2.0 * (p * ym).sum(dim=1) + 1.0) / (p.sum(dim=1) + ym.sum(dim=1) + 1.0)
+    return ce + dice_weight * dice.mean()
+
+
+def _order_runs(prob: np.ndarray, threshold: float, min_stance: int, min_swing: int) -> tuple[list, list]:
+    from sledmj.imu.labels import binarise
+
+    two = np.column_stack([prob[:, FIRST], prob[:, SECOND], prob[:, FIRST], prob[:, SECOND]])
+    b = binarise(two, threshold=threshold, min_stance=min_stance, min_swing=min_swing)
+    return _runs(b[:, 0], 1), _runs(b[:, 1], 1)
+
+
+def pairs_of_runs(first: list, second: list, max_gap: int = MAX_GAP) -> list[tuple[tuple[int, int], tuple[int, int] | None]]:
+    """Each first-hind run with the second-hind run that starts at or after it within ``max_gap`` samples (or None).
+
+    Greedy in time: a second run is used once, by the earliest first run it can pair with.
+    """
+    used: set[int] = set()
+    out = []
+    for a1, b1 in first:
+        match = None
+        for k, (a2, b2) in enumerate(second):
+            if k not in used and a1 <= a2 <= a1 + max_gap:
+                match = k
+                break
+        if match is not None:
+            used.add(match)
+        out.append(((int(a1), int(b1)), None if match is None else tuple(int(v) for v in second[match])))
+    return out
+
+
+def decode(prob: np.ndarray, *, threshold: float | list[float] = 0.5, min_stance: int = 3, min_swing: int = 3,
+           max_gap: int = MAX_GAP) -> np.ndarray:
+    """``(n, 4)`` stance probabilities ``LH, LF, RF, RH`` from ``(n, 6)`` outputs (module docstring)."""
+    prob = np.asarray(prob, dtype=float)
+    if prob.ndim != 2 or prob.shape[1] != len(LIMBS) + N_ORDER:
+        raise ValueError(f"hind-order decoding needs (n, {len(LIMBS) + N_ORDER}) probabilities, got {prob.shape}")
+    thr = float(np.mean([threshold[LH], threshold[RH]])) if np.ndim(threshold) else float(threshold)
+    out = prob[:, : len(LIMBS)].copy()
+    pairs = pairs_of_runs(*_order_runs(prob, thr, min_stance, min_swing), max_gap=max_gap)
+    if not pairs:
+        return out
+    d = prob[:, LH] - prob[:, RH]
+    n = prob.shape[0]
+    ends = [max(r1[1], r2[1]) if r2 else r1[1] for r1, r2 in pairs]
+    for i, (r1, r2) in enumerate(pairs):
+        score = d[slice(*r1)].sum() - (d[slice(*r2)].sum() if r2 else 0.0)
+        lo = 0 if i == 0 else (ends[i - 1] + r1[0]) // 2
+        hi = n if i == len(pairs) - 1 else (ends[i] + pairs[i + 1][0][0]) // 2
+        a, b = (FIRST, SECOND) if score >= 0 else (SECOND, FIRST)
+        out[lo:hi, LH] = prob[lo:hi, a]
+        out[lo:hi, RH] = prob[lo:hi, b]
+    return out
+
+
+__all__ = ["FIRST", "N_ORDER", "SECOND", "decode", "order_loss", "order_targets", "pairs_of_runs"]
