@@ -127,3 +127,20 @@ def test_tiny_hind_order_training_predicts_four_limbs_and_round_trips(data_dir, 
     assert np.array_equal(predict(again, head).stance, pred.stance)
     with pytest.raises(ValueError, match="stretch"):
         train([head], TrainConfig(**KW, stretch=0.1), mc)
+
+
+def test_onset_identity_reads_the_earlier_limb_onset_where_the_sums_point_the_other_way() -> None:
+    from sledmj.imu.hindorder import lh_first, soft_onset
+
+    p = np.zeros((40, 6))
+    p[10:30, LH] = 0.4  # LH rises first (sample 10), weakly
+    p[13:20, RH] = 0.9  # RH rises at 13, strongly, over most of the first run
+    first, second = (10, 20), (16, 26)
+    assert soft_onset(p[:, LH], 4, 23) == 10.0 and soft_onset(p[:, RH], 4, 23) == 13.0
+    assert lh_first(p, first, second, "onset") and not lh_first(p, first, second, "sum")
+    # no rise of one channel in the window: the sum rule decides
+    q = p.copy()
+    q[:, RH] = 0.9
+    assert lh_first(q, first, second, "onset") == lh_first(q, first, second, "sum")
+    with pytest.raises(ValueError, match="identity"):
+        decode(p, identity="nearest")

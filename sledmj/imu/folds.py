@@ -60,7 +60,7 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
     if load is not None:
         if not (load / file).is_file():
             raise ValueError(f"{load / file}: no saved network of fold {fold} (save one with --out)")
-        model, steps_done, message = StanceModel.load(load / file), None, f"loaded {load / file}"
+        model, steps_done, message = StanceModel.load(load / file).with_hind_identity(model_config.hind_identity), None, f"loaded {load / file}"
         seed = model.settings.get("train", {}).get("seed")
         if seed is not None and seed != cfg.seed:
             raise ValueError(f"{load / file}: saved with seed {seed}, not --seed {cfg.seed}")
@@ -100,7 +100,8 @@ def run_fold(recording, fold: str, config, model_config, out: Path | None = None
             "gait_balance": cfg.gait_balance, "seed": cfg.seed,
             "pair_mirror": cfg.pair_mirror, "hind_edge_weight": cfg.hind_edge_weight, "hind_edge_radius": cfg.hind_edge_radius,
             "hind_gap_weight": cfg.hind_gap_weight, "hind_gap_radius": cfg.hind_gap_radius,
-            "hind_head": model_config.hind_head, "hind_order": model_config.hind_order, "steps_done": steps_done, "message": message, **scores}
+            "hind_head": model_config.hind_head, "hind_order": model_config.hind_order,
+            "hind_identity": model_config.hind_identity, "steps_done": steps_done, "message": message, **scores}
 
 
 def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
@@ -123,6 +124,8 @@ def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
     p.add_argument("--hind-order", action="store_true",
                    help="hind-order outputs and their decoder (ModelConfig.hind_order, sledmj.imu.hindorder)")
+    p.add_argument("--hind-identity", choices=("onset", "sum"), default="onset",
+                   help="the hind-order decoder's identity rule (ModelConfig.hind_identity; default onset)")
     p.add_argument("--out", default=None, help="also save each fold's network here")
     p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")
     p.add_argument("--hind-decoder", choices=("none", "family", "gap"), default="none",
@@ -140,7 +143,8 @@ def fold_configs(args: argparse.Namespace, **extra):
                          hind_edge_weight=args.hind_edge_weight, hind_edge_radius=args.hind_edge_radius,
                          hind_gap_weight=args.hind_gap_weight, hind_gap_radius=args.hind_gap_radius,
                          **({"steps": args.steps} if args.steps else {}), **extra)
-    return config, ModelConfig(hind_head=args.hind_head, hind_order=args.hind_order)
+    return config, ModelConfig(hind_head=args.hind_head, hind_order=args.hind_order,
+                                 hind_identity=args.hind_identity)
 
 
 def main(argv: list[str] | None = None) -> int:

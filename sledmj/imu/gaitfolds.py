@@ -181,7 +181,7 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind
     if load is not None:
         if not (load / file).is_file():
             raise ValueError(f"{load / file}: no saved network of gait fold {fold}, seed {cfg.seed} (save one with --out)")
-        model, steps_done, message = StanceModel.load(load / file), None, f"loaded {load / file}"
+        model, steps_done, message = StanceModel.load(load / file).with_hind_identity(model_config.hind_identity), None, f"loaded {load / file}"
     else:
         result = train([spliced], cfg, model_config)
         model, steps_done, message = result.model, result.steps_done, result.message
@@ -215,6 +215,7 @@ def run_gait_fold(recording: Recording, fold: str, config, model_config, *, hind
             "steps": cfg.steps, "mirror": cfg.mirror, "gait_balance": cfg.gait_balance, "pair_mirror": cfg.pair_mirror,
             "hind_edge_weight": cfg.hind_edge_weight, "hind_edge_radius": cfg.hind_edge_radius, "hind_gap_weight": cfg.hind_gap_weight,
             "hind_gap_radius": cfg.hind_gap_radius, "hind_head": model_config.hind_head, "hind_order": model_config.hind_order,
+            "hind_identity": model_config.hind_identity,
             "steps_done": steps_done, "message": message, **scores}
 
 

@@ -19,14 +19,22 @@ has not seen it blends them. This module gives it the part that does not change 
   channels, with the mask; the network's four identity channels keep the recipe's loss.
 * :func:`decode`: the four-limb stance probabilities from the network's six outputs. The order
   channels are binarised; each *first* run is paired with the *second* run that starts at or
-  after it, within ``max_gap`` samples, nearest first. Which hind limb is the first is read
-  from the identity channels over the pair: ``LH`` is first when
-  ``sum_first (p_LH - p_RH) - sum_second (p_LH - p_RH) >= 0`` (the sums over each run's
-  samples). The time axis is cut halfway between consecutive pairs, and in each piece the ``LH``
-  and ``RH`` outputs are the first and second channels in that order or swapped. So the hind
-  footfalls' *timing* comes from the order channels and only their *identity*, one decision per
-  stride, from the identity channels. The fore limbs' outputs are never changed; without any
-  pair the identity channels are returned unchanged.
+  after it, within ``max_gap`` samples, nearest first. Which hind limb is the first is one
+  decision per pair, read from the limb outputs ``p_LH``, ``p_RH``:
+
+  - ``identity="onset"`` (the default, section 19): the soft onsets of ``p_LH`` and ``p_RH`` over
+    the pair, the centroids of their rises ``max(p_j - p_{j-1}, 0)`` over the samples from
+    ``ONSET_RADIUS`` before the first run's start to ``ONSET_RADIUS`` after the second's (the
+    first's if unpaired); ``LH`` is first when its onset is earlier. A channel with no rise there,
+    or equal onsets, falls back to the sum rule.
+  - ``identity="sum"`` (round 16, section 18): ``LH`` is first when
+    ``sum_first (p_LH - p_RH) - sum_second (p_LH - p_RH) >= 0`` (sums over each run's samples).
+
+  The time axis is cut halfway between consecutive pairs, and in each piece the ``LH`` and ``RH``
+  outputs are the first and second channels in that order or swapped. So the hind footfalls'
+  *timing* comes from the order channels and only their *identity*, one decision per stride, from
+  the limb outputs. The fore limbs' outputs are never changed; without any pair the limb outputs
+  are returned unchanged.
 """
 
 from __future__ import annotations
@@ -41,6 +49,9 @@ LH, RH = LIMBS.index("LH"), LIMBS.index("RH")
 FIRST, SECOND = 4, 5
 """Output columns of the order channels in a six-output network."""
 N_ORDER = 2
+ONSET_RADIUS = 6
+"""Samples before the first hind run and after the second in which ``identity="onset"`` seeks the limb onsets."""
+IDENTITY_RULES = ("onset", "sum")
 
 
 def _run_at(col: np.ndarray, t: int) -> tuple[int, int]:
@@ -124,9 +135,32 @@ def pairs_of_runs(first: list, second: list, max_gap: int = MAX_GAP) -> list[tup
     return out
 
 
+def soft_onset(col: np.ndarray, lo: int, hi: int) -> float | None:
+    """Centroid (sample index) of the rises ``max(col[j] - col[j - 1], 0)`` for ``j`` in ``[lo, hi)``; None without a rise."""
+    lo, hi = max(int(lo), 1), min(int(hi), len(col))
+    if hi <= lo:
+        return None
+    rise = np.maximum(np.diff(col[lo - 1 : hi]), 0.0)
+    total = rise.sum()
+    return None if total < 1e-6 else float((np.arange(lo, hi) * rise).sum() / total)
+
+
+def lh_first(prob: np.ndarray, first: tuple[int, int], second: tuple[int, int] | None, identity: str = "onset") -> bool:
+    """Whether ``LH`` is the first hind foot of the pair of runs ``first``, ``second`` (module docstring)."""
+    d = prob[:, LH] - prob[:, RH]
+    by_sum = bool(d[slice(*first)].sum() - (d[slice(*second)].sum() if second else 0.0) >= 0)
+    if identity == "sum":
+        return by_sum
+    lo, hi = first[0] - ONSET_RADIUS, (second or first)[0] + ONSET_RADIUS + 1
+    cl, cr = soft_onset(prob[:, LH], lo, hi), soft_onset(prob[:, RH], lo, hi)
+    return by_sum if cl is None or cr is None or cl == cr else cl < cr
+
+
 def decode(prob: np.ndarray, *, threshold: float | list[float] = 0.5, min_stance: int = 3, min_swing: int = 3,
-           max_gap: int = MAX_GAP) -> np.ndarray:
+           max_gap: int = MAX_GAP, identity: str = "onset") -> np.ndarray:
     """``(n, 4)`` stance probabilities ``LH, LF, RF, RH`` from ``(n, 6)`` outputs (module docstring)."""
+    if identity not in IDENTITY_RULES:
+        raise ValueError(f"identity must be one of {IDENTITY_RULES}, got {identity!r}")
     prob = np.asarray(prob, dtype=float)
     if prob.ndim != 2 or prob.shape[1] != len(LIMBS) + N_ORDER:
         raise ValueError(f"hind-order decoding needs (n, {len(LIMBS) + N_ORDER}) probabilities, got {prob.shape}")
@@ -135,17 +169,16 @@ def decode(prob: np.ndarray, *, threshold: float | list[float] = 0.5, min_stance
     pairs = pairs_of_runs(*_order_runs(prob, thr, min_stance, min_swing), max_gap=max_gap)
     if not pairs:
         return out
-    d = prob[:, LH] - prob[:, RH]
     n = prob.shape[0]
     ends = [max(r1[1], r2[1]) if r2 else r1[1] for r1, r2 in pairs]
     for i, (r1, r2) in enumerate(pairs):
-        score = d[slice(*r1)].sum() - (d[slice(*r2)].sum() if r2 else 0.0)
         lo = 0 if i == 0 else (ends[i - 1] + r1[0]) // 2
         hi = n if i == len(pairs) - 1 else (ends[i] + pairs[i + 1][0][0]) // 2
-        a, b = (FIRST, SECOND) if score >= 0 else (SECOND, FIRST)
+        a, b = (FIRST, SECOND) if lh_first(prob, r1, r2, identity) else (SECOND, FIRST)
         out[lo:hi, LH] = prob[lo:hi, a]
         out[lo:hi, RH] = prob[lo:hi, b]
     return out
 
 
-__all__ = ["FIRST", "N_ORDER", "SECOND", "decode", "order_loss", "order_targets", "pairs_of_runs"]
+__all__ = ["FIRST", "IDENTITY_RULES", "N_ORDER", "ONSET_RADIUS", "SECOND", "decode", "lh_first", "order_loss",
+           "order_targets", "pairs_of_runs", "soft_onset"]

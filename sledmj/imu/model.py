@@ -46,6 +46,8 @@ class ModelConfig:
         hind_order: two more outputs, the stance of the first and of the second hind foot of
             each hind pair (:mod:`sledmj.imu.hindorder`, ``docs/imu-experiments.md`` section 18);
             :meth:`StanceModel.predict_proba` decodes the six outputs into the four limbs.
+        hind_identity: how the decoder tells which hind limb is the first of a pair: ``"onset"``
+            (the limb outputs' soft onsets) or ``"sum"`` (their summed difference; section 18).
     """
 
     n_inputs: int = len(CHANNELS)
@@ -57,6 +59,7 @@ class ModelConfig:
     dropout: float = 0.1
     hind_head: str = "rnn"
     hind_order: bool = False
+    hind_identity: str = "onset"
 
     def __post_init__(self) -> None:
         if self.kind not in ("gru", "lstm"):
@@ -65,6 +68,8 @@ class ModelConfig:
             raise ValueError(f"hind_head must be 'rnn' or 'local', got {self.hind_head!r}")
         if self.hind_order and self.hind_head != "rnn":
             raise ValueError("hind_order needs hind_head='rnn'")
+        if self.hind_identity not in ("onset", "sum"):
+            raise ValueError(f"hind_identity must be 'onset' or 'sum', got {self.hind_identity!r}")
         if self.conv_kernel % 2 == 0 or self.conv_kernel < 1:
             raise ValueError(f"conv_kernel must be a positive odd number, got {self.conv_kernel}")
         for name in ("n_inputs", "hidden", "layers"):
@@ -205,6 +210,15 @@ class StanceModel:
     def n_members(self) -> int:
         return len(self.nets)
 
+    def with_hind_identity(self, rule: str) -> StanceModel:
+        """The same model decoding its hind-order outputs with ``rule`` (``"onset"`` or ``"sum"``); others unchanged."""
+        import dataclasses
+
+        for net in self.nets:
+            if net.order is not None:
+                net.config = dataclasses.replace(net.config, hind_identity=rule)
+        return self
+
     def training_record(self, file: str, n_samples: int) -> TrainedRecording | None:
         """The training record of the recording ``file`` of ``n_samples``, or None if unseen."""
         return next((r for r in self.trained_on if r.file == file and r.n_samples == n_samples), None)
@@ -282,4 +296,5 @@ class StanceModel:
         from sledmj.imu.hindorder import decode
 
         s = self.settings
-        return decode(prob, threshold=s["threshold"], min_stance=s["min_stance"], min_swing=s["min_swing"])
+        return decode(prob, threshold=s["threshold"], min_stance=s["min_stance"], min_swing=s["min_swing"],
+                      identity=self.nets[0].config.hind_identity)
