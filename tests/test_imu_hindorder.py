@@ -144,3 +144,20 @@ def test_onset_identity_reads_the_earlier_limb_onset_where_the_sums_point_the_ot
     assert lh_first(q, first, second, "onset") == lh_first(q, first, second, "sum")
     with pytest.raises(ValueError, match="identity"):
         decode(p, identity="nearest")
+
+
+def test_cli_trains_a_hind_order_pair_mirrored_model_and_records_both_options(data_dir, tmp_path) -> None:
+    pytest.importorskip("torch")
+    import json
+
+    from sledmj.cli.imu import main
+    from sledmj.imu.model import StanceModel
+
+    model = tmp_path / "order.pt"
+    assert main(["train", "Individual_1_GX010290_120_Hz.csv", "--out", str(model), "--steps", "2", "--hidden", "8",
+                 "--layers", "1", "--window-s", "0.5", "--batch", "4", "--threads", "1", "--members", "1", "--quiet",
+                 "--hind-order", "--pair-mirror", "--data", str(data_dir)]) == 0
+    record = json.loads(model.with_suffix(".json").read_text())
+    assert record["model_config"]["hind_order"] is True and record["model_config"]["hind_identity"] == "onset"
+    assert record["settings"]["train"]["pair_mirror"] is True
+    assert StanceModel.load(model).nets[0].n_outputs == 6

@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="train in each recording's own IMU frame and label clock (not the canonical ones)")
     tr.add_argument("--gait-balance", dest="gait_balance", action="store_true", default=None,
                     help="draw training windows balanced over the gaits of their strides")
+    tr.add_argument("--pair-mirror", dest="pair_mirror", action="store_true", default=None,
+                    help="also a copy of every recording with only the fore pair's contacts mirrored: the other gait "
+                         "family (TrainConfig.pair_mirror; sledmj.imu.pairs)")
     tr.add_argument("--hind-order", dest="hind_order", action="store_true", default=None,
                     help="two more outputs, the first and second hind foot of each pair, decoded into LH / RH "
                          "(ModelConfig.hind_order; sledmj.imu.hindorder)")
@@ -177,7 +180,7 @@ def run_train(args: argparse.Namespace) -> int:
     recs = [_load(p, args) for p in args.recordings]
     config = TrainConfig(test_fraction=args.test_fraction, test_at=args.test_at, guard_s=args.guard_s,
                          **_options(args, ("steps", "window_s", "batch", "lr", "seed", "members", "threads", "threshold", "max_minutes",
-                                            "mirror", "canonical", "gait_balance")))
+                                            "mirror", "canonical", "gait_balance", "pair_mirror")))
     model_config = ModelConfig(**_options(args, ("hidden", "layers", "kind", "hind_order")))
     progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     result = train(recs, config, model_config, progress=progress)
