@@ -33,6 +33,10 @@ are numpy-only and import without it.
   committed models; round 14, ``docs/imu-experiments.md`` section 16).
 * :mod:`sledmj.imu.hindonset` -- soft-onset loss on the hind touchdown gap (``TrainConfig(hind_gap_weight=...)``, off
   in the committed models; round 15, ``docs/imu-experiments.md`` section 17).
+* :mod:`sledmj.imu.hindorder` -- hind limbs by order of touchdown: two more outputs (the first and second hind
+  foot of each pair, gait-invariant targets) and a decoder that takes the hind timing from them and one
+  identity decision per stride from the limb outputs (``ModelConfig(hind_order=True)``, off in the committed
+  models; rounds 16-19, ``docs/imu-experiments.md`` sections 18-21).
 * :mod:`sledmj.imu.lags` -- inter-limb touchdown lags per stride, video against a prediction (numpy only).
 * :mod:`sledmj.imu.hindgap` -- hind-gap re-spacing: a collapsed hind pair moved apart to the training
   labels' mean gap (a post-processor; not adopted, ``docs/imu-experiments.md`` section 15;
