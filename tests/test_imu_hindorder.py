@@ -161,3 +161,21 @@ def test_cli_trains_a_hind_order_pair_mirrored_model_and_records_both_options(da
     assert record["model_config"]["hind_order"] is True and record["model_config"]["hind_identity"] == "onset"
     assert record["settings"]["train"]["pair_mirror"] is True
     assert StanceModel.load(model).nets[0].n_outputs == 6
+
+
+def test_mirror_averaging_of_a_hind_order_model_averages_its_decoded_limbs(data_dir) -> None:
+    pytest.importorskip("torch")
+    import dataclasses
+
+    from sledmj.imu.frame import mirror_features
+    from sledmj.imu.predict import predict
+    from sledmj.imu.train import TrainConfig, canonical_features, train
+
+    head = head_of_individual_1(data_dir)
+    model = train([head], TrainConfig(**KW), dataclasses.replace(tiny_model_config(), hind_order=True)).model
+    plain, tta = predict(model, head), predict(model, head, mirror_tta=True)
+    x = canonical_features(head, tta.alignment)
+    mirrored = mirror_stance(model.predict_proba(mirror_features(x)))  # decoded, then its limbs swapped back
+    assert tta.probability.shape == plain.probability.shape == (head.n_samples, 4)
+    # the identity alignment of Individual 1 (no clock shift): the average is exact on every sample
+    np.testing.assert_allclose(tta.probability, 0.5 * (plain.probability + mirrored), atol=1e-12)
