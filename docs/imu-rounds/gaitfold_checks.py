@@ -5,26 +5,13 @@ output of `python -m sledmj.imu.gaitfolds ... --hind-decoder gap`, one file per 
 """
 import glob, json, os, sys
 import numpy as np
+from foldrows import gait_rows, metrics, print_rows
 R = sys.argv[1] if len(sys.argv) > 1 else "/tmp/r19"
 SEEDS = tuple(int(s) for s in (sys.argv[2:] or ["21", "22"]))
 ARMS = ("base",) + tuple(sorted({os.path.basename(f).split("-")[1] for f in glob.glob(f"{R}/gait-*-*.json")} - {"base"}))
-rows = {}
-for arm in ARMS:
-    for seed in SEEDS:
-        try:
-            d = json.load(open(f"{R}/gait-{arm}-{seed}.json"))
-        except Exception:
-            continue
-        for r in d["gait_folds"]:
-            rows[(arm, seed, r["fold"])] = r
-def m(arm, seed, fold):
-    r = rows[(arm, seed, fold)]; p = r["hind_gap"]["plain"]; g = p["hind_gap"]
-    return dict(hind=p["iou_hind"], four=p["iou_mean"], order=p["order_accuracy"], gv=g["video_mean_ms"], gp=g["inferred_mean_ms"],
-                r=g["correlation"], e1=p["hind_first_td_error_ms"]["mean"], e2=p["hind_second_td_error_ms"]["mean"],
-                tta=r["mirror_tta"]["iou_mean"], steps=r["steps_done"], cpu=r["cpu_seconds_parent"], per=p["iou_per_limb"])
-for k in sorted(rows):
-    x = m(*k)
-    print(k, {a: (round(b, 4) if isinstance(b, float) else b) for a, b in x.items() if a != "per"}, {a: round(b, 3) for a, b in x["per"].items()})
+rows = gait_rows(R, ARMS, SEEDS)
+m = lambda arm, seed, fold: metrics(rows[(arm, seed, fold)])  # noqa: E731
+print_rows(rows)
 F = ("T-R", "R-T")
 for cand in ARMS[1:]:
     if not all((a, s, f) in rows for a in ("base", cand) for s in SEEDS for f in F):

@@ -5,25 +5,13 @@ python docs/imu-rounds/round18_checks.py DIR: DIR holds `gait-{base,o2p}-{23,24}
 """
 import json
 import numpy as np
+from foldrows import gait_rows, metrics, print_rows
 import sys
 R = sys.argv[1] if len(sys.argv) > 1 else "/tmp/r20"
 SEEDS, F = (23, 24), ("T-R", "R-T")
-rows = {}
-for arm in ("base", "o2p"):
-    for seed in SEEDS:
-        try:
-            for r in json.load(open(f"{R}/gait-{arm}-{seed}.json"))["gait_folds"]:
-                rows[(arm, seed, r["fold"])] = r
-        except Exception:
-            pass
-def m(arm, seed, fold):
-    r = rows[(arm, seed, fold)]; p = r["hind_gap"]["plain"]; g = p["hind_gap"]
-    return dict(hind=p["iou_hind"], four=p["iou_mean"], order=p["order_accuracy"], gv=g["video_mean_ms"], gp=g["inferred_mean_ms"],
-                r=g["correlation"], e1=p["hind_first_td_error_ms"]["mean"], e2=p["hind_second_td_error_ms"]["mean"],
-                tta=r["mirror_tta"]["iou_mean"], steps=r["steps_done"], cpu=r["cpu_seconds_parent"], per=p["iou_per_limb"])
-for k in sorted(rows):
-    x = m(*k)
-    print(k, {a: (round(b, 4) if isinstance(b, float) else b) for a, b in x.items() if a != "per"}, {a: round(b, 3) for a, b in x["per"].items()})
+rows = gait_rows(R, ("base", "o2p"), SEEDS)
+m = lambda arm, seed, fold: metrics(rows[(arm, seed, fold)])  # noqa: E731
+print_rows(rows)
 ok_all = True
 if all((a, s, f) in rows for a in ("base", "o2p") for s in SEEDS for f in F):
     M = {(a, s, f): m(a, s, f) for a in ("base", "o2p") for s in SEEDS for f in F}
