@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from sledmj.imu import hindgap as hg
+from sledmj.imu.labels import runs
 
 RATE = 100.0  # 10 ms a sample
 STRIDE = 40
@@ -53,7 +54,7 @@ def test_a_planted_collapse_is_undone(planted):
     assert c["gap_before_ms"] == pytest.approx(10.0 * (planted[1] - planted[0])) and c["gap_after_ms"] == pytest.approx(50.0)
     # durations kept: every hind footfall is still 8 samples long
     for k in hg.HIND:
-        assert {b - a for a, b in hg._runs(out[:, k] > 0.5)} == {8}
+        assert {b - a for a, b in runs(out[:, k] > 0.5)} == {8}
 
 
 def test_the_odd_sample_goes_to_the_earlier_footfall():

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from sledmj.cli import common
+from sledmj.imu.hindorder import IDENTITY_RULES
 
 
 def training_block_only(recording, config) -> Any:
@@ -124,7 +125,7 @@ def add_fold_arguments(p: argparse.ArgumentParser, *, seed: int) -> None:
     p.add_argument("--hind-head", choices=("rnn", "local"), default="rnn", help="ModelConfig.hind_head (default rnn)")
     p.add_argument("--hind-order", action="store_true",
                    help="hind-order outputs and their decoder (ModelConfig.hind_order, sledmj.imu.hindorder)")
-    p.add_argument("--hind-identity", choices=("onset", "sum"), default="onset",
+    p.add_argument("--hind-identity", choices=IDENTITY_RULES, default="onset",
                    help="the hind-order decoder's identity rule (ModelConfig.hind_identity; default onset)")
     p.add_argument("--out", default=None, help="also save each fold's network here")
     p.add_argument("--load", default=None, help="reuse the networks an earlier --out saved here (no training)")

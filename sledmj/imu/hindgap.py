@@ -96,11 +96,6 @@ def training_gap(parts: list[tuple[np.ndarray, float, str]]) -> HindGap:
                    strides=int(g.size), parts=tuple(rows))
 
 
-def _runs(col: np.ndarray) -> list[tuple[int, int]]:
-    d = np.diff(np.concatenate([[0], np.asarray(col).astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
-
-
 def _region(runs: list[tuple[int, int]], i: int, n: int) -> tuple[int, int]:
     """Samples ``[m0, m1)`` of run ``i``'s column that move with it: to the midpoints of the swings either side."""
     a, b = runs[i]
@@ -125,7 +120,7 @@ def respace(prob: np.ndarray, rate_hz: float, gap_ms: float, *, threshold=0.5, m
     """
     from sledmj.data.strides import segment_stance
     from sledmj.errors import RecordingError
-    from sledmj.imu.labels import binarise
+    from sledmj.imu.labels import binarise, runs as stance_runs
 
     prob = np.asarray(prob, dtype=float)
     if prob.ndim != 2 or prob.shape[1] != 4:
@@ -143,7 +138,7 @@ def respace(prob: np.ndarray, rate_hz: float, gap_ms: float, *, threshold=0.5, m
         seg = segment_stance(stance, rate_hz=rate_hz, source="predicted stance")
     except RecordingError:
         return out, counts | {"gap_before_ms": None, "gap_after_ms": None}
-    runs = {k: _runs(stance[:, k]) for k in HIND}
+    runs = {k: stance_runs(stance[:, k]) for k in HIND}
     starts = {k: {a: i for i, (a, _) in enumerate(runs[k])} for k in HIND}
     ms = 1000.0 / rate_hz
     for s in seg.strides:

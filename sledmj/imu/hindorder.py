@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from sledmj.imu.hindonset import MAX_GAP, hind_pairs
-from sledmj.imu.labels import _runs
+from sledmj.imu.labels import runs
 from sledmj.model.legs import LIMBS
 
 LH, RH = LIMBS.index("LH"), LIMBS.index("RH")
@@ -54,15 +54,6 @@ ONSET_RADIUS = 6
 IDENTITY_RULES = ("onset", "sum")
 
 
-def _run_at(col: np.ndarray, t: int) -> tuple[int, int]:
-    """The half-open stance run of ``col`` that starts at sample ``t``."""
-    n = len(col)
-    stop = t
-    while stop < n and col[stop] > 0.5:
-        stop += 1
-    return t, stop
-
-
 def order_targets(y: np.ndarray, max_gap: int = MAX_GAP) -> tuple[np.ndarray, np.ndarray]:
     """``(targets, mask)``, each ``(n, 2)`` float32, of ``(n, 4)`` stance labels (module docstring)."""
     y = np.asarray(y)
@@ -71,22 +62,22 @@ def order_targets(y: np.ndarray, max_gap: int = MAX_GAP) -> tuple[np.ndarray, np
     n = y.shape[0]
     targets = np.zeros((n, N_ORDER), dtype=np.float32)
     mask = np.ones((n, N_ORDER), dtype=np.float32)
-    lh, rh = y[:, LH] > 0.5, y[:, RH] > 0.5
+    stop = {k: dict(runs(y[:, k] > 0.5, True)) for k in (LH, RH)}  # each footfall's end, by its touchdown
     paired: dict[int, set[int]] = {LH: set(), RH: set()}
     for _, tl, tr in hind_pairs(y[None].astype(np.float32), radius=1, max_gap=max_gap):
-        paired[LH].add(int(tl))
-        paired[RH].add(int(tr))
-        runs = {LH: _run_at(lh, int(tl)), RH: _run_at(rh, int(tr))}
+        t = {LH: int(tl), RH: int(tr)}
+        for k in (LH, RH):
+            paired[k].add(t[k])
         if tl == tr:
-            for a, b in runs.values():
-                mask[a:b] = 0.0
+            for k in (LH, RH):
+                mask[t[k] : stop[k][t[k]]] = 0.0
             continue
         first, second = (LH, RH) if tl < tr else (RH, LH)
-        targets[slice(*runs[first]), 0] = 1.0
-        targets[slice(*runs[second]), 1] = 1.0
-    for limb, col in ((LH, lh), (RH, rh)):
-        for a, b in _runs(col.astype(np.int8), 1):
-            if a not in paired[limb]:
+        targets[t[first] : stop[first][t[first]], 0] = 1.0
+        targets[t[second] : stop[second][t[second]], 1] = 1.0
+    for k in (LH, RH):
+        for a, b in stop[k].items():
+            if a not in paired[k]:
                 mask[a:b] = 0.0  # unpaired (or cut by the recording's start): which of the two it is, is unknown
     return targets, mask
 
@@ -111,9 +102,10 @@ def order_loss(logits, y, mask, pos_weight, dice_weight: float):
 def _order_runs(prob: np.ndarray, threshold: float, min_stance: int, min_swing: int) -> tuple[list, list]:
     from sledmj.imu.labels import binarise
 
+    # binarise takes four columns: the two order channels twice
     two = np.column_stack([prob[:, FIRST], prob[:, SECOND], prob[:, FIRST], prob[:, SECOND]])
     b = binarise(two, threshold=threshold, min_stance=min_stance, min_swing=min_swing)
-    return _runs(b[:, 0], 1), _runs(b[:, 1], 1)
+    return runs(b[:, 0]), runs(b[:, 1])
 
 
 def pairs_of_runs(first: list, second: list, max_gap: int = MAX_GAP) -> list[tuple[tuple[int, int], tuple[int, int] | None]]:

@@ -30,10 +30,10 @@ if TYPE_CHECKING:
     from sledmj.data.recording import Recording
 
 
-def _runs(col: np.ndarray, value: int) -> list[tuple[int, int]]:
-    """Half-open ``(start, stop)`` of each maximal run of ``value`` in a column."""
-    d = np.diff(np.concatenate([[0], (col == value).astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+def runs(col: np.ndarray, value: int = 1) -> list[tuple[int, int]]:
+    """Half-open ``(start, stop)`` of each maximal run of ``value`` in a 0/1 column (Python ints)."""
+    d = np.diff(np.concatenate([[0], (np.asarray(col) == value).astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
 def binarise(prob: np.ndarray, *, threshold: float | Sequence[float] = 0.5, min_stance: int = 3,
@@ -53,10 +53,10 @@ def binarise(prob: np.ndarray, *, threshold: float | Sequence[float] = 0.5, min_
     n = out.shape[0]
     for k in range(4):
         col = out[:, k]
-        for a, b in _runs(col, 0):
+        for a, b in runs(col, 0):
             if 0 < a and b < n and b - a < min_swing:
                 col[a:b] = 1
-        for a, b in _runs(col, 1):
+        for a, b in runs(col, 1):
             if 0 < a and b < n and b - a < min_stance:
                 col[a:b] = 0
     return out

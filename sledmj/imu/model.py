@@ -68,8 +68,10 @@ class ModelConfig:
             raise ValueError(f"hind_head must be 'rnn' or 'local', got {self.hind_head!r}")
         if self.hind_order and self.hind_head != "rnn":
             raise ValueError("hind_order needs hind_head='rnn'")
-        if self.hind_identity not in ("onset", "sum"):
-            raise ValueError(f"hind_identity must be 'onset' or 'sum', got {self.hind_identity!r}")
+        from sledmj.imu.hindorder import IDENTITY_RULES
+
+        if self.hind_identity not in IDENTITY_RULES:
+            raise ValueError(f"hind_identity must be one of {IDENTITY_RULES}, got {self.hind_identity!r}")
         if self.conv_kernel % 2 == 0 or self.conv_kernel < 1:
             raise ValueError(f"conv_kernel must be a positive odd number, got {self.conv_kernel}")
         for name in ("n_inputs", "hidden", "layers"):
@@ -268,7 +270,7 @@ class StanceModel:
 
     @torch.no_grad()
     def predict_proba(self, features, *, block=None, raw: bool = False):
-        """``(len(block), 4)`` stance probabilities for ``(n, 6)`` standardised features.
+        """``(len(block), 4)`` stance probabilities (``raw``: ``(len(block), n_outputs)``) for ``(n, 6)`` standardised features.
 
         The block (default: all samples) is cut into overlapping windows of the training window
         length x ``predict_window_factor``, run as one batch through every member, and stitched
