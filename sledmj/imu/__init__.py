@@ -9,6 +9,7 @@ are numpy-only and import without it.
   contiguous time blocks, windows and stitching;
 * :mod:`sledmj.imu.model` -- :class:`StanceNet` (conv front end + bidirectional GRU), ensembles, model files;
 * :mod:`sledmj.imu.train` -- imbalance-aware training on a training block, leak checks;
+  :mod:`sledmj.imu.sampling` -- gait-balanced window starts and time stretch (training options);
 * :mod:`sledmj.imu.predict` -- prediction in the canonical frame, the block a model is scored on;
 * :mod:`sledmj.imu.metrics` -- footfall IoU, touchdown order, TD/LO timing, gait comparison;
 * :mod:`sledmj.imu.labels` -- probabilities to labels, labels to a recording CSV;

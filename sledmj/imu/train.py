@@ -45,6 +45,7 @@ from sledmj.imu.frame import (Alignment, canonical_imu, mirror_features, mirror_
 from sledmj.imu.hindedges import edge_weighted_ce, hind_edge_mask
 from sledmj.imu.hindonset import check_config as check_hind_gap, hind_gap_loss
 from sledmj.imu.hindorder import order_loss, order_targets
+from sledmj.imu.sampling import gait_start_weights, stretched_window
 from sledmj.imu.windows import Block, Standardiser, features, imu_matrix, samples_for, split_blocks
 
 if TYPE_CHECKING:
@@ -70,11 +71,11 @@ class TrainConfig:
         gain_sd: SD of the random per-channel gain (augmentation; 0 to switch off).
         noise_sd: SD of added Gaussian noise, in standardised units.
         stretch: random time stretch of each window by up to this fraction (0: none; see
-            :func:`_stretched`).
+            :func:`sledmj.imu.sampling.stretched_window`).
         gait_balance: draw window starts with probability ``1 / max(n_g, gait_floor)``, ``g`` the
             gait of the labelled stride at the window's centre and ``n_g`` that gait's strides in
             the source (a mirrored copy counts its own, mirrored gaits), so rare gaits are seen
-            as often as common ones (:func:`gait_start_weights`).
+            as often as common ones (:func:`sledmj.imu.sampling.gait_start_weights`).
         gait_floor: the smallest stride count a gait's weight uses (caps a rare gait's share).
         ema_decay: if > 0, the final weights are an exponential moving average of the
             iterates with this decay per step.
@@ -222,29 +223,6 @@ def canonical_features(recording: Recording, alignment: Alignment | None) -> np.
     return Standardiser.fit(raw, source=str(recording.path)).apply(raw)
 
 
-def gait_start_weights(y: np.ndarray, block: Block, length: int, rate_hz: float, floor: int) -> np.ndarray:
-    """Probabilities of the window starts ``block.start .. block.stop - length`` for gait-balanced sampling.
-
-    A start weighs ``1 / max(n_g, floor)``, ``g`` the gait of the stride of ``y[block]`` (segmented by
-    :func:`sledmj.data.strides.segment_stance`) that holds the window's centre sample, ``n_g`` the
-    strides of that gait; a centre outside every stride weighs as the most common gait.
-    """
-    from collections import Counter
-
-    from sledmj.data.strides import segment_stance
-
-    seg = segment_stance(y[block.slice], rate_hz=rate_hz, source="training block")
-    counts = Counter(s.gait for s in seg.strides)
-    if not counts:
-        raise ValueError("gait_balance: no labelled stride in the training block")
-    w = np.full(len(block), 1.0 / max(max(counts.values()), floor))
-    for s in seg.strides:
-        w[s.start : s.end] = 1.0 / max(counts[s.gait], floor)
-    n_starts = len(block) - length + 1
-    p = w[length // 2 : length // 2 + n_starts]
-    return p / p.sum()
-
-
 def _sources(recordings: Sequence[Recording], config: TrainConfig, window: Callable[[Recording], int],
              alignments: Sequence[Alignment | None] | None = None, *, hind_order: bool = False) -> list[_Source]:
     out = []
@@ -295,24 +273,6 @@ def _loss(logits: torch.Tensor, y: torch.Tensor, pos_weight: torch.Tensor, dice_
     return bce + dice_weight * dice.mean()
 
 
-def _stretched(s: _Source, length: int, stretch: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A window resampled in time by a random factor in ``[1 / (1 + stretch), 1 + stretch]`` (log-uniform).
-
-    Features are interpolated linearly, labels taken from the nearest source sample, so a
-    stride is seen faster or slower than it was: augmentation for changes of speed.
-    """
-    f = float(np.exp(rng.uniform(-np.log1p(stretch), np.log1p(stretch))))
-    span = (length - 1) * f
-    a = float(rng.uniform(s.block.start, s.block.stop - 1 - span))
-    pos = a + f * np.arange(length)
-    lo = np.floor(pos).astype(int)
-    hi = np.minimum(lo + 1, s.block.stop - 1)
-    w = (pos - lo)[:, None].astype(np.float32)
-    x = s.x[lo] * (1 - w) + s.x[hi] * w
-    y = s.y[np.minimum(np.rint(pos).astype(int), s.block.stop - 1)]
-    return x, y
-
-
 @dataclass(frozen=True, eq=False)
 class _Member:
     """What one member's training returns (picklable: it crosses process boundaries)."""
@@ -354,7 +314,7 @@ def _fit_member(sources: list[_Source], length: int, pos_weight: torch.Tensor, w
         for k, i in enumerate(which):
             s = sources[i]
             if config.stretch:
-                xb[k], yb[k] = _stretched(s, length, config.stretch, rng)
+                xb[k], yb[k] = stretched_window(s, length, config.stretch, rng)
             elif s.start_p is not None:
                 a = s.block.start + int(rng.choice(len(s.start_p), p=s.start_p))
                 xb[k], yb[k] = s.x[a : a + length], s.y[a : a + length]
