@@ -230,19 +230,10 @@ def decode(prob: np.ndarray, x: np.ndarray, rate_hz: float, clf: FamilyClassifie
 def predict_decoded(model: StanceModel, recording: Recording, clf: FamilyClassifier, *, block: Block | None = None,
                     alignment=None) -> tuple[Any, dict[str, int]]:
     """:func:`sledmj.imu.predict.predict` (plain, no mirror TTA) with :func:`decode` on the canonical clock."""
-    from sledmj.imu.predict import predict
+    from sledmj.imu.predict import predict_post_processed
 
-    st = model.settings
-    kw = {"threshold": st["threshold"], "min_stance": st["min_stance"], "min_swing": st["min_swing"]}
-    counts: dict[str, int] = {}
-
-    def post(prob, x, rate_hz):
-        out, c = decode(prob, x, rate_hz, clf, **kw)
-        counts.update(c)
-        return out
-
-    pred = predict(model, recording, block=block, alignment=alignment, mirror_tta=False, post=post)
-    return pred, counts
+    return predict_post_processed(model, recording, lambda prob, x, rate_hz, **kw: decode(prob, x, rate_hz, clf, **kw),
+                                  block=block, alignment=alignment)
 
 
 def training_arrays(recording: Recording, train_block: tuple[int, int], *, canonical: bool = True,

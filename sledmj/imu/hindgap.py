@@ -185,19 +185,10 @@ def respace(prob: np.ndarray, rate_hz: float, gap_ms: float, *, threshold=0.5, m
 def predict_respaced(model: StanceModel, recording: Recording, gap_ms: float, *, block: Block | None = None,
                      alignment=None) -> tuple[Any, dict[str, Any]]:
     """:func:`sledmj.imu.predict.predict` (plain, no mirror TTA) with :func:`respace` on the canonical clock."""
-    from sledmj.imu.predict import predict
+    from sledmj.imu.predict import predict_post_processed
 
-    st = model.settings
-    kw = {"threshold": st["threshold"], "min_stance": st["min_stance"], "min_swing": st["min_swing"]}
-    counts: dict[str, Any] = {}
-
-    def post(prob, x, rate_hz):
-        out, c = respace(prob, rate_hz, gap_ms, **kw)
-        counts.update(c)
-        return out
-
-    pred = predict(model, recording, block=block, alignment=alignment, mirror_tta=False, post=post)
-    return pred, counts
+    return predict_post_processed(model, recording, lambda prob, x, rate_hz, **kw: respace(prob, rate_hz, gap_ms, **kw),
+                                  block=block, alignment=alignment)
 
 
 def model_gap(model: StanceModel, recordings: list[Recording]) -> HindGap:

@@ -82,6 +82,25 @@ def predict(model: StanceModel, recording: Recording, *, block: Block | None = N
                       alignment=alignment if canonical else None)
 
 
+def predict_post_processed(model: StanceModel, recording: Recording, process: Callable[..., tuple[np.ndarray, dict]], *,
+                           block: Block | None = None, alignment: Alignment | None = None) -> tuple[Prediction, dict]:
+    """:func:`predict` (plain, no mirror TTA) with a post-processor that also reports what it did.
+
+    ``process(prob, x, rate_hz, threshold=, min_stance=, min_swing=)`` (the model's binarisation
+    settings) returns ``(prob, counts)`` on the network's clock; the result is ``(prediction, counts)``.
+    """
+    st = model.settings
+    kw = {"threshold": st["threshold"], "min_stance": st["min_stance"], "min_swing": st["min_swing"]}
+    counts: dict = {}
+
+    def post(prob, x, rate_hz):
+        out, c = process(prob, x, rate_hz, **kw)
+        counts.update(c)
+        return out
+
+    return predict(model, recording, block=block, alignment=alignment, mirror_tta=False, post=post), counts
+
+
 def evaluation_block(model: StanceModel, recording: Recording, requested: Block | None = None) -> tuple[Block, str]:
     """The block to score ``model`` on in ``recording``, and why, refusing any leak.
 
@@ -111,4 +130,4 @@ def evaluation_block(model: StanceModel, recording: Recording, requested: Block 
     return requested, "requested block (disjoint from training)"
 
 
-__all__ = ["Prediction", "evaluation_block", "predict"]
+__all__ = ["Prediction", "evaluation_block", "predict", "predict_post_processed"]
